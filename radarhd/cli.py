@@ -1,0 +1,326 @@
+"""``radarhd``: train, predict, evaluate and CFAR on RadarHD data (real or synthetic).
+
+Distances are in metres, CFAR thresholds in dB, budgets in samples or minutes.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help=__doc__)
+
+_EVAL = "Frames"
+_CFAR = "CFAR"
+_OUT = "Outputs"
+
+
+def _fail(message: str) -> None:
+    typer.secho(f"radarhd: {message}", err=True, fg="red")
+    raise typer.Exit(2)
+
+
+def _parse_list(text: str | None) -> list[str] | None:
+    if text is None or text.strip() == "":
+        return None
+    return [t.strip() for t in text.split(",") if t.strip()]
+
+
+def _parse_thresholds(text: str) -> list[float]:
+    """``1..8`` (step 1), ``1,3,5`` or ``none``."""
+    text = text.strip()
+    if text.lower() in ("", "none"):
+        return []
+    try:
+        if ".." in text:
+            lo, hi = (float(v) for v in text.split(".."))
+            return [float(v) for v in range(int(lo), int(hi) + 1)]
+        return [float(v) for v in text.split(",")]
+    except ValueError:
+        _fail(f"--thresholds {text!r}: expected 'LO..HI', a comma-separated list of dB or 'none'")
+        raise
+
+
+def _progress(total: int, description: str):
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    bar = Progress(TextColumn(description), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                   transient=False)
+    return bar, bar.add_task(description, total=total)
+
+
+def run_evaluation(data: list[Path], preds: list[str], thresholds: list[float], every: int, start: int,
+                   out_json: Path | None, workers: int, window=None, trajs: list[str] | None = None,
+                   title: str = "RadarHD metric", plot: Path | None = None, csv_path: Path | None = None) -> dict:
+    """Shared body of ``eval``, ``cfar`` and ``demo``: score, report, return the JSON report."""
+    from radarhd.cfar import CfarWindow
+    from radarhd.data import DatasetError, Predictions, RadarHDDataset
+    from radarhd.evaluate import EvalPlan, evaluate, select_frames
+    from radarhd.report import (cfar_comparison, plot_cdfs, print_table, summarise_rows, write_json,
+                                write_rows_csv)
+
+    try:
+        dataset = RadarHDDataset.open(data, trajectories=trajs)
+        predictions = {}
+        for spec in preds:
+            name, _, path = spec.rpartition("=")
+            path_obj = Path(path)
+            predictions[name or path_obj.name.removesuffix(".tar.gz")] = Predictions.open(path_obj)
+        frames = select_frames(dataset, list(predictions.values()), start=start, every=every)
+    except DatasetError as exc:
+        _fail(str(exc))
+    if not frames:
+        _fail("no frame is covered by the dataset and every prediction set "
+              f"(frames >= {start}, every {every}); check --data and --pred")
+    plan = EvalPlan(dataset, frames, predictions, thresholds, window or CfarWindow())
+    if not plan.method_names:
+        _fail("nothing to evaluate: give --pred and/or CFAR --thresholds")
+    bar, task = _progress(len(frames), "evaluating frames")
+    started = time.perf_counter()
+    with bar:
+        rows = evaluate(plan, workers=workers, progress=lambda n: bar.update(task, advance=n))
+    summary = summarise_rows(rows)
+    comparison = cfar_comparison(summary)
+    print_table(summary, comparison, title=title)
+    report = {
+        "data": [str(p) for p in data],
+        "predictions": {name: str(p.root) for name, p in predictions.items()},
+        "frames": {"start": start, "every": every, "count": len(frames),
+                   "trajectories": sorted({t for t, _ in frames})},
+        "cfar_window": vars(plan.cfar_window) if thresholds else None,
+        "methods": summary,
+        "cfar_comparison": comparison,
+        "elapsed_s": time.perf_counter() - started,
+    }
+    if out_json:
+        write_json(report, out_json)
+        base = out_json.with_suffix("")
+        csv_path = csv_path or base.with_name(base.name + "_frames.csv")
+        plot = plot or base.with_name(base.name + "_cdf.png")
+    if csv_path:
+        write_rows_csv(rows, csv_path)
+    if plot:
+        plot_cdfs(rows, plot)
+    written = [str(p) for p in (out_json, csv_path, plot) if p]
+    if written:
+        typer.echo("wrote " + ", ".join(written))
+    return report
+
+
+DataOpt = Annotated[list[Path], typer.Option("--data", help="dataset root: folder (radar/, lidar/) or "
+                                                            "tar(s); repeat to combine", exists=True)]
+EveryOpt = Annotated[int, typer.Option(min=1, help="evaluate every n-th frame from --start", rich_help_panel=_EVAL)]
+StartOpt = Annotated[int, typer.Option(min=0, help="first frame index (the model needs 40 earlier frames)",
+                                       rich_help_panel=_EVAL)]
+TrajOpt = Annotated[str | None, typer.Option("--trajs", help="comma-separated trajectories (default: all)",
+                                             rich_help_panel=_EVAL)]
+WorkersOpt = Annotated[int, typer.Option(min=1, help="processes")]
+JsonOpt = Annotated[Path | None, typer.Option("--json", help="summary JSON; the per-frame CSV and CDF "
+                                                           "plot go beside it", rich_help_panel=_OUT)]
+
+
+@app.command("eval")
+def eval_command(
+    data: DataOpt,
+    pred: Annotated[list[str], typer.Option(help="[NAME=]folder or tar of <epoch>_<traj>_<frame>_pred.png; "
+                                                 "repeatable")] = [],  # noqa: B006
+    thresholds: Annotated[str, typer.Option(help="CFAR thresholds [dB] to add as baselines: 'LO..HI', list "
+                                                 "or 'none'", rich_help_panel=_CFAR)] = "none",
+    every: EveryOpt = 1,
+    start: StartOpt = 40,
+    trajs: TrajOpt = None,
+    out_json: JsonOpt = None,
+    workers: WorkersOpt = 2,
+) -> None:
+    """Score predictions (and optionally CFAR) with the published metric: polar → Cartesian,
+    threshold, Chamfer and modified Hausdorff distance [m]; medians over frames."""
+    run_evaluation(data, pred, _parse_thresholds(thresholds), every, start, out_json, workers,
+                   trajs=_parse_list(trajs))
+
+
+@app.command("cfar")
+def cfar_command(
+    data: DataOpt,
+    thresholds: Annotated[str, typer.Option(help="thresholds [dB] above the training-cell mean: "
+                                                 "'LO..HI' (step 1), list", rich_help_panel=_CFAR)] = "1..8",
+    guard_range: Annotated[int, typer.Option(min=0, help="guard cells each side in range",
+                                             rich_help_panel=_CFAR)] = 2,
+    guard_azimuth: Annotated[int, typer.Option(min=0, help="guard cells each side in azimuth",
+                                               rich_help_panel=_CFAR)] = 1,
+    train_range: Annotated[int, typer.Option(min=0, help="training cells beyond the guard, each side, "
+                                                         "in range", rich_help_panel=_CFAR)] = 4,
+    train_azimuth: Annotated[int, typer.Option(min=0, help="training cells beyond the guard, each side, "
+                                                           "in azimuth", rich_help_panel=_CFAR)] = 2,
+    every: EveryOpt = 10,
+    start: StartOpt = 40,
+    trajs: TrajOpt = None,
+    out_json: JsonOpt = None,
+    write_images: Annotated[Path | None, typer.Option(help="also write CFAR images (256 × 512, 0/255) "
+                                                           "here, named <threshold>_<traj>_<frame>_pred.png",
+                                                      rich_help_panel=_OUT)] = None,
+    workers: WorkersOpt = 2,
+) -> None:
+    """2-D cell-averaging CFAR on the radar images, evaluated with the same metric as a network."""
+    from radarhd.cfar import CfarWindow
+
+    try:
+        window = CfarWindow(guard_range, guard_azimuth, train_range, train_azimuth)
+    except ValueError as exc:
+        _fail(str(exc))
+    values = _parse_thresholds(thresholds)
+    if not values:
+        _fail("--thresholds: give at least one threshold")
+    run_evaluation(data, [], values, every, start, out_json, workers, window=window,
+                   trajs=_parse_list(trajs), title="CFAR (cell averaging)")
+    if write_images:
+        from radarhd.cfar import cfar_radar_image, detections_to_lidar_image
+        from radarhd.data import RadarHDDataset, prediction_filename, write_png
+        from radarhd.evaluate import select_frames
+
+        dataset = RadarHDDataset.open(data, trajectories=_parse_list(trajs))
+        frames = select_frames(dataset, start=start, every=every)
+        bar, task = _progress(len(frames), "writing CFAR images")
+        with bar:
+            for traj, frame in frames:
+                images = detections_to_lidar_image(cfar_radar_image(dataset.radar(traj, frame), values, window))
+                for threshold, image in zip(values, images, strict=True):
+                    write_png(write_images / f"{threshold:g}dB" / prediction_filename(int(threshold), traj, frame),
+                              image)
+                bar.update(task, advance=1)
+
+
+@app.command("train")
+def train_command(
+    data: DataOpt,
+    out: Annotated[Path, typer.Option(help="run folder: config.json, loss.csv, last.pt, best.pt")] = Path("runs/train"),
+    model: Annotated[str, typer.Option(help="preset: unet1 (published, 54.5 GFLOP/frame), half, cpu "
+                                            "(2.5 GFLOP), tiny", rich_help_panel="Model")] = "unet1",
+    width: Annotated[int | None, typer.Option(help="override: first-block channels", rich_help_panel="Model")] = None,
+    head_width: Annotated[int | None, typer.Option(help="override: width-upsampling channels",
+                                                   rich_help_panel="Model")] = None,
+    head_convs: Annotated[int | None, typer.Option(help="override: convs per width-upsampling block (1, 2)",
+                                                   rich_help_panel="Model")] = None,
+    history: Annotated[int | None, typer.Option(help="override: earlier radar frames per sample",
+                                                rich_help_panel="Model")] = None,
+    trajs: Annotated[str | None, typer.Option("--trajs", help="training trajectories (default: all)",
+                                              rich_help_panel="Data")] = None,
+    val_trajs: Annotated[str | None, typer.Option("--val-trajs", help="held-out validation trajectories",
+                                                  rich_help_panel="Data")] = None,
+    val_count: Annotated[int, typer.Option(min=0, help="hold out this many random trajectories when "
+                                                       "--val-trajs is unset", rich_help_panel="Data")] = 0,
+    every: Annotated[int, typer.Option(min=1, help="use every n-th frame as a sample", rich_help_panel="Data")] = 1,
+    epochs: Annotated[int, typer.Option(min=1, rich_help_panel="Budget")] = 120,
+    max_samples: Annotated[int | None, typer.Option(min=1, help="stop after this many samples",
+                                                    rich_help_panel="Budget")] = None,
+    max_minutes: Annotated[float | None, typer.Option(min=0.01, help="stop after this wall time [min]",
+                                                      rich_help_panel="Budget")] = None,
+    batch_size: Annotated[int, typer.Option(min=1, rich_help_panel="Optimiser")] = 6,
+    lr: Annotated[float, typer.Option(help="Adam learning rate", rich_help_panel="Optimiser")] = 1e-4,
+    weight_decay: Annotated[float, typer.Option(rich_help_panel="Optimiser")] = 5e-4,
+    seed: int = 0,
+    workers: Annotated[int, typer.Option(min=0, help="DataLoader worker processes")] = 0,
+    device: Annotated[str, typer.Option(help="auto, cpu, cuda, cuda:N")] = "auto",
+    amp: Annotated[bool, typer.Option(help="mixed precision on CUDA")] = True,
+    init: Annotated[Path | None, typer.Option(help="start from this checkpoint's weights (fine-tuning)",
+                                              exists=True, dir_okay=False)] = None,
+    resume: Annotated[bool, typer.Option(help="continue the run in --out from last.pt")] = False,
+) -> None:
+    """Train a RadarHD U-Net: 0.9·BCE + 0.1·Dice, Adam. Multi-GPU: ``torchrun --nproc_per_node N
+    -m radarhd.cli train ...``."""
+    from pydantic import ValidationError
+
+    from radarhd.data import DatasetError
+    from radarhd.train import TrainConfig, train
+
+    try:
+        config = TrainConfig(
+            data=[str(p) for p in data], trajectories=_parse_list(trajs), val_trajectories=_parse_list(val_trajs),
+            val_count=val_count, model=model, width=width, head_width=head_width, head_convs=head_convs,
+            history=history, epochs=epochs, max_samples=max_samples, max_minutes=max_minutes,
+            batch_size=batch_size, lr=lr, weight_decay=weight_decay, every=every, seed=seed,
+            workers=workers, device=device, amp=amp, init=str(init) if init else None, out=str(out))
+        config.unet()
+        summary = train(config, resume=resume)
+    except ValidationError as exc:
+        _fail(f"invalid training options: {exc}")
+    except (DatasetError, FileExistsError, FileNotFoundError, ValueError, RuntimeError) as exc:
+        _fail(str(exc))
+    except KeyboardInterrupt:
+        typer.secho(f"interrupted: progress saved in {out / 'last.pt'}; continue with --resume", err=True)
+        raise typer.Exit(130) from None
+    typer.echo(json.dumps(summary, indent=1))
+
+
+@app.command("predict")
+def predict_command(
+    ckpt: Annotated[Path, typer.Option(help="checkpoint (last.pt / best.pt)", exists=True, dir_okay=False)],
+    data: DataOpt,
+    out: Annotated[Path, typer.Option(help="folder for <epoch>_<traj>_<frame>_pred.png")],
+    every: Annotated[int, typer.Option(min=1, help="predict every n-th frame from frame 40")] = 1,
+    trajs: TrajOpt = None,
+    batch_size: Annotated[int, typer.Option(min=1)] = 8,
+    device: Annotated[str, typer.Option(help="cpu, cuda, auto")] = "auto",
+    overwrite: Annotated[bool, typer.Option(help="replace existing PNGs (default: skip them)")] = False,
+) -> None:
+    """Write predictions as PNG in the original naming (sigmoid × 255, 256 × 512)."""
+    import torch
+
+    from radarhd.data import DatasetError, RadarHDDataset, sample_frames
+    from radarhd.predict import predict_dataset
+    from radarhd.train import load_checkpoint, model_from_checkpoint
+
+    try:
+        checkpoint = load_checkpoint(ckpt)
+        model = model_from_checkpoint(checkpoint)
+        dataset = RadarHDDataset.open(data, trajectories=_parse_list(trajs))
+    except (DatasetError, ValueError, FileNotFoundError, KeyError) as exc:
+        _fail(str(exc))
+    if device == "auto":
+        device = "cuda" if torch.cuda.is_available() else "cpu"
+    total = len(sample_frames(dataset, _parse_list(trajs), model.config.history, every))
+    bar, task = _progress(total, "predicting")
+    with bar:
+        paths = predict_dataset(model, dataset, out, epoch=int(checkpoint["epoch"]), trajectories=_parse_list(trajs),
+                                every=every, batch_size=batch_size, device=device, overwrite=overwrite,
+                                progress=lambda n: bar.update(task, advance=n))
+    typer.echo(f"{len(paths)} predictions in {out}")
+
+
+@app.command("demo")
+def demo_command(
+    every: Annotated[int, typer.Option(min=1, help="every n-th frame for the CFAR sweep (10 = the 1,045 "
+                                                   "frames of the conventions doc)")] = 10,
+    out: Annotated[Path, typer.Option(help="output folder")] = Path("runs/demo"),
+    workers: WorkersOpt = 2,
+) -> None:
+    """The main job on the embedded default: the original RadarHD model's shipped predictions and
+    CFAR at 1…8 dB on the 12 real test trajectories, one metric, one table."""
+    from radarhd.paths import original_predictions, real_split
+
+    test, preds = real_split("test"), original_predictions()
+    if test is None or preds is None:
+        _fail("the real RadarHD data (shared/data/radarhd_dataset5) was not found; set RADARHD_SHARED "
+              "to the folder that holds data/")
+    typer.echo(f"real test set: {test}\noriginal predictions: {preds}")
+    run_evaluation([test], [f"original={preds}"], [], 1, 40, out / "original_all_frames.json", workers,
+                   title="Original RadarHD model, all frames >= 40")
+    run_evaluation([test], [f"original={preds}"], _parse_thresholds("1..8"), every, 40,
+                   out / f"original_vs_cfar_every{every}.json", workers,
+                   title=f"Original model vs CFAR, every {every}th frame >= 40")
+
+
+def main() -> None:
+    try:
+        app()
+    except BrokenPipeError:
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main()

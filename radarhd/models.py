@@ -1,0 +1,202 @@
+"""The RadarHD asymmetric U-Net (``UNet1``) and a family of cheaper variants from the same code.
+
+With the default ``UNetConfig`` the network is the published one exactly (41 × 256 × 64 →
+1 × 256 × 512, 17,511,617 parameters), with the original module names so that the published
+``state_dict`` loads. The variants change the width, the history length and the cost of the
+three width-upsampling blocks ("head") that dominate the FLOPs at 256 × 512.
+
+The network returns **logits**; apply ``torch.sigmoid`` for the original's output (the loss
+uses the numerically stable logits form of the same BCE).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from radarhd.data import DEFAULT_HISTORY
+from radarhd.geometry import LIDAR_AZIMUTH_BINS, RADAR_AZIMUTH_BINS, RANGE_BINS
+
+
+@dataclass(frozen=True)
+class UNetConfig:
+    """Architecture of a RadarHD U-Net. Defaults = the published UNet1."""
+
+    history: int = DEFAULT_HISTORY  #: earlier radar frames stacked with the current one
+    width: int = 64  #: channels of the first block; the encoder doubles them per level (max 8×)
+    head_width: int | None = None  #: channels of the width-upsampling blocks; None → width
+    head_convs: int = 2  #: 3×3 convs per width-upsampling block (2 in the original)
+    bilinear: bool = True
+
+    def __post_init__(self) -> None:
+        if self.history < 0:
+            raise ValueError(f"history must be >= 0, got {self.history}")
+        if self.width < 2 or self.width % 2:
+            raise ValueError(f"width must be an even number >= 2, got {self.width}")
+        if self.head_convs not in (1, 2):
+            raise ValueError(f"head_convs must be 1 or 2, got {self.head_convs}")
+        if self.head_width is not None and self.head_width < 1:
+            raise ValueError(f"head_width must be >= 1, got {self.head_width}")
+
+    @property
+    def in_channels(self) -> int:
+        return self.history + 1
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+#: Named variants. ``unet1`` is the published network; ``cpu`` is the recommended CPU variant.
+PRESETS: dict[str, UNetConfig] = {
+    "unet1": UNetConfig(),
+    "half": UNetConfig(width=32),
+    "cpu": UNetConfig(width=16, head_width=16, head_convs=1),
+    "tiny": UNetConfig(history=20, width=8, head_width=8, head_convs=1),
+}
+
+
+def model_config(preset: str = "unet1", **overrides) -> UNetConfig:
+    """A preset with optional field overrides (``None`` values are ignored)."""
+    if preset not in PRESETS:
+        raise ValueError(f"unknown model preset {preset!r}; choose one of {', '.join(PRESETS)}")
+    fields = PRESETS[preset].to_dict()
+    fields.update({k: v for k, v in overrides.items() if v is not None})
+    return UNetConfig(**fields)
+
+
+class DoubleConv(nn.Module):
+    """(3×3 conv → BatchNorm → ReLU) × ``convs``."""
+
+    def __init__(self, in_channels: int, out_channels: int, mid_channels: int | None = None,
+                 convs: int = 2):
+        super().__init__()
+        mid_channels = mid_channels or out_channels
+        layers: list[nn.Module] = []
+        channels = [in_channels] + ([mid_channels] if convs == 2 else []) + [out_channels]
+        for c_in, c_out in zip(channels[:-1], channels[1:], strict=True):
+            layers += [nn.Conv2d(c_in, c_out, kernel_size=3, padding=1), nn.BatchNorm2d(c_out),
+                       nn.ReLU(inplace=True)]
+        self.double_conv = nn.Sequential(*layers)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.double_conv(x)
+
+
+class Down(nn.Module):
+    """Max-pool ×2 then DoubleConv."""
+
+    def __init__(self, in_channels: int, out_channels: int):
+        super().__init__()
+        self.maxpool_conv = nn.Sequential(nn.MaxPool2d(2), DoubleConv(in_channels, out_channels))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.maxpool_conv(x)
+
+
+class Up(nn.Module):
+    """Upsample ×2, pad to the skip's size, concatenate (skip first), DoubleConv."""
+
+    def __init__(self, in_channels: int, out_channels: int, bilinear: bool = True):
+        super().__init__()
+        if bilinear:
+            self.up = nn.Upsample(scale_factor=2, mode="bilinear", align_corners=True)
+            self.conv = DoubleConv(in_channels, out_channels, in_channels // 2)
+        else:
+            self.up = nn.ConvTranspose2d(in_channels, in_channels // 2, kernel_size=2, stride=2)
+            self.conv = DoubleConv(in_channels, out_channels)
+
+    def forward(self, x1: torch.Tensor, x2: torch.Tensor) -> torch.Tensor:
+        x1 = self.up(x1)
+        diff_y = x2.size(2) - x1.size(2)
+        diff_x = x2.size(3) - x1.size(3)
+        x1 = F.pad(x1, [diff_x // 2, diff_x - diff_x // 2, diff_y // 2, diff_y - diff_y // 2])
+        return self.conv(torch.cat([x2, x1], dim=1))
+
+
+class UpNoCat(nn.Module):
+    """Bilinear ×2 in width only (range resolution is kept), then DoubleConv: the asymmetric head
+    that turns 64 azimuth columns into 512. (The original's ``Up_nocat``.)"""
+
+    def __init__(self, in_channels: int, out_channels: int, convs: int = 2):
+        super().__init__()
+        self.up = nn.Upsample(scale_factor=(1, 2), mode="bilinear", align_corners=True)
+        self.conv = DoubleConv(in_channels, out_channels, in_channels, convs=convs)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.conv(self.up(x))
+
+
+class RadarHDUNet(nn.Module):
+    """Radar history ``[B, history+1, 256, 64]`` in [0, 1] → logits ``[B, 1, 256, 512]``."""
+
+    def __init__(self, config: UNetConfig = UNetConfig()):
+        super().__init__()
+        self.config = config
+        w = config.width
+        factor = 2 if config.bilinear else 1
+        head = config.head_width or w
+        self.inc = DoubleConv(config.in_channels, w)
+        self.down1 = Down(w, 2 * w)
+        self.down2 = Down(2 * w, 4 * w)
+        self.down3 = Down(4 * w, 8 * w)
+        self.down4 = Down(8 * w, 16 * w // factor)
+        self.up1 = Up(16 * w, 8 * w // factor, config.bilinear)
+        self.up2 = Up(8 * w, 4 * w // factor, config.bilinear)
+        self.up3 = Up(4 * w, 2 * w // factor, config.bilinear)
+        self.up4 = Up(2 * w, w, config.bilinear)
+        self.up5 = UpNoCat(w, head, config.head_convs)
+        self.up6 = UpNoCat(head, head, config.head_convs)
+        self.up7 = UpNoCat(head, head, config.head_convs)
+        self.outc = nn.Conv2d(head, 1, kernel_size=1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if x.dim() != 4 or x.shape[1:] != (self.config.in_channels, RANGE_BINS, RADAR_AZIMUTH_BINS):
+            raise ValueError(f"expected input [B, {self.config.in_channels}, {RANGE_BINS}, "
+                             f"{RADAR_AZIMUTH_BINS}], got {list(x.shape)}")
+        x1 = self.inc(x)
+        x2 = self.down1(x1)
+        x3 = self.down2(x2)
+        x4 = self.down3(x3)
+        x5 = self.down4(x4)
+        x = self.up1(x5, x4)
+        x = self.up2(x, x3)
+        x = self.up3(x, x2)
+        x = self.up4(x, x1)
+        x = self.up7(self.up6(self.up5(x)))
+        return self.outc(x)  # (B, 1, 256, 512) logits
+
+
+def build_model(config: UNetConfig) -> RadarHDUNet:
+    return RadarHDUNet(config)
+
+
+def count_parameters(model: nn.Module) -> int:
+    return sum(p.numel() for p in model.parameters())
+
+
+def conv_macs_per_frame(model: RadarHDUNet) -> int:
+    """Multiply–accumulates of the convolutions for one input frame (the cost that matters)."""
+    macs = 0
+
+    def hook(module: nn.Conv2d, _inputs, output: torch.Tensor) -> None:
+        nonlocal macs
+        kh, kw = module.kernel_size
+        macs += output[0].numel() * (module.in_channels // module.groups) * kh * kw
+
+    handles = [m.register_forward_hook(hook) for m in model.modules() if isinstance(m, nn.Conv2d)]
+    try:
+        was_training = model.training
+        model.eval()
+        with torch.no_grad():
+            model(torch.zeros(1, model.config.in_channels, RANGE_BINS, RADAR_AZIMUTH_BINS))
+        model.train(was_training)
+    finally:
+        for h in handles:
+            h.remove()
+    return macs
+
+
+OUTPUT_SHAPE = (1, RANGE_BINS, LIDAR_AZIMUTH_BINS)

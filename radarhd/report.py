@@ -1,0 +1,110 @@
+"""Evaluation reports: per-frame CSV, summary JSON, CDF plot (like the paper's Fig. 6) and a
+terminal table, from the rows of ``radarhd.evaluate.evaluate``."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+from radarhd.metrics import summarise
+
+ROW_FIELDS = ("traj", "frame", "method", "chamfer_m", "mhd_m", "label_points", "pred_points")
+
+
+def summarise_rows(rows: list[tuple]) -> dict[str, dict]:
+    """Method → summary statistics (``radarhd.metrics.summarise``), methods in first-seen order."""
+    columns: dict[str, list[tuple]] = {}
+    for row in rows:
+        columns.setdefault(row[2], []).append(row)
+    out = {}
+    for method, method_rows in columns.items():
+        values = np.array([r[3:] for r in method_rows], dtype=float)
+        out[method] = summarise(values[:, 0], values[:, 1], values[:, 2], values[:, 3])
+    return out
+
+
+def cfar_comparison(summary: dict[str, dict]) -> dict:
+    """Best CFAR threshold per metric and its ratio to every non-CFAR method."""
+    cfar = {m: s for m, s in summary.items() if m.startswith("cfar_")}
+    if not cfar:
+        return {}
+    best_chamfer = min(cfar, key=lambda m: cfar[m]["chamfer_median_m"])
+    best_mhd = min(cfar, key=lambda m: cfar[m]["mhd_median_m"])
+    out = {"best_cfar_chamfer": best_chamfer, "best_cfar_mhd": best_mhd, "ratios": {}}
+    for method, stats in summary.items():
+        if method in cfar:
+            continue
+        out["ratios"][method] = {
+            "chamfer_best_cfar_over_method": cfar[best_chamfer]["chamfer_median_m"] / stats["chamfer_median_m"],
+            "mhd_best_cfar_over_method": cfar[best_mhd]["mhd_median_m"] / stats["mhd_median_m"],
+        }
+    return out
+
+
+def write_rows_csv(rows: list[tuple], path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(ROW_FIELDS)
+        for row in rows:
+            writer.writerow([row[0], row[1], row[2], f"{row[3]:.6f}", f"{row[4]:.6f}", row[5], row[6]])
+
+
+def write_json(report: dict, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".part")
+    tmp.write_text(json.dumps(report, indent=1) + "\n")
+    tmp.replace(path)
+
+
+def plot_cdfs(rows: list[tuple], path: Path, methods: list[str] | None = None) -> None:
+    """CDFs of per-frame Chamfer and modified Hausdorff distance per method (paper Fig. 6)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    columns: dict[str, list[tuple]] = {}
+    for row in rows:
+        columns.setdefault(row[2], []).append(row)
+    methods = methods or list(columns)
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6), dpi=90)
+    for ax, col, title in ((axes[0], 3, "Chamfer distance"), (axes[1], 4, "Modified Hausdorff distance")):
+        for method in methods:
+            values = np.sort([r[col] for r in columns[method]])
+            cdf = np.arange(1, len(values) + 1) / len(values)
+            style = "--" if method.startswith("cfar_") else "-"
+            ax.plot(values, cdf, style, label=method, linewidth=1.4)
+        ax.set_xlabel(f"{title} [m]")
+        ax.set_ylabel("CDF over frames")
+        ax.set_xlim(0, 2.0)
+        ax.set_ylim(0, 1)
+        ax.grid(alpha=0.3)
+    axes[1].legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def print_table(summary: dict[str, dict], comparison: dict, title: str = "RadarHD metric") -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=title + " (distances in m; MHD = modified Hausdorff)")
+    for column in ("method", "frames", "Chamfer median", "Chamfer mean", "Chamfer p90",
+                   "MHD median", "MHD mean", "MHD p90", "pts / lidar pt"):
+        table.add_column(column, justify="right" if column != "method" else "left")
+    for method, s in summary.items():
+        table.add_row(method, str(s["frames"]), f"{s['chamfer_median_m']:.3f}", f"{s['chamfer_mean_m']:.3f}",
+                      f"{s['chamfer_p90_m']:.3f}", f"{s['mhd_median_m']:.3f}", f"{s['mhd_mean_m']:.3f}",
+                      f"{s['mhd_p90_m']:.3f}", f"{s['pred_points_per_label_point']:.2f}")
+    console = Console(width=max(Console().width, 132))
+    console.print(table)
+    for method, ratio in comparison.get("ratios", {}).items():
+        console.print(f"best CFAR / {method}: Chamfer {ratio['chamfer_best_cfar_over_method']:.2f}× "
+                      f"({comparison['best_cfar_chamfer']}), modified Hausdorff "
+                      f"{ratio['mhd_best_cfar_over_method']:.2f}× ({comparison['best_cfar_mhd']})")

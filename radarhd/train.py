@@ -1,0 +1,338 @@
+"""Training of RadarHD U-Nets: from scratch, from another run (``init``, the fine-tuning entry
+point), or resumed; CPU, one CUDA GPU with mixed precision, or several through ``torchrun``.
+
+Output folder: ``config.json`` (the resolved config and seed), ``loss.csv``, ``last.pt``
+(every epoch, on budget exhaustion and on Ctrl-C), ``best.pt`` (lowest validation loss) and
+``summary.json``. Checkpoints hold only tensors and plain Python values, so
+``torch.load(path, weights_only=True)`` reads them.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from radarhd.data import DatasetError, HistorySamples, RadarHDDataset, split_trajectories
+from radarhd.losses import BCE_WEIGHT, DICE_WEIGHT, radarhd_loss
+from radarhd.models import RadarHDUNet, UNetConfig, build_model, model_config
+
+
+class TrainConfig(BaseModel):
+    """Everything that decides a training run; written to ``config.json`` beside the results."""
+
+    model_config = ConfigDict(extra="forbid", protected_namespaces=())
+
+    data: list[str] = Field(min_length=1, description="dataset roots (folders or tars)")
+    trajectories: list[str] | None = Field(None, description="training trajectories (None: all but validation)")
+    val_trajectories: list[str] | None = None
+    val_count: int = Field(0, ge=0, description="trajectories held out for validation when val_trajectories is unset")
+    val_every: int = Field(5, ge=1, description="validate on every n-th validation frame")
+    model: str = "unet1"
+    width: int | None = None
+    head_width: int | None = None
+    head_convs: int | None = None
+    history: int | None = None
+    epochs: int = Field(120, ge=1)
+    max_samples: int | None = Field(None, ge=1, description="stop after this many training samples")
+    max_minutes: float | None = Field(None, gt=0, description="stop after this much wall time [min]")
+    batch_size: int = Field(6, ge=1)
+    lr: float = Field(1e-4, gt=0)
+    weight_decay: float = Field(5e-4, ge=0)
+    bce_weight: float = BCE_WEIGHT
+    dice_weight: float = DICE_WEIGHT
+    every: int = Field(1, ge=1, description="use every n-th frame of each trajectory as a sample")
+    seed: int = 0
+    workers: int = Field(0, ge=0)
+    device: str = "auto"
+    amp: bool = True
+    init: str | None = Field(None, description="checkpoint to start from (weights only)")
+    out: str = "runs/train"
+
+    @field_validator("device")
+    @classmethod
+    def _device(cls, v: str) -> str:
+        if v not in ("auto", "cpu", "cuda") and not v.startswith("cuda:"):
+            raise ValueError("device must be auto, cpu, cuda or cuda:N")
+        return v
+
+    def unet(self) -> UNetConfig:
+        return model_config(self.model, width=self.width, head_width=self.head_width,
+                            head_convs=self.head_convs, history=self.history)
+
+
+@dataclass
+class Distributed:
+    rank: int = 0
+    world: int = 1
+    local_rank: int = 0
+
+    @property
+    def main(self) -> bool:
+        return self.rank == 0
+
+
+def _setup_distributed() -> Distributed:
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world <= 1:
+        return Distributed()
+    import torch.distributed as dist
+
+    backend = "nccl" if torch.cuda.is_available() else "gloo"
+    dist.init_process_group(backend)
+    local = int(os.environ.get("LOCAL_RANK", "0"))
+    if torch.cuda.is_available():
+        torch.cuda.set_device(local)
+    return Distributed(rank=dist.get_rank(), world=dist.get_world_size(), local_rank=local)
+
+
+def _device(config: TrainConfig, dist: Distributed) -> torch.device:
+    if config.device == "auto":
+        return torch.device(f"cuda:{dist.local_rank}" if torch.cuda.is_available() else "cpu")
+    if config.device.startswith("cuda") and not torch.cuda.is_available():
+        raise RuntimeError("--device cuda asked for, but PyTorch sees no CUDA GPU")
+    return torch.device(config.device)
+
+
+def save_checkpoint(path: Path, model: RadarHDUNet, optimizer: torch.optim.Optimizer,
+                    config: TrainConfig, state: dict) -> None:
+    """Atomic save: model, optimiser, resolved configs and progress counters."""
+    payload = {
+        "model": {k: v.detach().cpu() for k, v in model.state_dict().items()},
+        "optimizer": optimizer.state_dict(),
+        "model_config": model.config.to_dict(),
+        "train_config": config.model_dump(),
+        **state,
+    }
+    tmp = path.with_name(path.name + ".part")
+    torch.save(payload, tmp)
+    tmp.replace(path)
+
+
+def load_checkpoint(path: str | Path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: checkpoint not found")
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - any unpickling failure means a bad file
+        raise ValueError(f"{path}: not a readable radarhd checkpoint ({exc})") from exc
+
+
+def model_from_checkpoint(checkpoint: dict) -> RadarHDUNet:
+    model = build_model(UNetConfig(**checkpoint["model_config"]))
+    model.load_state_dict(checkpoint["model"])
+    return model
+
+
+def _epoch_batches(n: int, batch_size: int, seed: int, epoch: int, dist: Distributed) -> list[np.ndarray]:
+    """Shuffled batches of epoch ``epoch`` for this rank: deterministic, so a resumed run picks up
+    exactly where it stopped."""
+    order = np.random.default_rng([seed, epoch]).permutation(n)
+    order = order[dist.rank::dist.world]
+    return [order[i:i + batch_size] for i in range(0, len(order), batch_size)]
+
+
+def choose_trajectories(dataset: RadarHDDataset, config: TrainConfig) -> tuple[list[str], list[str]]:
+    """(train, validation) trajectories: the requested pool, less the held-out validation ones."""
+    known = set(dataset.trajectories)
+    for option, trajs in (("--trajs", config.trajectories), ("--val-trajs", config.val_trajectories)):
+        unknown = sorted(set(trajs or ()) - known)
+        if unknown:
+            raise DatasetError(f"{option}: trajectories not in {', '.join(config.data)}: {', '.join(unknown)}")
+    pool = config.trajectories or dataset.trajectories
+    if config.val_trajectories:
+        held = set(config.val_trajectories)
+        return [t for t in pool if t not in held], [t for t in dataset.trajectories if t in held]
+    return split_trajectories(pool, None, config.val_count, config.seed)
+
+
+def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> dict:
+    """Run (or resume) a training run; returns the summary written to ``summary.json``."""
+    dist = _setup_distributed()
+    device = _device(config, dist)
+    out = Path(config.out)
+    last = out / "last.pt"
+    if not resume and last.exists():
+        raise FileExistsError(f"{out} already holds a run (last.pt); pass --resume to continue it "
+                              "or choose another --out")
+    if resume and not last.exists():
+        raise FileNotFoundError(f"--resume: no {last} to resume from")
+    torch.manual_seed(config.seed)
+    np.random.seed(config.seed)
+
+    unet_config = config.unet()
+    dataset = RadarHDDataset.open(config.data)
+    train_trajs, val_trajs = choose_trajectories(dataset, config)
+    train_samples = HistorySamples(dataset, train_trajs, unet_config.history, config.every)
+    val_samples = HistorySamples(dataset, val_trajs, unet_config.history, config.val_every) if val_trajs else None
+    if len(train_samples) == 0:
+        raise ValueError(f"no training samples: trajectories {train_trajs} have no frame >= {unet_config.history}")
+    for traj in train_trajs + val_trajs:  # decode before workers fork, so they share it
+        dataset.radar_stack(traj)
+
+    model = build_model(unet_config).to(device)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    state = {"epoch": 0, "batch_in_epoch": 0, "samples_seen": 0, "step": 0, "elapsed_s": 0.0,
+             "best_val_loss": math.inf}
+    if resume:
+        checkpoint = load_checkpoint(last)
+        model.load_state_dict(checkpoint["model"])
+        optimizer.load_state_dict(checkpoint["optimizer"])
+        state.update({k: checkpoint[k] for k in state})
+    elif config.init:
+        checkpoint = load_checkpoint(config.init)
+        if UNetConfig(**checkpoint["model_config"]) != unet_config:
+            raise ValueError(f"--init {config.init}: its model {checkpoint['model_config']} differs "
+                             f"from this run's {unet_config.to_dict()}")
+        model.load_state_dict(checkpoint["model"])
+    net: torch.nn.Module = model
+    if dist.world > 1:
+        net = torch.nn.parallel.DistributedDataParallel(
+            model, device_ids=[dist.local_rank] if device.type == "cuda" else None)
+
+    use_amp = config.amp and device.type == "cuda"
+    amp_dtype = torch.bfloat16 if use_amp and torch.cuda.is_bf16_supported() else torch.float16
+    scaler = torch.amp.GradScaler("cuda", enabled=use_amp and amp_dtype == torch.float16)
+
+    if dist.main:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "config.json").write_text(json.dumps(
+            {"train": config.model_dump(), "model": unet_config.to_dict(), "train_trajectories": train_trajs,
+             "val_trajectories": val_trajs, "train_samples": len(train_samples),
+             "world_size": dist.world, "device": str(device)}, indent=1) + "\n")
+    log_path = out / "loss.csv"
+    new_log = not log_path.exists() or not resume
+    log_file = open(log_path, "w" if new_log else "a", newline="") if dist.main else None  # noqa: SIM115
+    log = csv.writer(log_file) if log_file else None
+    if log and new_log:
+        log.writerow(["step", "epoch", "samples_seen", "train_loss", "val_loss", "elapsed_s"])
+
+    budget_samples = config.max_samples or math.inf
+    budget_s = config.max_minutes * 60 if config.max_minutes else math.inf
+    total = min(budget_samples, config.epochs * len(train_samples))
+    started = time.perf_counter() - state["elapsed_s"]
+    run_started_samples = state["samples_seen"]
+    run_started_time = time.perf_counter()
+    stop_reason = "epochs"
+
+    def elapsed() -> float:
+        return time.perf_counter() - started
+
+    def checkpoint_now(path: Path) -> None:
+        if dist.main:
+            state["elapsed_s"] = elapsed()
+            save_checkpoint(path, model, optimizer, config, state)
+
+    bar = _progress_bar(progress and dist.main)
+    task = bar.add_task("training", total=total, completed=min(state["samples_seen"], total)) if bar else None
+    try:
+        if bar:
+            bar.start()
+        while state["epoch"] < config.epochs and stop_reason == "epochs":
+            batches = _epoch_batches(len(train_samples), config.batch_size, config.seed, state["epoch"], dist)
+            loader = torch.utils.data.DataLoader(
+                train_samples, batch_sampler=batches[state["batch_in_epoch"]:], num_workers=config.workers,
+                multiprocessing_context="fork" if config.workers else None)
+            net.train()
+            running, running_n = 0.0, 0
+            for x, y in loader:
+                x, y = x.to(device, non_blocking=True), y.to(device, non_blocking=True)
+                with torch.autocast(device.type, dtype=amp_dtype, enabled=use_amp):
+                    logits = net(x)
+                loss = radarhd_loss(logits, y, config.bce_weight, config.dice_weight)
+                optimizer.zero_grad(set_to_none=True)
+                scaler.scale(loss).backward()
+                scaler.step(optimizer)
+                scaler.update()
+                batch = len(x) * dist.world
+                state["samples_seen"] += batch
+                state["step"] += 1
+                state["batch_in_epoch"] += 1
+                running += float(loss) * len(x)
+                running_n += len(x)
+                if bar:
+                    bar.update(task, advance=batch, description=f"epoch {state['epoch'] + 1} loss {float(loss):.4f}")
+                if log and state["step"] % 10 == 0:
+                    log.writerow([state["step"], state["epoch"], state["samples_seen"],
+                                  f"{running / running_n:.6f}", "", f"{elapsed():.1f}"])
+                    log_file.flush()
+                if state["samples_seen"] >= budget_samples:
+                    stop_reason = "max_samples"
+                    break
+                if elapsed() >= budget_s:
+                    stop_reason = "max_minutes"
+                    break
+            if stop_reason == "epochs":
+                state["epoch"] += 1
+                state["batch_in_epoch"] = 0
+            val_loss = evaluate_loss(model, val_samples, device, config, use_amp, amp_dtype) if val_samples else None
+            if log:
+                log.writerow([state["step"], state["epoch"], state["samples_seen"],
+                              f"{running / max(running_n, 1):.6f}",
+                              "" if val_loss is None else f"{val_loss:.6f}", f"{elapsed():.1f}"])
+                log_file.flush()
+            checkpoint_now(last)
+            if val_loss is not None and val_loss < state["best_val_loss"]:
+                state["best_val_loss"] = val_loss
+                checkpoint_now(out / "best.pt")
+    except KeyboardInterrupt:
+        checkpoint_now(last)
+        stop_reason = "interrupted"
+        raise
+    finally:
+        if bar:
+            bar.stop()
+        if log_file:
+            log_file.close()
+    run_time = time.perf_counter() - run_started_time
+    summary = {
+        "stop_reason": stop_reason,
+        "epochs_completed": state["epoch"],
+        "samples_seen": state["samples_seen"],
+        "steps": state["step"],
+        "elapsed_min": elapsed() / 60,
+        "samples_per_s": (state["samples_seen"] - run_started_samples) / max(run_time, 1e-9),
+        "best_val_loss": None if math.isinf(state["best_val_loss"]) else state["best_val_loss"],
+        "device": str(device),
+        "world_size": dist.world,
+        "checkpoint": str(last),
+    }
+    if dist.main:
+        (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    return summary
+
+
+@torch.no_grad()
+def evaluate_loss(model: RadarHDUNet, samples: HistorySamples, device: torch.device, config: TrainConfig,
+                  use_amp: bool, amp_dtype: torch.dtype) -> float:
+    """Mean loss over ``samples`` (validation), model in eval mode."""
+    model.eval()
+    total, n = 0.0, 0
+    loader = torch.utils.data.DataLoader(samples, batch_size=config.batch_size, shuffle=False)
+    for x, y in loader:
+        x, y = x.to(device), y.to(device)
+        with torch.autocast(device.type, dtype=amp_dtype, enabled=use_amp):
+            logits = model(x)
+        total += float(radarhd_loss(logits, y, config.bce_weight, config.dice_weight)) * len(x)
+        n += len(x)
+    model.train()
+    return total / max(n, 1)
+
+
+def _progress_bar(enabled: bool):
+    if not enabled:
+        return None
+    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
+                               TimeRemainingColumn)
+
+    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                    TextColumn("samples"), TimeElapsedColumn(), TimeRemainingColumn())
