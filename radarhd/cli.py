@@ -62,8 +62,7 @@ def run_evaluation(data: list[Path], preds: list[str], thresholds: list[float], 
     from radarhd.cfar import CfarWindow
     from radarhd.data import DatasetError, Predictions, RadarHDDataset
     from radarhd.evaluate import EvalPlan, evaluate, select_frames
-    from radarhd.report import (cfar_comparison, plot_cdfs, print_table, summarise_rows, write_json,
-                                write_rows_csv)
+    from radarhd.report import cfar_comparison, plot_cdfs, print_table, summarise_rows, write_json, write_rows_csv
 
     try:
         dataset = RadarHDDataset.open(data, trajectories=trajs)
@@ -215,6 +214,8 @@ def train_command(
     val_count: Annotated[int, typer.Option(min=0, help="hold out this many random trajectories when "
                                                        "--val-trajs is unset", rich_help_panel="Data")] = 0,
     every: Annotated[int, typer.Option(min=1, help="use every n-th frame as a sample", rich_help_panel="Data")] = 1,
+    val_every: Annotated[int, typer.Option(min=1, help="validate on every n-th validation frame",
+                                           rich_help_panel="Data")] = 5,
     epochs: Annotated[int, typer.Option(min=1, rich_help_panel="Budget")] = 120,
     max_samples: Annotated[int | None, typer.Option(min=1, help="stop after this many samples",
                                                     rich_help_panel="Budget")] = None,
@@ -241,7 +242,8 @@ def train_command(
     try:
         config = TrainConfig(
             data=[str(p) for p in data], trajectories=_parse_list(trajs), val_trajectories=_parse_list(val_trajs),
-            val_count=val_count, model=model, width=width, head_width=head_width, head_convs=head_convs,
+            val_count=val_count, val_every=val_every, model=model, width=width, head_width=head_width,
+            head_convs=head_convs,
             history=history, epochs=epochs, max_samples=max_samples, max_minutes=max_minutes,
             batch_size=batch_size, lr=lr, weight_decay=weight_decay, every=every, seed=seed,
             workers=workers, device=device, amp=amp, init=str(init) if init else None, out=str(out))

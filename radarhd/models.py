@@ -11,6 +11,7 @@ uses the numerically stable logits form of the same BCE).
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import torch
@@ -30,6 +31,10 @@ class UNetConfig:
     head_width: int | None = None  #: channels of the width-upsampling blocks; None → width
     head_convs: int = 2  #: 3×3 convs per width-upsampling block (2 in the original)
     bilinear: bool = True
+    #: initialise the output bias to logit(prior), the label occupancy (≈ 0.009 in dataset_5);
+    #: None keeps PyTorch's default init, as the original. Short CPU budgets need it: Adam moves a
+    #: bias by about lr per step, so from logit 0 the output takes ~10⁵ steps to reach 1 %.
+    output_prior: float | None = None
 
     def __post_init__(self) -> None:
         if self.history < 0:
@@ -40,6 +45,8 @@ class UNetConfig:
             raise ValueError(f"head_convs must be 1 or 2, got {self.head_convs}")
         if self.head_width is not None and self.head_width < 1:
             raise ValueError(f"head_width must be >= 1, got {self.head_width}")
+        if self.output_prior is not None and not 0 < self.output_prior < 1:
+            raise ValueError(f"output_prior must be in (0, 1), got {self.output_prior}")
 
     @property
     def in_channels(self) -> int:
@@ -53,8 +60,8 @@ class UNetConfig:
 PRESETS: dict[str, UNetConfig] = {
     "unet1": UNetConfig(),
     "half": UNetConfig(width=32),
-    "cpu": UNetConfig(width=16, head_width=16, head_convs=1),
-    "tiny": UNetConfig(history=20, width=8, head_width=8, head_convs=1),
+    "cpu": UNetConfig(width=16, head_width=16, head_convs=1, output_prior=0.01),
+    "tiny": UNetConfig(history=20, width=8, head_width=8, head_convs=1, output_prior=0.01),
 }
 
 
@@ -151,6 +158,8 @@ class RadarHDUNet(nn.Module):
         self.up6 = UpNoCat(head, head, config.head_convs)
         self.up7 = UpNoCat(head, head, config.head_convs)
         self.outc = nn.Conv2d(head, 1, kernel_size=1)
+        if config.output_prior is not None:
+            nn.init.constant_(self.outc.bias, math.log(config.output_prior / (1 - config.output_prior)))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if x.dim() != 4 or x.shape[1:] != (self.config.in_channels, RANGE_BINS, RADAR_AZIMUTH_BINS):

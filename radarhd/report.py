@@ -38,10 +38,15 @@ def cfar_comparison(summary: dict[str, dict]) -> dict:
         if method in cfar:
             continue
         out["ratios"][method] = {
-            "chamfer_best_cfar_over_method": cfar[best_chamfer]["chamfer_median_m"] / stats["chamfer_median_m"],
-            "mhd_best_cfar_over_method": cfar[best_mhd]["mhd_median_m"] / stats["mhd_median_m"],
+            "chamfer_best_cfar_over_method": _ratio(cfar[best_chamfer]["chamfer_median_m"], stats["chamfer_median_m"]),
+            "mhd_best_cfar_over_method": _ratio(cfar[best_mhd]["mhd_median_m"], stats["mhd_median_m"]),
         }
     return out
+
+
+def _ratio(numerator: float, denominator: float) -> float | None:
+    """numerator / denominator; None (JSON null) when the method is perfect (denominator 0)."""
+    return numerator / denominator if denominator > 0 else None
 
 
 def write_rows_csv(rows: list[tuple], path: Path) -> None:
@@ -105,6 +110,8 @@ def print_table(summary: dict[str, dict], comparison: dict, title: str = "RadarH
     console = Console(width=max(Console().width, 132))
     console.print(table)
     for method, ratio in comparison.get("ratios", {}).items():
+        if None in ratio.values():
+            continue
         console.print(f"best CFAR / {method}: Chamfer {ratio['chamfer_best_cfar_over_method']:.2f}× "
                       f"({comparison['best_cfar_chamfer']}), modified Hausdorff "
                       f"{ratio['mhd_best_cfar_over_method']:.2f}× ({comparison['best_cfar_mhd']})")

@@ -167,7 +167,6 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     if resume and not last.exists():
         raise FileNotFoundError(f"--resume: no {last} to resume from")
     torch.manual_seed(config.seed)
-    np.random.seed(config.seed)
 
     unet_config = config.unet()
     dataset = RadarHDDataset.open(config.data)
@@ -257,10 +256,11 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
                 state["samples_seen"] += batch
                 state["step"] += 1
                 state["batch_in_epoch"] += 1
-                running += float(loss) * len(x)
+                running += float(loss.detach()) * len(x)
                 running_n += len(x)
                 if bar:
-                    bar.update(task, advance=batch, description=f"epoch {state['epoch'] + 1} loss {float(loss):.4f}")
+                    bar.update(task, advance=batch,
+                               description=f"epoch {state['epoch'] + 1} loss {float(loss.detach()):.4f}")
                 if log and state["step"] % 10 == 0:
                     log.writerow([state["step"], state["epoch"], state["samples_seen"],
                                   f"{running / running_n:.6f}", "", f"{elapsed():.1f}"])
@@ -331,8 +331,14 @@ def evaluate_loss(model: RadarHDUNet, samples: HistorySamples, device: torch.dev
 def _progress_bar(enabled: bool):
     if not enabled:
         return None
-    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
-                               TimeRemainingColumn)
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                     TextColumn("samples"), TimeElapsedColumn(), TimeRemainingColumn())

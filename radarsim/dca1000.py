@@ -1,0 +1,63 @@
+"""TI DCA1000EVM raw ``.bin`` captures for xWR16xx/18xx (complex, 2 LVDS lanes).
+
+Layout: little-endian int16 words in groups of four, ``I0 I1 Q0 Q1`` → samples ``I0+jQ0``,
+``I1+jQ1``; within a chirp, RX0's samples, then RX1's…; chirps in transmission order; frames one
+after another.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def cube_to_words(cube: np.ndarray) -> np.ndarray:
+    """``[frame, chirp, rx, sample]`` integer-valued complex → int16 words in DCA1000 order."""
+    if cube.ndim != 4:
+        raise ValueError(f"ADC cube must be [frame, chirp, rx, sample], got shape {cube.shape}")
+    flat = np.asarray(cube).reshape(-1)
+    if len(flat) % 2:
+        raise ValueError("the DCA1000 interleaving needs an even number of samples")
+    re, im = np.round(flat.real), np.round(flat.imag)
+    if re.min(initial=0) < -32768 or re.max(initial=0) > 32767 or im.min(initial=0) < -32768 or im.max(initial=0) > 32767:
+        raise ValueError("ADC codes exceed int16; quantise the cube first")
+    words = np.empty((len(flat) // 2, 4), dtype="<i2")
+    words[:, 0], words[:, 1] = re[0::2], re[1::2]
+    words[:, 2], words[:, 3] = im[0::2], im[1::2]
+    return words.reshape(-1)
+
+
+def words_to_cube(words: np.ndarray, chirps_per_frame: int, rx: int, samples: int) -> np.ndarray:
+    """int16 words → ``[frame, chirp, rx, sample]`` complex64."""
+    words = np.asarray(words, dtype="<i2")
+    per_frame = chirps_per_frame * rx * samples * 2
+    if len(words) % 4 or len(words) % per_frame:
+        raise ValueError(f"{len(words)} int16 words are not whole frames of {chirps_per_frame} chirps × {rx} RX × "
+                         f"{samples} samples")
+    groups = words.reshape(-1, 4).astype(np.float32)
+    flat = np.empty(groups.shape[0] * 2, dtype=np.complex64)
+    flat[0::2] = groups[:, 0] + 1j * groups[:, 2]
+    flat[1::2] = groups[:, 1] + 1j * groups[:, 3]
+    return flat.reshape(-1, chirps_per_frame, rx, samples)
+
+
+def write_bin(path: str | Path, cube: np.ndarray, append: bool = False) -> None:
+    """Write (or append) frames ``[frame, chirp, rx, sample]`` as a DCA1000 ``.bin``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("ab" if append else "wb") as f:
+        f.write(cube_to_words(cube).tobytes())
+
+
+def read_bin(path: str | Path, chirps_per_frame: int, rx: int = 4, samples: int = 512) -> np.ndarray:
+    """Read a DCA1000 ``.bin`` → ``[frame, chirp, rx, sample]`` complex64 ADC codes."""
+    path = Path(path)
+    try:
+        words = np.fromfile(path, dtype="<i2")
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read ({exc})") from exc
+    try:
+        return words_to_cube(words, chirps_per_frame, rx, samples)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}; check the chirps per frame, RX and samples of the capture") from exc

@@ -1,0 +1,138 @@
+"""Radar signal processing as pure, vectorised NumPy functions (no torch): range, Doppler and
+azimuth FFTs, heatmaps, the RadarHD radar image (conventions doc §7, steps 1–9) and CFAR point
+clouds through ``radarhd.cfar`` (the project's one CFAR).
+
+Axis names: ``chirp`` (transmission order in a frame), ``loop`` (TDM repetitions), ``tx``,
+``rx``, ``virtual`` (azimuth virtual channels), ``sample`` (fast time), ``range``, ``doppler``,
+``azimuth``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from radarhd.cfar import CfarWindow, ca_cfar
+from radarhd.geometry import MAX_RANGE_M, RADAR_AZIMUTH_BINS, points_to_polar_image
+
+#: range axis of the 512-point range FFT in RadarHD's DSP (the code's ``MAX_RANGE``) [m]
+RADARHD_FFT_MAX_RANGE_M = 21.59
+RADARHD_AZIMUTH_FFT = 64  #: zero-padded azimuth FFT length
+RADARHD_MIN_RANGE_BIN = 6  #: bins below this (TX leakage, DC) are dropped
+RADARHD_MAGNITUDE_FRACTION = 0.05  #: keep bins >= 5 % of the frame's peak magnitude
+RADARHD_MAX_AZIMUTH_DEG = 70.0
+
+
+def split_tdm(frame_cube: np.ndarray, tx_order: tuple[int, ...]) -> np.ndarray:
+    """``[chirp, rx, sample]`` → ``[loop, tx, rx, sample]`` with tx in index order (0, 1, 2…)."""
+    n_tx = len(tx_order)
+    if frame_cube.shape[0] % n_tx:
+        raise ValueError(f"{frame_cube.shape[0]} chirps are not whole loops of {n_tx} TX")
+    loops = frame_cube.reshape(frame_cube.shape[0] // n_tx, n_tx, *frame_cube.shape[1:])
+    return loops[:, np.argsort(tx_order)]
+
+
+def azimuth_virtual_channels(loop_cube: np.ndarray, azimuth_tx: tuple[int, ...] = (0, 2)) -> np.ndarray:
+    """``[..., tx, rx, sample]`` → ``[..., virtual, sample]``: TX0's RX then TX2's RX (step 1)."""
+    selected = loop_cube[..., list(azimuth_tx), :, :]
+    return selected.reshape(*selected.shape[:-3], -1, selected.shape[-1])
+
+
+def range_fft(samples: np.ndarray, n: int | None = None, window: np.ndarray | None = None) -> np.ndarray:
+    """FFT over the last (sample) axis → range bins; no window by default, as RadarHD."""
+    if window is not None:
+        samples = samples * window
+    return np.fft.fft(samples, n=n, axis=-1)
+
+
+def doppler_fft(range_profiles: np.ndarray, axis: int = 0, window: np.ndarray | None = None) -> np.ndarray:
+    """FFT over the loop axis, ``fftshift``-ed so that the centre bin is zero velocity."""
+    if window is not None:
+        shape = [1] * range_profiles.ndim
+        shape[axis] = -1
+        range_profiles = range_profiles * window.reshape(shape)
+    return np.fft.fftshift(np.fft.fft(range_profiles, axis=axis), axes=axis)
+
+
+def azimuth_fft(virtual_range: np.ndarray, n: int = RADARHD_AZIMUTH_FFT, axis: int = -2) -> np.ndarray:
+    """Zero-padded FFT over the virtual-channel axis, ``fftshift``-ed (step 3, before ``|·|``)."""
+    return np.fft.fftshift(np.fft.fft(virtual_range, n=n, axis=axis), axes=axis)
+
+
+def range_azimuth_heatmap(frame_cube: np.ndarray, tx_order: tuple[int, ...] = (0, 1, 2), loop: int = 0,
+                          azimuth_tx: tuple[int, ...] = (0, 2)) -> np.ndarray:
+    """RadarHD's heatmap of one loop: ``|azimuth FFT(range FFT)|``, ``[64 azimuth, 512 range]``.
+
+    Args:
+        frame_cube: ``[chirp, rx, sample]`` ADC samples of one frame (at least one loop).
+    """
+    loops = split_tdm(frame_cube[: len(tx_order) * (loop + 1)], tx_order)
+    virtual = azimuth_virtual_channels(loops[loop], azimuth_tx)  # (8, sample)
+    return np.abs(azimuth_fft(range_fft(virtual)))
+
+
+def range_doppler_heatmap(frame_cube: np.ndarray, tx_order: tuple[int, ...] = (0, 1, 2)) -> np.ndarray:
+    """Power summed over all TX·RX channels, ``[doppler, range]`` (Doppler centre = 0 m/s)."""
+    loops = split_tdm(frame_cube, tx_order)  # (loop, tx, rx, sample)
+    spectrum = doppler_fft(range_fft(loops), axis=0)
+    return (np.abs(spectrum) ** 2).sum(axis=(1, 2))
+
+
+def doppler_velocities_m_per_s(loops: int, loop_time_s: float, wavelength_m: float) -> np.ndarray:
+    """Radial velocity of each (fftshift-ed) Doppler bin [m/s], positive = receding."""
+    return np.fft.fftshift(np.fft.fftfreq(loops, d=loop_time_s)) * wavelength_m / 2
+
+
+def heatmap_points(heatmap: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Sensor-frame coordinates of every bin of a ``[64, 512]`` heatmap (step 5): x, y [m]."""
+    n_az, n_range = heatmap.shape
+    ranges = np.linspace(0, RADARHD_FFT_MAX_RANGE_M, n_range)
+    sin_theta = -2 * np.linspace(-0.5, 0.5, n_az)
+    x = ranges[None, :] * np.sqrt(1 - sin_theta[:, None] ** 2)
+    y = ranges[None, :] * sin_theta[:, None]
+    return x, y, ranges
+
+
+def radarhd_radar_image(heatmap: np.ndarray) -> np.ndarray:
+    """The RadarHD radar image of a ``[64 azimuth, 512 range]`` magnitude heatmap (steps 4–9).
+
+    Returns ``[256 range, 64 azimuth]`` uint8. The weakest kept point normalises to 0 and
+    vanishes, as in the original.
+    """
+    if heatmap.ndim != 2:
+        raise ValueError(f"heatmap must be [azimuth, range], got shape {heatmap.shape}")
+    magnitude = np.asarray(heatmap, dtype=np.float64)
+    peak = magnitude[:, RADARHD_MIN_RANGE_BIN:].max()
+    keep = magnitude >= RADARHD_MAGNITUDE_FRACTION * peak
+    keep[:, :RADARHD_MIN_RANGE_BIN] = False
+    x, y, _ = heatmap_points(magnitude)
+    r = np.sqrt(x**2 + y**2)
+    azimuth_deg = np.degrees(np.arctan2(y, x))
+    keep &= (r > 0) & (r <= MAX_RANGE_M) & (np.abs(azimuth_deg) <= RADARHD_MAX_AZIMUTH_DEG) & (magnitude > 0)
+    k, n = np.nonzero(keep)  # row-major (azimuth, range) order, as the original loops
+    if len(k) == 0:
+        return np.zeros((256, RADAR_AZIMUTH_BINS), dtype=np.uint8)
+    intensity = 10 * np.log10(magnitude[k, n])
+    span = intensity.max() - intensity.min()
+    normalised = (intensity - intensity.min()) / span if span > 0 else np.zeros_like(intensity)
+    return points_to_polar_image(x[k, n], y[k, n], normalised, RADAR_AZIMUTH_BINS)
+
+
+def frame_to_radarhd_image(frame_cube: np.ndarray, tx_order: tuple[int, ...] = (0, 1, 2)) -> np.ndarray:
+    """ADC samples of one frame ``[chirp, rx, sample]`` → RadarHD radar image ``[256, 64]`` uint8.
+    The one bridge from raw I/Q (synthetic or real) to RadarHD images."""
+    return radarhd_radar_image(range_azimuth_heatmap(frame_cube, tx_order))
+
+
+def heatmap_cfar_points(heatmap: np.ndarray, threshold_db: float, window: CfarWindow = CfarWindow(),
+                        min_range_bin: int = RADARHD_MIN_RANGE_BIN) -> np.ndarray:
+    """CFAR detections on a ``[64 azimuth, 512 range]`` magnitude heatmap → points ``[n, 2]`` (x, y) [m]
+    within RadarHD's field of view. Uses ``radarhd.cfar.ca_cfar`` on power in dB over
+    ``[range, azimuth]``."""
+    power_db = 20 * np.log10(np.maximum(np.asarray(heatmap, dtype=np.float64), 1e-30)).T  # (range, azimuth)
+    valid = np.zeros_like(power_db, dtype=bool)
+    valid[min_range_bin:] = True
+    detections = ca_cfar(power_db, threshold_db, window, valid=valid).T  # (azimuth, range)
+    x, y, _ = heatmap_points(heatmap)
+    r = np.hypot(x, y)
+    keep = detections & (r <= MAX_RANGE_M) & (np.abs(np.degrees(np.arctan2(y, x))) <= RADARHD_MAX_AZIMUTH_DEG)
+    return np.stack([x[keep], y[keep]], axis=1)

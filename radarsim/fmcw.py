@@ -1,0 +1,267 @@
+"""FMCW synthesis: from propagation paths to the ADC cube an AWR1843 + DCA1000 records.
+
+Signal model (conventions doc §7, checked against the RadarHD DSP's sign conventions): for a
+path of delay τ the complex beat sample is
+
+    a · exp(+j·2π·(f0·τ − S·τ²/2 + (S·τ + f0·L̇/c)·t)),   t = adc_start + n / fs from the ramp start,
+
+with τ = L/c evaluated at each chirp's own ramp start (so motion gives the TX-to-TX phase steps of
+TDM-MIMO), L the path length from the transmitting element to the receiving element
+(``L − tx·u_dep − rx·u_arr`` in the far field), −S·τ²/2 the residual video phase, and f0·L̇/c the
+intra-chirp Doppler shift. The term S·L̇·t²/c (range migration within one ramp, below 0.02 rad at
+4 m/s) is neglected; ``beat_signal_exact`` keeps it, for tests.
+
+Amplitudes: a path's ``amplitude`` is the complex field ratio without antenna gains, so that the
+received power is P_tx · G_tx(departure) · G_rx(arrival) · |amplitude|² (the tracer applies the
+radar equation; ``point_target_paths`` does it for point scatterers). The receiver adds thermal
+noise k·T0·B·NF (B = fs, complex sampling), the RX gain, then the ADC quantises to ``adc_bits``
+with clipping. Every sum over paths is a non-uniform DFT evaluated with finufft (type 1).
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from radarsim.antenna import AntennaArray, awr1843boost
+from radarsim.config import RadarConfig
+from radarsim.constants import BOLTZMANN_J_PER_K, REFERENCE_TEMPERATURE_K, SPEED_OF_LIGHT_M_PER_S
+
+C = SPEED_OF_LIGHT_M_PER_S
+
+
+@dataclass
+class Paths:
+    """Propagation paths of one frame, from the radar's reference point (RX0) and back.
+
+    Attributes:
+        length_m: total path length [m], ``[p]``.
+        amplitude: complex field ratio without antenna gains, ``[p]`` (|a|² = P_rx / (P_tx·G_t·G_r)).
+        departure: unit vectors from the radar towards the first interaction, ``[p, 3]``.
+        arrival: unit vectors from the radar towards the last interaction, ``[p, 3]``.
+        length_rate_m_per_s: dL/dt [m/s], ``[p]``; −2·v for a monostatic target closing at v.
+        bounces: interactions before the return, ``[p]`` (1 = direct backscatter).
+    """
+
+    length_m: np.ndarray
+    amplitude: np.ndarray
+    departure: np.ndarray
+    arrival: np.ndarray
+    length_rate_m_per_s: np.ndarray | None = None
+    bounces: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        self.length_m = np.atleast_1d(np.asarray(self.length_m, dtype=np.float64))
+        n = len(self.length_m)
+        self.amplitude = np.broadcast_to(np.asarray(self.amplitude, dtype=np.complex128), (n,)).copy()
+        self.departure = np.asarray(self.departure, dtype=np.float64).reshape(n, 3)
+        self.arrival = np.asarray(self.arrival, dtype=np.float64).reshape(n, 3)
+        rate = np.zeros(n) if self.length_rate_m_per_s is None else self.length_rate_m_per_s
+        self.length_rate_m_per_s = np.broadcast_to(np.asarray(rate, dtype=np.float64), (n,)).copy()
+        bounces = np.ones(n, dtype=np.int32) if self.bounces is None else self.bounces
+        self.bounces = np.broadcast_to(np.asarray(bounces, dtype=np.int32), (n,)).copy()
+
+    def __len__(self) -> int:
+        return len(self.length_m)
+
+    @classmethod
+    def concatenate(cls, parts: list[Paths]) -> Paths:
+        return cls(*(np.concatenate([getattr(p, name) for p in parts]) for name in
+                     ("length_m", "amplitude", "departure", "arrival", "length_rate_m_per_s", "bounces")))
+
+
+def point_target_paths(positions_m: np.ndarray, rcs_m2: np.ndarray | float, wavelength_m: float,
+                       velocities_m_per_s: np.ndarray | None = None) -> Paths:
+    """Monostatic point scatterers at ``positions_m [n, 3]`` with radar cross-section ``rcs_m2``:
+    |a|² = λ² σ / ((4π)³ R⁴), L = 2R, L̇ = 2·(v·û)."""
+    positions = np.atleast_2d(np.asarray(positions_m, dtype=np.float64))
+    r = np.linalg.norm(positions, axis=1)
+    u = positions / r[:, None]
+    amplitude = np.sqrt(wavelength_m**2 * np.asarray(rcs_m2, dtype=np.float64) / ((4 * np.pi) ** 3 * r**4))
+    rate = None
+    if velocities_m_per_s is not None:
+        rate = 2 * np.sum(np.atleast_2d(velocities_m_per_s) * u, axis=1)
+    return Paths(2 * r, amplitude, u, u, rate)
+
+
+@dataclass
+class ReceiverOptions:
+    """Impairments added by the receiver; each can be turned off for tests."""
+
+    thermal_noise: bool = True
+    quantize: bool = True  #: round and clip to the ADC's signed range
+    leakage_db: float | None = -60.0  #: TX→RX coupling power relative to P_tx [dB]; None = off
+    leakage_length_m: float = 0.04  #: electrical length of the coupling path [m] (range bin 0–1)
+    phase_noise_rad_rms: float = 0.0  #: white LO phase jitter per ADC sample, common to all RX [rad]
+    nufft_eps: float = 1e-9  #: finufft relative tolerance
+    threads: int = field(default_factory=lambda: os.cpu_count() or 1)  #: channels summed in parallel
+    seed: int | None = 0
+
+
+@dataclass
+class Synthesizer:
+    """Turns path lists into ADC cubes for one radar (configuration + antenna array)."""
+
+    config: RadarConfig = field(default_factory=RadarConfig)
+    array: AntennaArray | None = None
+    options: ReceiverOptions = field(default_factory=ReceiverOptions)
+
+    def __post_init__(self) -> None:
+        if self.array is None:
+            self.array = awr1843boost(self.config.start_frequency_hz)
+        if self.array.n_rx < self.config.rx_channels:
+            raise ValueError(f"array has {self.array.n_rx} RX, config enables {self.config.rx_channels}")
+        if max(self.config.tx_order) >= self.array.n_tx:
+            raise ValueError(f"tx_order {self.config.tx_order} uses a TX the array lacks ({self.array.n_tx})")
+        self._rng = np.random.default_rng(self.options.seed)
+
+    @property
+    def full_scale_w(self) -> float:
+        return 10 ** (self.config.adc_full_scale_dbm / 10) * 1e-3
+
+    @property
+    def code_scale(self) -> float:
+        """ADC codes per sqrt(W) at the ADC input (a full-scale tone has amplitude 2^(bits−1))."""
+        return 2 ** (self.config.adc_bits - 1) / np.sqrt(self.full_scale_w)
+
+    def noise_power_w(self) -> float:
+        """Thermal noise power per complex sample at the ADC input: k·T0·fs·NF·G_rx [W]."""
+        c = self.config
+        return (BOLTZMANN_J_PER_K * REFERENCE_TEMPERATURE_K * c.sample_rate_hz
+                * 10 ** (c.noise_figure_db / 10) * 10 ** (c.rx_gain_db / 10))
+
+    def chirp_indices(self, chirps: Literal["first_loop", "all"] | np.ndarray) -> np.ndarray:
+        if isinstance(chirps, str):
+            if chirps == "first_loop":
+                return np.arange(len(self.config.tx_order))
+            if chirps == "all":
+                return np.arange(self.config.chirps_per_frame)
+            raise ValueError(f"chirps must be 'first_loop', 'all' or indices, got {chirps!r}")
+        return np.asarray(chirps, dtype=np.int64)
+
+    def path_voltages(self, paths: Paths) -> np.ndarray:
+        """Complex amplitude of each path at the ADC input [sqrt(W)], antenna gains included, ``[p]``."""
+        c = self.config
+        assert self.array is not None
+        gain = self.array.tx_pattern(paths.departure) * self.array.rx_pattern(paths.arrival)
+        power_scale = 10 ** (c.tx_power_dbm / 10) * 1e-3 * 10 ** (c.rx_gain_db / 10)
+        return paths.amplitude * np.sqrt(gain * power_scale)
+
+    def _channel_delays(self, paths: Paths, chirp_start_s: np.ndarray, tx: np.ndarray) -> np.ndarray:
+        """τ [s] of every (chirp, rx, path) at the chirp's ramp start, ``[chirp, rx, p]``."""
+        assert self.array is not None
+        tx_offset = paths.departure @ self.array.tx_positions_m.T  # (p, tx)
+        rx_offset = paths.arrival @ self.array.rx_positions_m[: self.config.rx_channels].T  # (p, rx)
+        length = (paths.length_m[None, None, :] + paths.length_rate_m_per_s[None, None, :] * chirp_start_s[:, None, None]
+                  - tx_offset.T[tx][:, None, :] - rx_offset.T[None, :, :])
+        return length / C
+
+    def signal(self, paths: Paths, chirps: Literal["first_loop", "all"] | np.ndarray = "first_loop",
+               frame_start_s: float = 0.0, method: Literal["nufft", "direct"] = "nufft") -> np.ndarray:
+        """Noise-free beat signal at the ADC input [sqrt(W)], ``[chirp, rx, sample]`` complex128.
+
+        ``method="direct"`` evaluates the same sum by brute force (for tests and benchmarks).
+        """
+        c = self.config
+        idx = self.chirp_indices(chirps)
+        out = np.zeros((len(idx), c.rx_channels, c.adc_samples), dtype=np.complex128)
+        if len(paths) == 0 or len(idx) == 0:
+            return out
+        voltages = self.path_voltages(paths)
+        starts = frame_start_s + c.chirp_start_times_s()[idx]
+        tx = c.chirp_tx()[idx]
+        block = max(1, len(c.tx_order))  # one TDM loop at a time bounds the memory to [loop, rx, p]
+        with ThreadPoolExecutor(self.options.threads) as pool:
+            for b in range(0, len(idx), block):
+                tau = self._channel_delays(paths, starts[b:b + block], tx[b:b + block])  # (chirp, rx, p)
+                jobs = [(ci, r) for ci in range(tau.shape[0]) for r in range(c.rx_channels)]
+                results = pool.map(lambda job: self._channel_sum(tau[job], voltages, paths, method), jobs)
+                for (ci, r), samples in zip(jobs, results, strict=True):
+                    out[b + ci, r] = samples
+        return out
+
+    def _channel_sum(self, tau: np.ndarray, voltages: np.ndarray, paths: Paths, method: str) -> np.ndarray:
+        """Σ_p over paths of one (chirp, rx) channel: ``[sample]`` complex128."""
+        c = self.config
+        f0, slope, fs = c.start_frequency_hz, c.slope_hz_per_s, c.sample_rate_hz
+        beat_hz = slope * tau + f0 * paths.length_rate_m_per_s / C
+        phase0 = 2 * np.pi * (f0 * tau - 0.5 * slope * tau**2 + beat_hz * c.adc_start_time_s)
+        omega = np.mod(2 * np.pi * beat_hz / fs + np.pi, 2 * np.pi) - np.pi  # rad / sample in [−π, π)
+        weights = voltages * np.exp(1j * phase0)
+        if method == "direct":
+            out = np.zeros(c.adc_samples, dtype=np.complex128)
+            for start in range(0, len(omega), 4096):  # chunks bound the [n, p] matrix
+                sl = slice(start, start + 4096)
+                out += np.exp(1j * np.outer(np.arange(c.adc_samples), omega[sl])) @ weights[sl]
+            return out
+        if method != "nufft":
+            raise ValueError(f"method must be 'nufft' or 'direct', got {method!r}")
+        import finufft
+
+        # finufft returns modes k = −N/2 … N/2−1; sample n = k + N/2 needs the factor exp(i·N/2·x)
+        shifted = weights * np.exp(1j * (c.adc_samples // 2) * omega)
+        return finufft.nufft1d1(np.ascontiguousarray(omega), np.ascontiguousarray(shifted), c.adc_samples,
+                                eps=self.options.nufft_eps, isign=1, nthreads=1)
+
+    def leakage_paths(self) -> Paths:
+        """The TX→RX coupling as one short path per frame (power leakage_db below P_tx at the RX)."""
+        o = self.options
+        if o.leakage_db is None:
+            return Paths(np.zeros(0), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)))
+        gain_peak = float(self.array.tx_pattern(np.array([[1.0, 0, 0]]))[0] * self.array.rx_pattern(
+            np.array([[1.0, 0, 0]]))[0])
+        amplitude = np.sqrt(10 ** (o.leakage_db / 10) / gain_peak)
+        return Paths([o.leakage_length_m], [amplitude], [[1.0, 0, 0]], [[1.0, 0, 0]], bounces=[0])
+
+    def frame(self, paths: Paths, chirps: Literal["first_loop", "all"] | np.ndarray = "first_loop",
+              frame_start_s: float = 0.0) -> np.ndarray:
+        """ADC codes of one frame, ``[chirp, rx, sample]`` complex64 (integer-valued when quantised)."""
+        o = self.options
+        signal = self.signal(Paths.concatenate([paths, self.leakage_paths()]) if o.leakage_db is not None else paths,
+                             chirps, frame_start_s)
+        if o.phase_noise_rad_rms > 0:
+            jitter = self._rng.normal(0.0, o.phase_noise_rad_rms, (signal.shape[0], 1, signal.shape[2]))
+            signal = signal * np.exp(1j * jitter)
+        if o.thermal_noise:
+            sigma = np.sqrt(self.noise_power_w() / 2)
+            signal = signal + sigma * (self._rng.standard_normal(signal.shape)
+                                       + 1j * self._rng.standard_normal(signal.shape))
+        codes = signal * self.code_scale
+        if o.quantize:
+            limit = 2 ** (self.config.adc_bits - 1)
+            codes = (np.clip(np.round(codes.real), -limit, limit - 1)
+                     + 1j * np.clip(np.round(codes.imag), -limit, limit - 1))
+        return codes.astype(np.complex64)
+
+    def cube(self, frames: list[Paths], chirps: Literal["first_loop", "all"] | np.ndarray = "first_loop",
+             first_frame_start_s: float = 0.0) -> np.ndarray:
+        """ADC cube ``[frame, chirp, rx, sample]`` complex64 from one path list per frame."""
+        period = self.config.frame_period_s
+        return np.stack([self.frame(p, chirps, first_frame_start_s + k * period) for k, p in enumerate(frames)])
+
+
+def beat_signal_exact(synth: Synthesizer, paths: Paths, chirps: np.ndarray, frame_start_s: float = 0.0) -> np.ndarray:
+    """Reference: the beat signal with τ evaluated at every ADC sample (no linearisation),
+    a brute-force sum over paths. ``[chirp, rx, sample]`` complex128 [sqrt(W)]."""
+    c = synth.config
+    assert synth.array is not None
+    starts = frame_start_s + c.chirp_start_times_s()[chirps]
+    tx = c.chirp_tx()[chirps]
+    t = c.sample_times_s()
+    voltages = synth.path_voltages(paths)
+    tx_off = paths.departure @ synth.array.tx_positions_m.T
+    rx_off = paths.arrival @ synth.array.rx_positions_m[: c.rx_channels].T
+    out = np.zeros((len(chirps), c.rx_channels, c.adc_samples), dtype=np.complex128)
+    for ci, (start, t_idx) in enumerate(zip(starts, tx, strict=True)):
+        for r in range(c.rx_channels):
+            length = (paths.length_m[:, None] + paths.length_rate_m_per_s[:, None] * (start + t[None, :])
+                      - tx_off[:, t_idx, None] - rx_off[:, r, None])  # (p, n)
+            tau = length / C
+            phase = 2 * np.pi * (c.start_frequency_hz * tau + c.slope_hz_per_s * tau * t[None, :]
+                                 - 0.5 * c.slope_hz_per_s * tau**2)
+            out[ci, r] = (voltages[:, None] * np.exp(1j * phase)).sum(axis=0)
+    return out

@@ -1,0 +1,44 @@
+"""Shared fixtures: a seeded RNG, the shipped real data (skipped when absent), a tiny dataset."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from radarhd.paths import shared_root
+
+
+@pytest.fixture
+def np_rng() -> np.random.Generator:
+    return np.random.default_rng(1234)
+
+
+@pytest.fixture(scope="session")
+def shared_data() -> Path:
+    root = shared_root()
+    if root is None:
+        pytest.skip("../shared/data (the real RadarHD pairs) is absent")
+    return root / "data"
+
+
+def write_tiny_dataset(root: Path, frames: dict[str, int], seed: int = 0) -> None:
+    """A RadarHD folder layout whose radar frame i of trajectory t has every pixel = i + offset(t),
+    so that history order and trajectory boundaries are visible in the stacked input."""
+    from radarhd.data import write_png
+
+    rng = np.random.default_rng(seed)
+    for k, (traj, n) in enumerate(frames.items()):
+        for i in range(n):
+            radar = np.full((256, 64), (i + 100 * k) % 256, dtype=np.uint8)
+            lidar = (rng.random((256, 512)) > 0.99).astype(np.uint8) * rng.integers(1, 256, (256, 512), dtype=np.uint8)
+            write_png(root / "radar" / f"R_{traj}_{i}.png", radar)
+            write_png(root / "lidar" / f"L_{traj}_{i}.png", lidar)
+
+
+@pytest.fixture
+def tiny_dataset(tmp_path: Path) -> Path:
+    root = tmp_path / "tiny"
+    write_tiny_dataset(root, {"7": 45, "12": 43})
+    return root
