@@ -48,11 +48,11 @@ def main() -> None:
         row = {"paths": n}
         for chirps, label in (("first_loop", "first_loop"), ("all", "full_frame")):
             repeats = 3 if (label == "first_loop" or n <= 10_000) else 1
-            row[f"nufft_{label}_s"] = time_repeated(lambda c=chirps: synth.signal(paths, c), repeats)["median_s"]
-        row["direct_first_loop_s"] = time_repeated(lambda: synth.signal(paths, "first_loop", method="direct"),
+            row[f"nufft_{label}_s"] = time_repeated(lambda c=chirps, p=paths: synth.signal(p, c), repeats)["median_s"]
+        row["direct_first_loop_s"] = time_repeated(lambda p=paths: synth.signal(p, "first_loop", method="direct"),
                                                    1, warmup=0)["median_s"]
         if n <= 1000:
-            row["direct_full_frame_s"] = time_repeated(lambda: synth.signal(paths, "all", method="direct"), 1,
+            row["direct_full_frame_s"] = time_repeated(lambda p=paths: synth.signal(p, "all", method="direct"), 1,
                                                        warmup=0)["median_s"]
             row["direct_full_frame_estimated"] = False
         else:

@@ -29,7 +29,7 @@ def cosine_pattern(peak_gain_dbi: float = 10.5, azimuth_exponent: float = 1.2,
 
     def gain(directions: np.ndarray) -> np.ndarray:
         d = np.asarray(directions, dtype=np.float64)
-        x, y, z = d[..., 0], d[..., 1], d[..., 2]
+        x, y = d[..., 0], d[..., 1]
         horizontal = np.sqrt(x**2 + y**2)
         cos_az = np.where(horizontal > 0, x / np.maximum(horizontal, 1e-300), 0.0)
         cos_el = np.clip(horizontal, 0.0, 1.0)

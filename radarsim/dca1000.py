@@ -20,7 +20,7 @@ def cube_to_words(cube: np.ndarray) -> np.ndarray:
     if len(flat) % 2:
         raise ValueError("the DCA1000 interleaving needs an even number of samples")
     re, im = np.round(flat.real), np.round(flat.imag)
-    if re.min(initial=0) < -32768 or re.max(initial=0) > 32767 or im.min(initial=0) < -32768 or im.max(initial=0) > 32767:
+    if min(re.min(initial=0), im.min(initial=0)) < -32768 or max(re.max(initial=0), im.max(initial=0)) > 32767:
         raise ValueError("ADC codes exceed int16; quantise the cube first")
     words = np.empty((len(flat) // 2, 4), dtype="<i2")
     words[:, 0], words[:, 1] = re[0::2], re[1::2]

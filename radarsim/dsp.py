@@ -20,6 +20,9 @@ RADARHD_AZIMUTH_FFT = 64  #: zero-padded azimuth FFT length
 RADARHD_MIN_RANGE_BIN = 6  #: bins below this (TX leakage, DC) are dropped
 RADARHD_MAGNITUDE_FRACTION = 0.05  #: keep bins >= 5 % of the frame's peak magnitude
 RADARHD_MAX_AZIMUTH_DEG = 70.0
+#: CFAR window for 64-bin azimuth heatmaps: the 8-element main lobe spans ±8 bins at 8× zero
+#: padding, so the azimuth guard must cover it or a target masks itself.
+HEATMAP_CFAR_WINDOW = CfarWindow(guard_range=2, guard_azimuth=8, train_range=4, train_azimuth=4)
 
 
 def split_tdm(frame_cube: np.ndarray, tx_order: tuple[int, ...]) -> np.ndarray:
@@ -92,12 +95,9 @@ def heatmap_points(heatmap: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndar
     return x, y, ranges
 
 
-def radarhd_radar_image(heatmap: np.ndarray) -> np.ndarray:
-    """The RadarHD radar image of a ``[64 azimuth, 512 range]`` magnitude heatmap (steps 4–9).
-
-    Returns ``[256 range, 64 azimuth]`` uint8. The weakest kept point normalises to 0 and
-    vanishes, as in the original.
-    """
+def radarhd_kept_bins(heatmap: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Heatmap bins that reach a RadarHD radar image (steps 4–7): azimuth bin k, range bin n and
+    their sensor-frame x, y [m], in row-major (k, n) order as the original loops."""
     if heatmap.ndim != 2:
         raise ValueError(f"heatmap must be [azimuth, range], got shape {heatmap.shape}")
     magnitude = np.asarray(heatmap, dtype=np.float64)
@@ -108,13 +108,23 @@ def radarhd_radar_image(heatmap: np.ndarray) -> np.ndarray:
     r = np.sqrt(x**2 + y**2)
     azimuth_deg = np.degrees(np.arctan2(y, x))
     keep &= (r > 0) & (r <= MAX_RANGE_M) & (np.abs(azimuth_deg) <= RADARHD_MAX_AZIMUTH_DEG) & (magnitude > 0)
-    k, n = np.nonzero(keep)  # row-major (azimuth, range) order, as the original loops
+    k, n = np.nonzero(keep)
+    return k, n, x[k, n], y[k, n]
+
+
+def radarhd_radar_image(heatmap: np.ndarray) -> np.ndarray:
+    """The RadarHD radar image of a ``[64 azimuth, 512 range]`` magnitude heatmap (steps 4–9).
+
+    Returns ``[256 range, 64 azimuth]`` uint8. The weakest kept point normalises to 0 and
+    vanishes, as in the original.
+    """
+    k, n, x, y = radarhd_kept_bins(heatmap)
     if len(k) == 0:
         return np.zeros((256, RADAR_AZIMUTH_BINS), dtype=np.uint8)
-    intensity = 10 * np.log10(magnitude[k, n])
+    intensity = 10 * np.log10(np.asarray(heatmap, dtype=np.float64)[k, n])
     span = intensity.max() - intensity.min()
     normalised = (intensity - intensity.min()) / span if span > 0 else np.zeros_like(intensity)
-    return points_to_polar_image(x[k, n], y[k, n], normalised, RADAR_AZIMUTH_BINS)
+    return points_to_polar_image(x, y, normalised, RADAR_AZIMUTH_BINS)
 
 
 def frame_to_radarhd_image(frame_cube: np.ndarray, tx_order: tuple[int, ...] = (0, 1, 2)) -> np.ndarray:
@@ -123,7 +133,7 @@ def frame_to_radarhd_image(frame_cube: np.ndarray, tx_order: tuple[int, ...] = (
     return radarhd_radar_image(range_azimuth_heatmap(frame_cube, tx_order))
 
 
-def heatmap_cfar_points(heatmap: np.ndarray, threshold_db: float, window: CfarWindow = CfarWindow(),
+def heatmap_cfar_points(heatmap: np.ndarray, threshold_db: float, window: CfarWindow | None = None,
                         min_range_bin: int = RADARHD_MIN_RANGE_BIN) -> np.ndarray:
     """CFAR detections on a ``[64 azimuth, 512 range]`` magnitude heatmap → points ``[n, 2]`` (x, y) [m]
     within RadarHD's field of view. Uses ``radarhd.cfar.ca_cfar`` on power in dB over
@@ -131,7 +141,7 @@ def heatmap_cfar_points(heatmap: np.ndarray, threshold_db: float, window: CfarWi
     power_db = 20 * np.log10(np.maximum(np.asarray(heatmap, dtype=np.float64), 1e-30)).T  # (range, azimuth)
     valid = np.zeros_like(power_db, dtype=bool)
     valid[min_range_bin:] = True
-    detections = ca_cfar(power_db, threshold_db, window, valid=valid).T  # (azimuth, range)
+    detections = ca_cfar(power_db, threshold_db, window or HEATMAP_CFAR_WINDOW, valid=valid).T  # (azimuth, range)
     x, y, _ = heatmap_points(heatmap)
     r = np.hypot(x, y)
     keep = detections & (r <= MAX_RANGE_M) & (np.abs(np.degrees(np.arctan2(y, x))) <= RADARHD_MAX_AZIMUTH_DEG)

@@ -23,6 +23,7 @@ from __future__ import annotations
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Literal
 
 import numpy as np
@@ -156,8 +157,8 @@ class Synthesizer:
         assert self.array is not None
         tx_offset = paths.departure @ self.array.tx_positions_m.T  # (p, tx)
         rx_offset = paths.arrival @ self.array.rx_positions_m[: self.config.rx_channels].T  # (p, rx)
-        length = (paths.length_m[None, None, :] + paths.length_rate_m_per_s[None, None, :] * chirp_start_s[:, None, None]
-                  - tx_offset.T[tx][:, None, :] - rx_offset.T[None, :, :])
+        moved = paths.length_rate_m_per_s[None, None, :] * chirp_start_s[:, None, None]
+        length = paths.length_m[None, None, :] + moved - tx_offset.T[tx][:, None, :] - rx_offset.T[None, :, :]
         return length / C
 
     def signal(self, paths: Paths, chirps: Literal["first_loop", "all"] | np.ndarray = "first_loop",
@@ -179,7 +180,9 @@ class Synthesizer:
             for b in range(0, len(idx), block):
                 tau = self._channel_delays(paths, starts[b:b + block], tx[b:b + block])  # (chirp, rx, p)
                 jobs = [(ci, r) for ci in range(tau.shape[0]) for r in range(c.rx_channels)]
-                results = pool.map(lambda job: self._channel_sum(tau[job], voltages, paths, method), jobs)
+                channel_delays = [tau[job] for job in jobs]
+                results = pool.map(partial(self._channel_sum, voltages=voltages, paths=paths, method=method),
+                                   channel_delays)
                 for (ci, r), samples in zip(jobs, results, strict=True):
                     out[b + ci, r] = samples
         return out

@@ -57,13 +57,25 @@ def test_train_checkpoint_resume_and_init(tiny_dataset, tmp_path):
               progress=False)
 
 
-def test_training_reduces_the_loss(tiny_dataset, tmp_path):
-    """A tiny net fits a fixed batch: the loss after 30 steps is below the loss at the start."""
+def test_training_learns_a_learnable_mapping(tmp_path):
+    """Lidar occupancy at the radar's bright row: a tiny net learns it, and the loss of the
+    third epoch is well below that of the first."""
+    from radarhd.data import write_png
+
+    root = tmp_path / "rows"
+    for traj in ("7", "12"):
+        for i in range(30):
+            row = (20 + 7 * i + int(traj)) % 256
+            radar, lidar = np.zeros((256, 64), np.uint8), np.zeros((256, 512), np.uint8)
+            radar[row], lidar[row] = 255, 255
+            write_png(root / "radar" / f"R_{traj}_{i}.png", radar)
+            write_png(root / "lidar" / f"L_{traj}_{i}.png", lidar)
     out = tmp_path / "fit"
-    train(_config(tiny_dataset, out, max_samples=60, every=20, lr=1e-2), progress=False)
-    rows = (out / "loss.csv").read_text().splitlines()[1:]
-    losses = [float(r.split(",")[3]) for r in rows if r.split(",")[4] == ""]
-    assert losses[-1] < losses[0]
+    train(_config(root, out, epochs=3, lr=1e-2), progress=False)
+    rows = [r.split(",") for r in (out / "loss.csv").read_text().splitlines()[1:]]
+    epoch_means = [float(r[3]) for r in rows if r[4] != ""]  # end-of-epoch rows carry a val loss
+    assert len(epoch_means) == 3
+    assert epoch_means[2] < 0.8 * epoch_means[0]
 
 
 def test_predict_writes_the_original_naming(tiny_dataset, tmp_path):

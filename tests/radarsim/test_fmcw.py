@@ -6,8 +6,15 @@ import pytest
 from radarsim.antenna import awr1843boost, isotropic_pattern
 from radarsim.config import RadarConfig
 from radarsim.constants import BOLTZMANN_J_PER_K, REFERENCE_TEMPERATURE_K
-from radarsim.dsp import (doppler_velocities_m_per_s, frame_to_radarhd_image, range_azimuth_heatmap,
-                          range_doppler_heatmap, range_fft, split_tdm)
+from radarsim.dsp import (
+    doppler_velocities_m_per_s,
+    frame_to_radarhd_image,
+    heatmap_cfar_points,  # noqa: I001
+    range_azimuth_heatmap,
+    range_doppler_heatmap,
+    range_fft,
+    split_tdm,
+)
 from radarsim.fmcw import Paths, ReceiverOptions, Synthesizer, beat_signal_exact, point_target_paths
 
 CONFIG = RadarConfig()
@@ -177,3 +184,14 @@ def test_tdm_split_orders_tx():
     loops = split_tdm(cube, (2, 0, 1))
     assert loops.shape == (2, 3, 4, 2)
     assert np.array_equal(loops[0, 2], cube[0]) and np.array_equal(loops[1, 0], cube[4])
+
+
+def test_cfar_point_cloud_from_a_heatmap_finds_the_targets():
+    """radarhd's CFAR on a simulated heatmap (thermal noise on): both targets, nothing far from them."""
+    synth = Synthesizer(CONFIG, options=ReceiverOptions(seed=2))
+    targets = np.array([[3.0, 1.0, 0.0], [7.0, -2.5, 0.0]])
+    frame = synth.frame(point_target_paths(targets, 10.0, CONFIG.wavelength_m))
+    points = heatmap_cfar_points(range_azimuth_heatmap(frame), threshold_db=20.0)
+    distances = np.linalg.norm(points[:, None, :] - targets[None, :, :2], axis=-1)
+    assert (distances.min(axis=0) < 0.1).all()  # every target detected within 0.1 m
+    assert len(points) < 0.005 * 64 * 512  # unwindowed range sidelobes aside, the rest stays quiet

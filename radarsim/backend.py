@@ -1,0 +1,61 @@
+"""The one place that picks the Mitsuba variant.
+
+Order: ``$RADARSIM_VARIANT`` if set; else the variant already set by the caller; else
+``cuda_ad_mono`` when a CUDA GPU works; else ``llvm_ad_mono``. Dr.Jit's LLVM backend needs LLVM ≥ 16
+on mesh scenes (LLVM 15 aborts with ``Cannot select ... fminimum``): when ``DRJIT_LIBLLVM_PATH``
+is unset and Debian's ``libllvm19`` is installed, it is used.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+_LLVM_CANDIDATES = ("/usr/lib/x86_64-linux-gnu/libLLVM-19.so", "/usr/lib/aarch64-linux-gnu/libLLVM-19.so",
+                    "/usr/lib/llvm-19/lib/libLLVM-19.so", "/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1")
+_INSTALL_HINT = ("install Mitsuba 3 and an LLVM ≥ 16 for its CPU backend: `pip install mitsuba drjit` and "
+                 "`apt-get install libllvm19` (scripts/setup.sh does both), or use a machine with a CUDA GPU")
+
+
+class BackendError(RuntimeError):
+    """No Mitsuba variant could be loaded; the message says what to install."""
+
+
+def _point_drjit_at_llvm19() -> None:
+    if os.environ.get("DRJIT_LIBLLVM_PATH"):
+        return
+    for candidate in _LLVM_CANDIDATES:
+        if Path(candidate).exists():
+            os.environ["DRJIT_LIBLLVM_PATH"] = candidate
+            return
+
+
+def mitsuba():
+    """Import Mitsuba with a variant set (see the module docstring) and return the module."""
+    _point_drjit_at_llvm19()
+    try:
+        import mitsuba as mi
+    except ImportError as exc:
+        raise BackendError(f"Mitsuba 3 is not importable ({exc}); {_INSTALL_HINT}") from exc
+    wanted = os.environ.get("RADARSIM_VARIANT")
+    if wanted:
+        try:
+            mi.set_variant(wanted)
+        except (ImportError, AttributeError, RuntimeError) as exc:
+            raise BackendError(f"RADARSIM_VARIANT={wanted} does not load ({exc}); {_INSTALL_HINT}") from exc
+        return mi
+    if mi.variant() is not None:
+        return mi
+    errors = []
+    for variant in ("cuda_ad_mono", "llvm_ad_mono"):
+        if variant not in mi.variants():
+            continue
+        try:
+            mi.set_variant(variant)
+            import drjit as dr
+
+            dr.eval(mi.Float(1.0) + 1.0)  # the backend really runs
+            return mi
+        except Exception as exc:  # noqa: BLE001 - any failure means try the next backend
+            errors.append(f"{variant}: {exc}")
+    raise BackendError(f"no Mitsuba variant works ({'; '.join(errors) or 'none compiled in'}); {_INSTALL_HINT}")

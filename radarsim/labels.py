@@ -1,0 +1,40 @@
+"""Multipath (ghost) labels: for each RadarHD radar pixel, the share of its energy that arrived
+after more than one bounce. No real dataset has this; it makes ghost handling measurable.
+
+The single-bounce and multi-bounce paths are synthesised separately (noise-free, same frame
+time); per heatmap bin the share is |H_multi|² / (|H_single|² + |H_multi|²), written to the
+pixels of the bins that the radar image keeps, with the image's own binning and write order.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from radarhd.geometry import RADAR_AZIMUTH_BINS, points_to_polar_image
+from radarsim.dsp import radarhd_kept_bins, range_azimuth_heatmap
+from radarsim.fmcw import Paths, Synthesizer
+
+
+def subset(paths: Paths, mask: np.ndarray) -> Paths:
+    return Paths(paths.length_m[mask], paths.amplitude[mask], paths.departure[mask], paths.arrival[mask],
+                 paths.length_rate_m_per_s[mask], paths.bounces[mask])
+
+
+def multipath_share_heatmap(synth: Synthesizer, paths: Paths, frame_start_s: float = 0.0) -> np.ndarray:
+    """``[64 azimuth, 512 range]`` share of multi-bounce energy in [0, 1] (0 where no energy)."""
+    tx_order = synth.config.tx_order
+    powers = []
+    for mask in (paths.bounces <= 1, paths.bounces > 1):
+        signal = synth.signal(subset(paths, mask), "first_loop", frame_start_s)
+        powers.append(range_azimuth_heatmap(signal, tx_order) ** 2)
+    total = powers[0] + powers[1]
+    return np.divide(powers[1], total, out=np.zeros_like(total), where=total > 0)
+
+
+def multipath_label_image(heatmap: np.ndarray, share: np.ndarray) -> np.ndarray:
+    """RadarHD-shaped ``[256, 64]`` uint8 label: share × 255 at the pixels the radar image of
+    ``heatmap`` fills (0 elsewhere)."""
+    k, n, x, y = radarhd_kept_bins(heatmap)
+    if len(k) == 0:
+        return np.zeros((256, RADAR_AZIMUTH_BINS), dtype=np.uint8)
+    return points_to_polar_image(x, y, share[k, n], RADAR_AZIMUTH_BINS)

@@ -1,0 +1,277 @@
+"""Scenes: meshes with a radar material per face, as one Mitsuba mesh.
+
+Every source — trimesh-readable files (OBJ, PLY, GLB/glTF, STL), Mitsuba 3 XML scenes (including
+scene files written for Sionna RT, whose BSDF ids name ITU materials: ``mat-itu_concrete``), or
+meshes built in code — becomes one triangle soup: vertices ``[v, 3]`` [m], faces ``[f, 3]`` and a
+material index per face. The tracer looks materials up by ``prim_index``; one BVH serves the
+radar and the lidar.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from radarsim.materials import RadarMaterial, load_library
+
+
+class SceneError(ValueError):
+    """A scene could not be built; the message names the mesh or file and the fix."""
+
+
+@dataclass
+class Scene:
+    """Triangle soup with materials; ``mitsuba_scene()`` builds (once) the Mitsuba scene."""
+
+    vertices_m: np.ndarray  #: [v, 3] float
+    faces: np.ndarray  #: [f, 3] int
+    face_material: np.ndarray  #: [f] int, index into ``materials``
+    materials: list[RadarMaterial]
+    mesh_names: list[str] = field(default_factory=list)  #: source mesh of each group
+    face_mesh: np.ndarray | None = None  #: [f] int, index into ``mesh_names``
+    _mi_scene: object = field(default=None, repr=False)
+
+    @property
+    def n_faces(self) -> int:
+        return len(self.faces)
+
+    def mitsuba_scene(self):
+        if self._mi_scene is None:
+            from radarsim.backend import mitsuba
+
+            mi = mitsuba()
+            mesh = mi.Mesh("radarsim_scene", len(self.vertices_m), len(self.faces), has_vertex_normals=False)
+            params = mi.traverse(mesh)
+            params["vertex_positions"] = mi.Float(np.ascontiguousarray(self.vertices_m, dtype=np.float32).ravel())
+            params["faces"] = mi.UInt32(np.ascontiguousarray(self.faces, dtype=np.uint32).ravel())
+            params.update()
+            self._mi_scene = mi.load_dict({"type": "scene", "mesh": mesh})
+        return self._mi_scene
+
+    def face_normals(self) -> np.ndarray:
+        v = self.vertices_m[self.faces]
+        n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+        return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
+
+    def trimesh(self):
+        import trimesh
+
+        return trimesh.Trimesh(self.vertices_m, self.faces, process=False)
+
+    def material_names(self) -> list[str]:
+        return [m.name for m in self.materials]
+
+
+def build_scene(meshes: list[tuple[str, np.ndarray, np.ndarray, str]], library: dict[str, RadarMaterial]) -> Scene:
+    """Scene from ``(mesh name, vertices [v, 3], faces [f, 3], material name)`` groups."""
+    if not meshes:
+        raise SceneError("the scene has no meshes")
+    vertices, faces, face_material, face_mesh, materials, names = [], [], [], [], [], []
+    index: dict[str, int] = {}
+    offset = 0
+    for k, (name, v, f, material) in enumerate(meshes):
+        if material not in library:
+            raise SceneError(f"mesh {name!r}: unknown radar material {material!r}; known: "
+                             f"{', '.join(sorted(library))} (or add it in a materials TOML)")
+        if material not in index:
+            index[material] = len(materials)
+            materials.append(library[material])
+        v = np.asarray(v, dtype=np.float64).reshape(-1, 3)
+        f = np.asarray(f, dtype=np.int64).reshape(-1, 3)
+        vertices.append(v)
+        faces.append(f + offset)
+        face_material.append(np.full(len(f), index[material]))
+        face_mesh.append(np.full(len(f), k))
+        names.append(name)
+        offset += len(v)
+    return Scene(np.concatenate(vertices), np.concatenate(faces), np.concatenate(face_material), materials,
+                 names, np.concatenate(face_mesh))
+
+
+def read_material_map(path: str | Path | None) -> dict[str, str]:
+    """``[materials]`` entries of a TOML whose values are strings: mesh/node name glob → material."""
+    if path is None:
+        return {}
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise SceneError(f"{path}: cannot read ({exc})") from exc
+    return {k: v for k, v in data.get("materials", {}).items() if isinstance(v, str)}
+
+
+def resolve_material(name: str, own_material: str | None, mapping: dict[str, str],
+                     library: dict[str, RadarMaterial]) -> str | None:
+    """The radar material of a mesh: the first matching glob of the map, else its own material
+    name when the library knows it (``mat-`` prefixes, as Sionna writes them, stripped)."""
+    for pattern, material in mapping.items():
+        if fnmatch.fnmatchcase(name, pattern):
+            return material
+    if own_material:
+        own = own_material.removeprefix("mat-")
+        if own in library:
+            return own
+    return None
+
+
+def load_scene(path: str | Path, materials_toml: str | Path | None = None, frequency_hz: float = 77e9) -> Scene:
+    """Read a mesh file (trimesh) or a Mitsuba XML scene and give every mesh a radar material.
+
+    Unmapped meshes are an error that lists them all.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise SceneError(f"{path}: no such file")
+    library = load_library(materials_toml, frequency_hz) if materials_toml else load_library(None, frequency_hz)
+    mapping = read_material_map(materials_toml)
+    groups = _read_xml(path) if path.suffix.lower() == ".xml" else _read_trimesh(path)
+    meshes, unmapped = [], []
+    for name, v, f, own in groups:
+        material = resolve_material(name, own, mapping, library)
+        if material is None:
+            unmapped.append(f"{name} (material {own!r})" if own else name)
+        else:
+            meshes.append((name, v, f, material))
+    if unmapped:
+        raise SceneError(f"{path}: no radar material for {len(unmapped)} mesh(es): {', '.join(unmapped)}; map them in "
+                         "the [materials] table of a TOML file (glob patterns allowed), e.g. "
+                         f"\"{unmapped[0].split()[0]}\" "
+                         "= \"concrete\"")
+    return build_scene(meshes, library)
+
+
+def _read_trimesh(path: Path) -> list[tuple[str, np.ndarray, np.ndarray, str | None]]:
+    import trimesh
+
+    try:
+        loaded = trimesh.load(path, force="scene", process=False)
+    except Exception as exc:  # noqa: BLE001 - trimesh raises many types for bad files
+        raise SceneError(f"{path}: trimesh cannot read it ({exc})") from exc
+    groups = []
+    for node in loaded.graph.nodes_geometry:
+        transform, geometry_name = loaded.graph[node]
+        mesh = loaded.geometry[geometry_name]
+        if not hasattr(mesh, "faces") or len(mesh.faces) == 0:
+            continue
+        vertices = trimesh.transform_points(mesh.vertices, transform)
+        material = getattr(getattr(mesh.visual, "material", None), "name", None)
+        groups.append((str(node), vertices, np.asarray(mesh.faces), material))
+    if not groups:
+        raise SceneError(f"{path}: no triangle meshes in the file")
+    return groups
+
+
+def _read_xml(path: Path) -> list[tuple[str, np.ndarray, np.ndarray, str | None]]:
+    """Shapes of a Mitsuba 3 XML scene: file-based meshes (``ply``, ``obj``, ``stl``) with their
+    ``to_world`` transform and BSDF id. Parsed directly, so scenes written for Sionna RT (whose
+    ``itu-radio-material`` BSDFs are not Mitsuba plugins) load without Sionna."""
+    import xml.etree.ElementTree as ET
+
+    import trimesh
+
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise SceneError(f"{path}: not a readable XML scene ({exc})") from exc
+    bsdf_ids = {b.get("id") for b in root.iter("bsdf") if b.get("id")}
+    groups = []
+    for k, shape in enumerate(root.iter("shape")):
+        kind, name = shape.get("type"), shape.get("id") or f"shape_{k}"
+        if kind not in ("ply", "obj", "stl"):
+            raise SceneError(f"{path}: shape {name!r} has type {kind!r}; only ply, obj and stl meshes are supported "
+                             "(convert it to a mesh file)")
+        filename = next((e.get("value") for e in shape.findall("string") if e.get("name") == "filename"), None)
+        if filename is None:
+            raise SceneError(f"{path}: shape {name!r} has no filename")
+        mesh_path = (path.parent / filename).resolve()
+        try:
+            mesh = trimesh.load(mesh_path, force="mesh", process=False)
+        except Exception as exc:  # noqa: BLE001
+            raise SceneError(f"{path}: shape {name!r}: cannot read {mesh_path} ({exc})") from exc
+        vertices = np.asarray(mesh.vertices, dtype=np.float64)
+        transform = shape.find("transform")
+        if transform is not None:
+            vertices = trimesh.transform_points(vertices, _xml_transform(transform, path, name))
+        ref = shape.find("ref")
+        bsdf = ref.get("id") if ref is not None else None
+        inline = shape.find("bsdf")
+        if bsdf is None and inline is not None:
+            bsdf = inline.get("id") or next((e.get("value") for e in inline.iter("string") if e.get("name") == "type"),
+                                            None)
+        if bsdf is not None and ref is not None and bsdf not in bsdf_ids:
+            raise SceneError(f"{path}: shape {name!r} refers to BSDF {bsdf!r}, which the file does not define")
+        groups.append((name, vertices, np.asarray(mesh.faces), bsdf))
+    if not groups:
+        raise SceneError(f"{path}: no <shape> elements")
+    return groups
+
+
+def _xml_transform(element, path: Path, name: str) -> np.ndarray:
+    """4 × 4 matrix of a Mitsuba ``<transform>`` (matrix, translate, scale; applied in order)."""
+    total = np.eye(4)
+    for op in element:
+        m = np.eye(4)
+        if op.tag == "matrix":
+            m = np.array([float(v) for v in op.get("value").replace(",", " ").split()]).reshape(4, 4)
+        elif op.tag == "translate":
+            m[:3, 3] = [float(op.get(a, 0)) for a in "xyz"]
+        elif op.tag == "scale":
+            if op.get("value") is not None:
+                m[:3, :3] *= float(op.get("value"))
+            else:
+                m[:3, :3] = np.diag([float(op.get(a, 1)) for a in "xyz"])
+        else:
+            raise SceneError(f"{path}: shape {name!r}: transform <{op.tag}> is not supported (use matrix, "
+                             "translate or scale)")
+        total = m @ total
+    return total
+
+
+def box_mesh(center_m, size_m) -> tuple[np.ndarray, np.ndarray]:
+    """An axis-aligned box as (vertices [8, 3], faces [12, 3]) with outward normals."""
+    import trimesh
+
+    box = trimesh.creation.box(extents=size_m)
+    box.apply_translation(center_m)
+    return np.asarray(box.vertices), np.asarray(box.faces)
+
+
+def quad_mesh(corner_m, edge_u_m, edge_v_m) -> tuple[np.ndarray, np.ndarray]:
+    """A planar quad (two triangles), normal along edge_u × edge_v."""
+    c, u, v = (np.asarray(a, dtype=np.float64) for a in (corner_m, edge_u_m, edge_v_m))
+    return np.array([c, c + u, c + u + v, c + v]), np.array([[0, 1, 2], [0, 2, 3]])
+
+
+def sphere_mesh(center_m, radius_m: float, subdivisions: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """An icosphere (outward normals)."""
+    import trimesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius_m)
+    sphere.apply_translation(center_m)
+    return np.asarray(sphere.vertices), np.asarray(sphere.faces)
+
+
+def trihedral_mesh(apex_m, opening_direction, edge_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """A square trihedral corner reflector: three mutually perpendicular square plates of side
+    ``edge_m`` meeting at ``apex_m``, its symmetry axis along ``opening_direction``."""
+    a = edge_m
+    plates = [quad_mesh([0, 0, 0], [a, 0, 0], [0, a, 0]), quad_mesh([0, 0, 0], [0, a, 0], [0, 0, a]),
+              quad_mesh([0, 0, 0], [0, 0, a], [a, 0, 0])]
+    vertices = np.concatenate([p[0] for p in plates])
+    faces = np.concatenate([p[1] + 4 * k for k, p in enumerate(plates)])
+    # rotate (1, 1, 1)/√3 onto the opening direction
+    source = np.ones(3) / np.sqrt(3)
+    target = np.asarray(opening_direction, dtype=np.float64)
+    target = target / np.linalg.norm(target)
+    v = np.cross(source, target)
+    c = float(source @ target)
+    if np.linalg.norm(v) < 1e-12:
+        rotation = np.eye(3) if c > 0 else -np.eye(3)
+    else:
+        vx = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+        rotation = np.eye(3) + vx + vx @ vx * (1 / (1 + c))
+    return vertices @ rotation.T + np.asarray(apex_m, dtype=np.float64), faces

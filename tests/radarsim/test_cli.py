@@ -1,0 +1,37 @@
+import numpy as np
+from PIL import Image
+from typer.testing import CliRunner
+
+from radarsim.antenna import awr1843boost, isotropic_pattern
+from radarsim.cli import app
+from radarsim.config import RadarConfig
+from radarsim.dca1000 import write_bin
+from radarsim.dsp import frame_to_radarhd_image
+from radarsim.fmcw import ReceiverOptions, Synthesizer, point_target_paths
+
+runner = CliRunner()
+
+
+def test_capture_to_images_uses_the_same_dsp(tmp_path):
+    config = RadarConfig()
+    synth = Synthesizer(config, awr1843boost(pattern=isotropic_pattern()), ReceiverOptions(seed=1))
+    frames = [point_target_paths([[4.0, y, 0.0]], 1.0, config.wavelength_m) for y in (-1.0, 1.5)]
+    cube = synth.cube(frames, chirps="all")
+    write_bin(tmp_path / "adc_data.bin", cube)
+    (tmp_path / "radar.cfg").write_text(config.to_ti_cfg())
+    result = runner.invoke(app, ["bin2images", str(tmp_path / "adc_data.bin"), "--out", str(tmp_path / "ds"),
+                                 "--traj", "5", "--cfg", str(tmp_path / "radar.cfg")])
+    assert result.exit_code == 0, result.output
+    image = np.asarray(Image.open(tmp_path / "ds" / "radar" / "R_5_1.png"))
+    assert np.array_equal(image, frame_to_radarhd_image(cube[1]))
+
+
+def test_bad_cfg_exits_with_the_line(tmp_path):
+    (tmp_path / "bad.cfg").write_text("profileCfg 0 77 10\n")
+    result = runner.invoke(app, ["config", "--cfg", str(tmp_path / "bad.cfg")])
+    assert result.exit_code == 2 and "bad.cfg:1: profileCfg needs 14 values" in result.output
+
+
+def test_config_prints_derived_values():
+    result = runner.invoke(app, ["config"])
+    assert result.exit_code == 0 and "4.216 cm" in result.output and "±4.44 m/s" in result.output

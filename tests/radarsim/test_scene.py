@@ -1,0 +1,89 @@
+import numpy as np
+import pytest
+import trimesh
+
+from radarsim.materials import default_library, itu_material, load_library
+from radarsim.scene import SceneError, box_mesh, build_scene, load_scene
+
+
+def _two_box_scene() -> trimesh.Scene:
+    scene = trimesh.Scene()
+    scene.add_geometry(trimesh.creation.box(extents=[1, 1, 1]), node_name="wall_north", geom_name="wall_north")
+    desk = trimesh.creation.box(extents=[1.2, 0.6, 0.75])
+    desk.apply_translation([3, 0, 0])
+    scene.add_geometry(desk, node_name="desk_1", geom_name="desk_1")
+    return scene
+
+
+@pytest.mark.parametrize("suffix", [".glb", ".ply", ".obj", ".stl"])
+def test_mesh_files_with_a_material_map(tmp_path, suffix):
+    scene = _two_box_scene()
+    path = tmp_path / f"office{suffix}"
+    if suffix in (".glb",):
+        scene.export(path)
+        mapping = '"wall_*" = "concrete"\n"desk_*" = "wood"\n'
+    else:  # single-mesh formats: one node named after the file
+        scene.to_mesh().export(path) if hasattr(scene, "to_mesh") else scene.dump(concatenate=True).export(path)
+        mapping = '"*" = "metal"\n'
+    toml = tmp_path / "materials.toml"
+    toml.write_text("[materials]\n" + mapping)
+    loaded = load_scene(path, toml)
+    assert loaded.n_faces == 24
+    assert set(loaded.material_names()) <= {"concrete", "wood", "metal"}
+    if suffix == ".glb":
+        names = dict(zip(loaded.mesh_names, range(len(loaded.mesh_names)), strict=True))
+        wall_faces = loaded.face_material[loaded.face_mesh == names["wall_north"]]
+        assert {loaded.materials[i].name for i in wall_faces} == {"concrete"}
+
+
+def test_unmapped_meshes_are_listed(tmp_path):
+    path = tmp_path / "office.glb"
+    _two_box_scene().export(path)
+    toml = tmp_path / "m.toml"
+    toml.write_text('[materials]\n"wall_*" = "concrete"\n')
+    with pytest.raises(SceneError, match=r"no radar material for 1 mesh\(es\): desk_1"):
+        load_scene(path, toml)
+
+
+def test_unknown_material_names_the_mesh():
+    v, f = box_mesh([0, 0, 0], [1, 1, 1])
+    with pytest.raises(SceneError, match="mesh 'crate': unknown radar material 'unobtainium'"):
+        build_scene([("crate", v, f, "unobtainium")], default_library())
+
+
+def test_sionna_style_xml(tmp_path):
+    (tmp_path / "meshes").mkdir()
+    trimesh.creation.box(extents=[2, 2, 2]).export(tmp_path / "meshes" / "walls.ply")
+    trimesh.creation.box(extents=[0.5, 0.5, 0.5]).export(tmp_path / "meshes" / "plate.ply")
+    (tmp_path / "scene.xml").write_text("""<scene version="2.1.0">
+  <bsdf type="itu-radio-material" id="mat-itu_concrete"><string name="type" value="concrete"/></bsdf>
+  <bsdf type="itu-radio-material" id="mat-itu_metal"><string name="type" value="metal"/></bsdf>
+  <shape type="ply" id="mesh-walls"><string name="filename" value="meshes/walls.ply"/>
+    <ref id="mat-itu_concrete" name="bsdf"/></shape>
+  <shape type="ply" id="mesh-plate"><string name="filename" value="meshes/plate.ply"/>
+    <transform name="to_world"><translate x="3" y="0" z="0"/></transform>
+    <ref id="mat-itu_metal" name="bsdf"/></shape>
+</scene>""")
+    scene = load_scene(tmp_path / "scene.xml")
+    assert scene.mesh_names == ["mesh-walls", "mesh-plate"]
+    assert scene.material_names() == ["itu_concrete", "itu_metal"]
+    plate = scene.vertices_m[scene.faces[scene.face_mesh == 1]].reshape(-1, 3)
+    assert plate[:, 0].min() == pytest.approx(2.75)
+
+
+def test_itu_materials_and_toml_overrides(tmp_path):
+    concrete = itu_material("concrete")
+    # ITU-R P.2040-3: ε' = 5.24, σ = 0.0462 · 77^0.7822 S/m
+    assert concrete.relative_permittivity == pytest.approx(5.24)
+    assert concrete.conductivity_s_per_m == pytest.approx(0.0462 * 77**0.7822)
+    assert 0.1 < concrete.reflectance(np.array([1.0]), 77e9)[0] < 0.2
+    assert itu_material("metal").reflectance(np.array([1.0]), 77e9)[0] > 0.99
+    toml = tmp_path / "m.toml"
+    toml.write_text('[materials.panel]\nitu = "wood"\nroughness_deg = 12.0\n'
+                    '[materials.metal]\ndiffuse_fraction = 0.3\n')
+    lib = load_library(toml)
+    assert lib["panel"].roughness_deg == 12.0 and lib["panel"].relative_permittivity == pytest.approx(1.99)
+    assert lib["metal"].diffuse_fraction == 0.3
+    toml.write_text('[materials.panel]\nroughnes = 1.0\n')
+    with pytest.raises(ValueError, match=r"unknown keys \['roughnes'\]"):
+        load_library(toml)

@@ -1,0 +1,196 @@
+"""Ray-tracer physics against closed forms, and first hits against a trimesh reference."""
+
+import numpy as np
+import pytest
+
+from radarsim.materials import RadarMaterial, default_library
+from radarsim.scene import box_mesh, build_scene, quad_mesh, sphere_mesh, trihedral_mesh
+from radarsim.tracing import RadarPose, TracerSettings, first_hits, trace
+
+WAVELENGTH_M = 299_792_458.0 / 77e9
+DB_TOL = 1.0  # Monte-Carlo noise at these ray counts
+LIB = default_library()
+LIB["rough_metal"] = RadarMaterial("rough_metal", 1.0, 1e7, roughness_deg=10.0, diffuse_fraction=0.0)
+ORIGIN = RadarPose.looking([0.0, 0.0, 0.0])
+
+
+def total_power_db(scene, pose=ORIGIN, **settings) -> float:
+    paths = trace(scene, pose, WAVELENGTH_M, TracerSettings(**settings)).paths
+    return 10 * np.log10(np.sum(np.abs(paths.amplitude) ** 2) + 1e-300)
+
+
+def plate(distance_m, tilt_deg, size_m, material="metal"):
+    t = np.radians(tilt_deg)
+    u = np.array([np.sin(t), np.cos(t), 0.0]) * size_m
+    v = np.array([0.0, 0.0, size_m])
+    corner = np.array([distance_m, 0.0, 0.0]) - u / 2 - v / 2
+    return build_scene([("plate", *quad_mesh(corner, v, u), material)], LIB)
+
+
+def test_plate_normal_incidence_matches_the_image_method_and_falls_off_with_angle():
+    fov = dict(azimuth_fov_deg=6.0, elevation_fov_deg=6.0, rays=400_000, max_depth=1)
+    normal = total_power_db(plate(5.0, 0.0, 1.0), **fov)
+    # mirror: free space over twice the distance, |a|² = R_f·(1 − k_d)·λ² / ((4π)²·(2R)²)
+    metal = LIB["metal"]
+    expected = 10 * np.log10(metal.reflectance(np.array([1.0]), 77e9)[0] * (1 - metal.diffuse_fraction)
+                             * WAVELENGTH_M**2 / ((4 * np.pi) ** 2 * (2 * 5.0) ** 2))
+    assert normal == pytest.approx(expected, abs=DB_TOL)
+    tilted = total_power_db(plate(5.0, 30.0, 1.0), **fov)
+    assert normal - tilted >= 20.0
+
+
+def test_large_plate_specular_return_falls_as_r_squared():
+    fov = dict(azimuth_fov_deg=4.0, elevation_fov_deg=4.0, rays=400_000, max_depth=1)
+    near = total_power_db(plate(3.0, 0.0, 4.0, "rough_metal"), **fov)
+    far = total_power_db(plate(6.0, 0.0, 4.0, "rough_metal"), **fov)
+    assert near - far == pytest.approx(20 * np.log10(2), abs=0.5)
+
+
+def test_small_sphere_return_scales_as_r_to_the_minus_four_with_its_rcs():
+    radius = 0.1
+    results = {}
+    for distance in (3.0, 6.0):
+        half_angle = np.degrees(np.arcsin(radius / distance)) * 1.3
+        scene = build_scene([("sphere", *sphere_mesh([distance, 0, 0], radius), "rough_metal")], LIB)
+        results[distance] = total_power_db(scene, azimuth_fov_deg=half_angle, elevation_fov_deg=half_angle,
+                                           rays=600_000, max_depth=1)
+    assert results[3.0] - results[6.0] == pytest.approx(40 * np.log10(2), abs=DB_TOL)
+    # optical-region sphere: σ = π r², |a|² = λ² σ / ((4π)³ R⁴)
+    expected = 10 * np.log10(WAVELENGTH_M**2 * np.pi * radius**2 / ((4 * np.pi) ** 3 * 3.0**4))
+    assert results[3.0] == pytest.approx(expected, abs=1.5)
+
+
+def test_trihedral_returns_strongly_over_30_degrees():
+    edge = 0.3
+    fov = dict(azimuth_fov_deg=6.0, elevation_fov_deg=6.0, rays=300_000, max_depth=3)
+    powers = {}
+    for yaw in (-30.0, 0.0, 30.0):
+        opening = -np.array([np.cos(np.radians(yaw)), np.sin(np.radians(yaw)), 0.0])
+        scene = build_scene([("trihedral", *trihedral_mesh([4.0, 0, 0], opening, edge), "metal")], LIB)
+        powers[yaw] = total_power_db(scene, **fov)
+    flat = total_power_db(plate(4.0, 30.0, edge), **{**fov, "max_depth": 1})
+    assert powers[-30.0] >= powers[0.0] - 10 and powers[30.0] >= powers[0.0] - 10
+    assert min(powers.values()) >= flat + 20  # a flat plate turned 30° is far weaker
+
+
+def moller_trumbore(origins, directions, triangles):
+    """Brute-force NumPy reference: nearest hit distance and triangle of every ray."""
+    v0, e1, e2 = triangles[:, 0], triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]
+    p = np.cross(directions[:, None, :], e2[None])  # (rays, tris, 3)
+    det = np.einsum("tk,rtk->rt", e1, p)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / det
+        s = origins[:, None, :] - v0[None]
+        u = np.einsum("rtk,rtk->rt", s, p) * inv
+        q = np.cross(s, e1[None])
+        v = np.einsum("rk,rtk->rt", directions, q) * inv
+        t = np.einsum("tk,rtk->rt", e2, q) * inv
+    ok = (np.abs(det) > 1e-12) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 1e-9)
+    t = np.where(ok, t, np.inf)
+    face = np.argmin(t, axis=1)
+    distance = t[np.arange(len(t)), face]
+    return distance, np.where(np.isfinite(distance), face, -1)
+
+
+def test_first_hits_equal_a_brute_force_reference(np_rng):
+    v1, f1 = sphere_mesh([3.0, 0.5, 0.0], 0.7, subdivisions=2)
+    v2, f2 = box_mesh([5.0, -1.0, 0.3], [1.0, 2.0, 1.5])
+    scene = build_scene([("sphere", v1, f1, "metal"), ("box", v2, f2, "concrete")], LIB)
+    directions = np_rng.normal(size=(1000, 3)) * [1, 0.4, 0.3] + [1.5, 0, 0]
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    origins = np.zeros_like(directions)
+    distance, face = first_hits(scene, origins, directions)
+    ref_distance, ref_face = moller_trumbore(origins, directions, scene.vertices_m[scene.faces])
+    hit = ref_face >= 0
+    assert hit.sum() > 300 and (~hit).sum() > 100
+    assert np.mean((face >= 0) == hit) > 0.995  # rays grazing an edge may go either way
+    both = hit & (face >= 0)
+    assert np.allclose(distance[both], ref_distance[both], atol=1e-4)  # float32 tracing
+    assert np.mean(face[both] == ref_face[both]) > 0.99
+
+
+def test_tracing_is_deterministic_per_seed():
+    scene = plate(4.0, 10.0, 2.0, "concrete")
+    a = trace(scene, ORIGIN, WAVELENGTH_M, TracerSettings(rays=20_000, seed=3)).paths
+    b = trace(scene, ORIGIN, WAVELENGTH_M, TracerSettings(rays=20_000, seed=3)).paths
+    c = trace(scene, ORIGIN, WAVELENGTH_M, TracerSettings(rays=20_000, seed=4)).paths
+    assert np.array_equal(a.length_m, b.length_m) and np.array_equal(a.amplitude, b.amplitude)
+    assert not np.array_equal(a.length_m[:100], c.length_m[:100])
+
+
+POLE_RADIUS_M = 0.1
+
+
+def ghost_scene():
+    import trimesh
+
+    wall = quad_mesh([0.0, 1.2, -1.5], [8.0, 0.0, 0.0], [0.0, 0.0, 3.0])  # metal wall beside the line of sight
+    pole = trimesh.creation.cylinder(radius=POLE_RADIUS_M, height=1.0, sections=64)
+    pole.apply_translation([5.0, 0.0, 0.0])
+    return build_scene([("wall", *wall, "metal"), ("pole", pole.vertices, pole.faces, "rough_metal")], LIB)
+
+
+def test_wall_target_ghost_appears_at_its_predicted_length_and_is_labelled():
+    from radarsim.config import RadarConfig
+    from radarsim.dsp import range_azimuth_heatmap
+    from radarsim.fmcw import ReceiverOptions, Synthesizer
+    from radarsim.labels import multipath_label_image, multipath_share_heatmap
+
+    scene = ghost_scene()
+    traced = trace(scene, ORIGIN, WAVELENGTH_M, TracerSettings(rays=400_000, max_depth=2, azimuth_fov_deg=40,
+                                                               elevation_fov_deg=8))
+    paths = traced.paths
+    wall, target = scene.material_names().index("metal"), scene.material_names().index("rough_metal")
+    via_wall = (paths.bounces == 2) & (traced.materials[:, 0] == wall) & (traced.materials[:, 1] == target)
+    assert via_wall.sum() > 20
+    # image of the radar in the wall at (0, 2.4); the pole's bistatic specular point is r·cos(β/2)
+    # nearer than its axis on both legs, β the angle between the legs
+    image_leg = np.hypot(5.0, 2.4)
+    beta = np.arctan2(2.4, 5.0)
+    predicted = image_leg + 5.0 - 2 * POLE_RADIUS_M * np.cos(beta / 2)
+    weights = np.abs(paths.amplitude[via_wall]) ** 2
+    assert np.average(paths.length_m[via_wall], weights=weights) == pytest.approx(predicted, abs=0.05)
+
+    synth = Synthesizer(RadarConfig(), options=ReceiverOptions(thermal_noise=False, leakage_db=None))
+    heatmap = range_azimuth_heatmap(synth.frame(paths))
+    label = multipath_label_image(heatmap, multipath_share_heatmap(synth, paths)) / 255
+    ghost_row = int(np.searchsorted(np.linspace(0, 10.8, 256), predicted / 2))
+    direct_row = int(np.searchsorted(np.linspace(0, 10.8, 256), 5.0 - POLE_RADIUS_M))
+    assert label[ghost_row - 2:ghost_row + 3].max() > 0.5  # the ghost's pixels are mostly multipath
+    assert label[direct_row - 1:direct_row + 2, 30:35].max() < 0.5  # the direct return is not
+
+
+def test_lidar_measures_a_box_room_within_its_noise():
+    from radarsim.lidar import LidarConfig, scan
+
+    size = np.array([8.0, 6.0, 3.0])
+    vertices, faces = box_mesh(size / 2, size)
+    scene = build_scene([("room", vertices, faces, "plasterboard")], LIB)
+    position = np.array([2.0, 2.5, 1.2])
+    config = LidarConfig(seed=5)
+    points = scan(scene, RadarPose.looking(position, yaw_deg=0.0), config)
+    assert len(points) > 0.9 * config.beams * config.columns  # plasterboard returns nearly always
+    directions = points / np.linalg.norm(points, axis=1, keepdims=True)
+    # distance to the inside of an axis-aligned box along each direction
+    with np.errstate(divide="ignore"):
+        bounds = np.where(directions > 0, (size - position) / directions, -position / directions)
+    expected = np.min(np.where(directions != 0, bounds, np.inf), axis=1)
+    residual = np.linalg.norm(points, axis=1) - expected
+    assert np.std(residual) == pytest.approx(config.range_noise_m, rel=0.1)
+    assert np.abs(residual).max() < 6 * config.range_noise_m
+
+
+def test_lidar_sees_through_glass_and_radar_image_of_the_scan():
+    from radarsim.lidar import LidarConfig, lidar_image, scan
+
+    glass = quad_mesh([3.0, -4.0, -1.0], [0.0, 8.0, 0.0], [0.0, 0.0, 2.0])
+    behind = quad_mesh([6.0, -4.0, -1.0], [0.0, 8.0, 0.0], [0.0, 0.0, 2.0])
+    scene = build_scene([("glass", *glass, "glass"), ("wall", *behind, "concrete")], LIB)
+    points = scan(scene, ORIGIN, LidarConfig(range_noise_m=0.0))
+    forward = points[points[:, 0] > 0]
+    assert np.mean(np.abs(forward[:, 0] - 3.0) < 0.01) < 0.05  # glass: few returns
+    assert np.mean(np.abs(forward[:, 0] - 6.0) < 0.01) > 0.9  # the wall behind it is seen
+    image = lidar_image(points)
+    rows, _ = np.nonzero(image)
+    assert np.mean(rows >= np.searchsorted(np.linspace(0, 10.8, 256), 6.0) - 1) > 0.9  # the wall, not the glass
+    assert set(np.unique(image)) == {0, 255}
