@@ -6,6 +6,7 @@ Distances are in metres, CFAR thresholds in dB, budgets in samples or minutes.
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -256,7 +257,8 @@ def train_command(
     except KeyboardInterrupt:
         typer.secho(f"interrupted: progress saved in {out / 'last.pt'}; continue with --resume", err=True)
         raise typer.Exit(130) from None
-    typer.echo(json.dumps(summary, indent=1))
+    if int(os.environ.get("RANK", "0")) == 0:  # one summary under torchrun
+        typer.echo(json.dumps(summary, indent=1))
 
 
 @app.command("predict")

@@ -308,6 +308,8 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     }
     if dist.main:
         (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    if dist.world > 1:
+        torch.distributed.destroy_process_group()
     return summary
 
 

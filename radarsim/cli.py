@@ -70,6 +70,24 @@ def bin_to_images_command(
     typer.echo(f"{len(cube)} radar images in {out / 'radar'}")
 
 
+@app.command("orientation")
+def orientation_command(
+    data: Annotated[Path, typer.Option(help="RadarHD dataset (folder or tars)", exists=True)],
+    every: Annotated[int, typer.Option(min=1, help="every n-th frame of each trajectory")] = 40,
+) -> None:
+    """Do radar and lidar images agree better as stored or with the radar mirrored in azimuth?
+    (Pearson correlation with the lidar max-pooled to the radar's 64 columns.)"""
+    from radarhd.data import DatasetError, RadarHDDataset
+    from radarsim.inspect import orientation_check
+
+    try:
+        check = orientation_check(RadarHDDataset.open(data), every=every)
+    except DatasetError as exc:
+        _fail(str(exc))
+    typer.echo(f"frames {check.frames}: correlation as stored {check.correlation_unmirrored:.4f}, mirrored "
+               f"{check.correlation_mirrored:.4f}; as stored wins in {check.unmirrored_wins * 100:.1f} % of frames")
+
+
 def main() -> None:
     app()
 

@@ -99,3 +99,21 @@ def test_predict_writes_the_original_naming(tiny_dataset, tmp_path):
 
 def test_probabilities_truncate():
     assert probabilities_to_image(np.array([0.0, 0.5, 0.999, 1.0])).tolist() == [0, 127, 254, 255]
+
+
+def test_distributed_training_with_torchrun(tiny_dataset, tmp_path):
+    """Two processes (gloo on the CPU): both ranks train, rank 0 writes the run."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    torchrun = Path(sys.executable).with_name("torchrun")
+    out = tmp_path / "ddp"
+    cmd = [str(torchrun), "--nproc_per_node", "2", "-m", "radarhd.cli", "train", "--data", str(tiny_dataset),
+           "--model", "tiny", "--history", "4", "--width", "4", "--head-width", "4", "--val-trajs", "12",
+           "--max-samples", "8", "--batch-size", "2", "--out", str(out)]
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["world_size"] == 2 and summary["samples_seen"] == 8 and summary["steps"] == 2
+    assert result.stdout.count('"world_size"') == 1
