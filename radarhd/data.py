@@ -96,6 +96,8 @@ def _iter_entries(root: Path) -> Iterable[tuple[str, _Entry]]:
     if not root.is_dir():
         raise DatasetError(f"{root}: neither a folder nor a .tar.gz")
     for path in sorted(root.rglob("*")):
+        if any(part.startswith(".") for part in path.relative_to(root).parts):
+            continue  # hidden folders hold unfinished work (e.g. radarsim's .staging)
         if _is_tar(path):
             yield from _iter_tar(path)
         elif path.is_file() and path.suffix == ".png":

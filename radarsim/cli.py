@@ -88,6 +88,114 @@ def orientation_command(
                f"{check.correlation_mirrored:.4f}; as stored wins in {check.unmirrored_wins * 100:.1f} % of frames")
 
 
+@app.command("generate")
+def generate_command(
+    out: Annotated[Path, typer.Option(help="dataset folder (radar/, lidar/, multipath/, meta/)")],
+    preset: Annotated[str, typer.Option(help="office preset (scenes/*.toml) or a TOML file",
+                                        rich_help_panel="World")] = "office_default",
+    mesh: Annotated[Path | None, typer.Option(help="your mesh (OBJ, PLY, GLB/glTF, STL) or Mitsuba XML instead",
+                                              exists=True, rich_help_panel="World")] = None,
+    materials: Annotated[Path | None, typer.Option(help="TOML: [materials] mesh-name glob = radar material",
+                                                   exists=True, rich_help_panel="World")] = None,
+    trajectories: Annotated[int, typer.Option(min=1, rich_help_panel="Trajectories")] = 2,
+    frames: Annotated[int, typer.Option(min=1, help="frames per trajectory (20 Hz)",
+                                        rich_help_panel="Trajectories")] = 200,
+    sensor_height: Annotated[float, typer.Option(help="sensor height [m]", rich_help_panel="Trajectories")] = 1.0,
+    static: Annotated[bool, typer.Option(help="static viewpoints instead of walks",
+                                         rich_help_panel="Trajectories")] = False,
+    poses: Annotated[list[Path] | None, typer.Option(help="TUM pose file per trajectory (replaces walks)",
+                                                      exists=True, rich_help_panel="Trajectories")] = None,
+    rays: Annotated[int, typer.Option(min=1000, help="radar rays per frame", rich_help_panel="Radar")] = 100_000,
+    max_depth: Annotated[int, typer.Option(min=1, max=6, help="interactions per path", rich_help_panel="Radar")] = 3,
+    cfg: CfgOpt = None,
+    write_bin: Annotated[bool, typer.Option(help="also write raw I/Q as DCA1000 .bin", rich_help_panel="Radar")] = False,
+    seed: int = 0,
+    workers: Annotated[int, typer.Option(min=1, help="local processes (one trajectory each)")] = 2,
+    ray_address: Annotated[str | None, typer.Option(help="run on a Ray cluster: its address, or 'local'")] = None,
+) -> None:
+    """Generate a synthetic RadarHD dataset: office (or your mesh) → walks → ray tracing → I/Q → RadarHD
+    radar, lidar and multipath-label images. Resumable: finished trajectories are skipped."""
+    from pydantic import ValidationError
+
+    from radarsim.generate import GenerateConfig, generate
+    from radarsim.scene import SceneError
+
+    try:
+        config = GenerateConfig(out=str(out), preset=preset, mesh=str(mesh) if mesh else None,
+                                materials=str(materials) if materials else None, trajectories=trajectories,
+                                frames=frames, sensor_height_m=sensor_height, static=static,
+                                poses=[str(p) for p in poses] if poses else None, rays=rays, max_depth=max_depth,
+                                radar_cfg=str(cfg) if cfg else None, write_bin=write_bin, seed=seed,
+                                workers=workers, ray_address=ray_address)
+        summary = generate(config)
+    except ValidationError as exc:
+        _fail(f"invalid options: {exc}")
+    except (SceneError, ValueError, ImportError) as exc:
+        _fail(str(exc))
+    except KeyboardInterrupt:
+        typer.secho("interrupted: finished trajectories are kept; rerun the same command to continue", err=True)
+        raise typer.Exit(130) from None
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"generated {summary['frames']} frame pairs ({summary['trajectories_skipped']} "
+                        f"trajectories already done)")
+    table.add_column("stage")
+    table.add_column("seconds", justify="right")
+    table.add_column("share", justify="right")
+    for stage, seconds in summary["stage_seconds"].items():
+        table.add_row(stage, f"{seconds:.1f}", f"{summary['stage_share'][stage] * 100:.0f} %")
+    Console().print(table)
+    typer.echo(f"{summary['frame_pairs_per_s']:.2f} frame pairs/s over {summary['elapsed_s']:.0f} s → {out}")
+
+
+@app.command("inspect")
+def inspect_command(
+    dataset: Annotated[Path, typer.Argument(help="RadarHD dataset (folder or tars)", exists=True)],
+    against: Annotated[Path | None, typer.Option(help="another dataset to compare with (e.g. the real one)",
+                                                 exists=True)] = None,
+    every: Annotated[int, typer.Option(min=1, help="every n-th frame of each trajectory")] = 10,
+    out: Annotated[Path, typer.Option(help="folder for inspect.json and frames.png")] = Path("runs/inspect"),
+) -> None:
+    """Per-frame statistics of radar and lidar images (non-zero pixels, intensity histogram, range and
+    azimuth occupancy), distances to another dataset, and a picture of a few frames side by side."""
+    import json
+
+    from radarhd.data import DatasetError, RadarHDDataset
+    from radarsim.inspect import compare_statistics, frame_statistics, side_by_side, summarise_statistics
+
+    try:
+        datasets = {dataset.name: RadarHDDataset.open(dataset)}
+        if against:
+            datasets[f"{against.name} (against)"] = RadarHDDataset.open(against)
+    except DatasetError as exc:
+        _fail(str(exc))
+    stats = {name: frame_statistics(ds, every) for name, ds in datasets.items()}
+    report = {name: summarise_statistics(s) for name, s in stats.items()}
+    names = list(stats)
+    if against:
+        report["distances"] = compare_statistics(stats[names[0]], stats[names[1]])
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "inspect.json").write_text(json.dumps(report, indent=1) + "\n")
+    side_by_side(datasets, out / "frames.png")
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title="dataset statistics (per frame)")
+    table.add_column("statistic")
+    for name in names:
+        table.add_column(name, justify="right")
+    for key in ("frames", "radar_nonzero_mean", "radar_nonzero_median", "lidar_nonzero_mean", "lidar_nonzero_median",
+                "radar_mean_range_m", "lidar_mean_range_m"):
+        table.add_row(key, *[f"{report[n][key]:.1f}" if isinstance(report[n][key], float) else str(report[n][key])
+                             for n in names])
+    Console(width=120).print(table)
+    if against:
+        for key, value in report["distances"].items():
+            typer.echo(f"{key:34s} {value:.3f}")
+    typer.echo(f"wrote {out / 'inspect.json'}, {out / 'frames.png'}")
+
+
 def main() -> None:
     app()
 

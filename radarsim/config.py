@@ -43,6 +43,8 @@ class RadarConfig(BaseModel):
     adc_bits: int = Field(16, ge=2, le=16, description="ADC resolution [bits]")
     adc_full_scale_dbm: float = Field(10.0, description="power at the ADC (after rx gain) of a full-scale "
                                                           "complex tone [dBm]")
+    hpf1_corner_hz: float = Field(175e3, gt=0, description="IF high-pass 1 corner (TI: 175, 235, 350, 700 kHz)")
+    hpf2_corner_hz: float = Field(350e3, gt=0, description="IF high-pass 2 corner (TI: 350, 700 kHz)")
 
     @model_validator(mode="after")
     def _check(self) -> RadarConfig:
@@ -157,7 +159,8 @@ class RadarConfig(BaseModel):
             f"profileCfg 0 {_num(self.start_frequency_hz / 1e9)} {_num(self.idle_time_s * 1e6)} "
             f"{_num(self.adc_start_time_s * 1e6)} {_num(self.ramp_end_time_s * 1e6)} 0 0 "
             f"{_num(self.slope_hz_per_s / 1e12)} {_num(self.tx_start_time_s * 1e6)} {self.adc_samples} "
-            f"{_num(self.sample_rate_hz / 1e3)} 0 0 {_num(self.rx_gain_db)}",
+            f"{_num(self.sample_rate_hz / 1e3)} {_code(_HPF1, self.hpf1_corner_hz, 'hpf1_corner_hz')} "
+            f"{_code(_HPF2, self.hpf2_corner_hz, 'hpf2_corner_hz')} {_num(self.rx_gain_db)}",
         ]
         for i, tx in enumerate(self.tx_order):
             lines.append(f"chirpCfg {i} {i} 0 0 0 0 0 {1 << tx}")
@@ -215,6 +218,10 @@ class RadarConfig(BaseModel):
                               slope_hz_per_s=values[7] * 1e12, tx_start_time_s=values[8] * 1e-6,
                               adc_samples=int(values[9]), sample_rate_hz=values[10] * 1e3,
                               rx_gain_db=values[13])
+                for key, table, value in (("hpf1_corner_hz", _HPF1, values[11]), ("hpf2_corner_hz", _HPF2, values[12])):
+                    if int(value) not in range(len(table)):
+                        raise CfgError(f"{where}: {key} code {int(value)} must be 0…{len(table) - 1}")
+                    fields[key] = table[int(value)]
             elif command == "chirpCfg":
                 start, end, mask = int(values[0]), int(values[1]), int(values[7])
                 if mask not in (1, 2, 4):
@@ -240,6 +247,17 @@ class RadarConfig(BaseModel):
             return cls(**fields)
         except ValueError as exc:
             raise CfgError(f"{source}: {exc}") from exc
+
+
+_HPF1 = (175e3, 235e3, 350e3, 700e3)  #: profileCfg hpfCornerFreq1 codes → corner [Hz]
+_HPF2 = (350e3, 700e3)  #: profileCfg hpfCornerFreq2 codes → corner [Hz]
+
+
+def _code(table: tuple[float, ...], value: float, name: str) -> int:
+    for code, corner in enumerate(table):
+        if abs(corner - value) < 1.0:
+            return code
+    raise ValueError(f"{name} {value:g} Hz has no TI code; choose one of {[int(v) for v in table]}")
 
 
 def _num(value: float) -> str:

@@ -13,7 +13,8 @@ intra-chirp Doppler shift. The term S·L̇·t²/c (range migration within one ra
 
 Amplitudes: a path's ``amplitude`` is the complex field ratio without antenna gains, so that the
 received power is P_tx · G_tx(departure) · G_rx(arrival) · |amplitude|² (the tracer applies the
-radar equation; ``point_target_paths`` does it for point scatterers). The receiver adds thermal
+radar equation; ``point_target_paths`` does it for point scatterers). Each beat tone passes the IF
+high-pass filters (``if_highpass_response``). The receiver adds thermal
 noise k·T0·B·NF (B = fs, complex sampling), the RX gain, then the ADC quantises to ``adc_bits``
 with clipping. Every sum over paths is a non-uniform DFT evaluated with finufft (type 1).
 """
@@ -96,6 +97,7 @@ class ReceiverOptions:
     thermal_noise: bool = True
     quantize: bool = True  #: round and clip to the ADC's signed range
     leakage_db: float | None = -60.0  #: TX→RX coupling power relative to P_tx [dB]; None = off
+    if_highpass: bool = True  #: the IF chain's two first-order high-pass filters (config corners)
     leakage_length_m: float = 0.04  #: electrical length of the coupling path [m] (range bin 0–1)
     phase_noise_rad_rms: float = 0.0  #: white LO phase jitter per ADC sample, common to all RX [rad]
     nufft_eps: float = 1e-9  #: finufft relative tolerance
@@ -195,6 +197,8 @@ class Synthesizer:
         phase0 = 2 * np.pi * (f0 * tau - 0.5 * slope * tau**2 + beat_hz * c.adc_start_time_s)
         omega = np.mod(2 * np.pi * beat_hz / fs + np.pi, 2 * np.pi) - np.pi  # rad / sample in [−π, π)
         weights = voltages * np.exp(1j * phase0)
+        if self.options.if_highpass:
+            weights = weights * if_highpass_response(beat_hz, c.hpf1_corner_hz, c.hpf2_corner_hz)
         if method == "direct":
             out = np.zeros(c.adc_samples, dtype=np.complex128)
             for start in range(0, len(omega), 4096):  # chunks bound the [n, p] matrix
@@ -223,9 +227,16 @@ class Synthesizer:
     def frame(self, paths: Paths, chirps: Literal["first_loop", "all"] | np.ndarray = "first_loop",
               frame_start_s: float = 0.0) -> np.ndarray:
         """ADC codes of one frame, ``[chirp, rx, sample]`` complex64 (integer-valued when quantised)."""
+        return self.receive(self.signal(paths, chirps, frame_start_s), chirps, frame_start_s)
+
+    def receive(self, signal: np.ndarray, chirps: Literal["first_loop", "all"] | np.ndarray = "first_loop",
+                frame_start_s: float = 0.0) -> np.ndarray:
+        """The receiver on a noise-free beat signal ``[chirp, rx, sample]`` [sqrt(W)]: TX→RX leakage,
+        phase noise, thermal noise, ADC quantisation → codes (complex64). Signals of path subsets
+        add linearly, so callers may synthesise subsets separately (the multipath labels do)."""
         o = self.options
-        signal = self.signal(Paths.concatenate([paths, self.leakage_paths()]) if o.leakage_db is not None else paths,
-                             chirps, frame_start_s)
+        if o.leakage_db is not None:
+            signal = signal + self.signal(self.leakage_paths(), chirps, frame_start_s)
         if o.phase_noise_rad_rms > 0:
             jitter = self._rng.normal(0.0, o.phase_noise_rad_rms, (signal.shape[0], 1, signal.shape[2]))
             signal = signal * np.exp(1j * jitter)
@@ -245,6 +256,17 @@ class Synthesizer:
         """ADC cube ``[frame, chirp, rx, sample]`` complex64 from one path list per frame."""
         period = self.config.frame_period_s
         return np.stack([self.frame(p, chirps, first_frame_start_s + k * period) for k, p in enumerate(frames)])
+
+
+def if_highpass_response(frequency_hz: np.ndarray, *corners_hz: float) -> np.ndarray:
+    """Complex gain of cascaded first-order high-pass filters, Π (j f/f_c) / (1 + j f/f_c). It
+    suppresses the near-DC TX leakage and very near targets, as the AWR1843's IF chain does; each
+    path's beat tone is a stationary sinusoid, so the gain applies per path."""
+    gain = np.ones_like(np.asarray(frequency_hz, dtype=np.float64), dtype=np.complex128)
+    for corner in corners_hz:
+        x = 1j * np.asarray(frequency_hz) / corner
+        gain = gain * x / (1 + x)
+    return gain
 
 
 def beat_signal_exact(synth: Synthesizer, paths: Paths, chirps: np.ndarray, frame_start_s: float = 0.0) -> np.ndarray:

@@ -47,3 +47,106 @@ def orientation_check(dataset: RadarHDDataset, every: int = 40) -> OrientationCh
     straight_a, mirrored_a = np.array(straight), np.array(mirrored)
     return OrientationCheck(len(straight_a), float(straight_a.mean()), float(mirrored_a.mean()),
                             float(np.mean(straight_a > mirrored_a)))
+
+
+HISTOGRAM_BINS = np.linspace(0, 256, 9)  # radar intensity histogram edges (8 bins over 1…255)
+
+
+def frame_statistics(dataset: RadarHDDataset, every: int = 10) -> dict:
+    """Per-frame statistics of radar and lidar images, every ``every``-th frame of each trajectory.
+
+    Returns arrays: ``radar_nonzero [n]``, ``lidar_nonzero [n]``, ``radar_histogram [n, 8]``
+    (share of non-zero pixels per intensity bin), ``radar_range_occupancy [256]``,
+    ``radar_azimuth_occupancy [64]``, ``lidar_range_occupancy [256]``, ``lidar_azimuth_occupancy [512]``
+    (share of frames with a non-zero pixel in each row / column, averaged).
+    """
+    radar_nz, lidar_nz, hist = [], [], []
+    occ = {"radar_range": 0.0, "radar_azimuth": 0.0, "lidar_range": 0.0, "lidar_azimuth": 0.0}
+    n = 0
+    for traj, frames in dataset.frames.items():
+        for frame in frames[::every]:
+            radar, lidar = dataset.radar(traj, frame), dataset.lidar(traj, frame)
+            values = radar[radar > 0]
+            radar_nz.append(len(values))
+            lidar_nz.append(int(np.count_nonzero(lidar)))
+            counts, _ = np.histogram(values, HISTOGRAM_BINS)
+            hist.append(counts / max(len(values), 1))
+            occ["radar_range"] = occ["radar_range"] + (radar > 0).mean(axis=1)
+            occ["radar_azimuth"] = occ["radar_azimuth"] + (radar > 0).mean(axis=0)
+            occ["lidar_range"] = occ["lidar_range"] + (lidar > 0).mean(axis=1)
+            occ["lidar_azimuth"] = occ["lidar_azimuth"] + (lidar > 0).mean(axis=0)
+            n += 1
+    if n == 0:
+        raise ValueError("no frames to inspect")
+    out = {"frames": n, "radar_nonzero": np.array(radar_nz), "lidar_nonzero": np.array(lidar_nz),
+           "radar_histogram": np.array(hist)}
+    out.update({f"{k}_occupancy": v / n for k, v in occ.items()})
+    return out
+
+
+def summarise_statistics(stats: dict) -> dict:
+    return {
+        "frames": stats["frames"],
+        "radar_nonzero_mean": float(stats["radar_nonzero"].mean()),
+        "radar_nonzero_median": float(np.median(stats["radar_nonzero"])),
+        "lidar_nonzero_mean": float(stats["lidar_nonzero"].mean()),
+        "lidar_nonzero_median": float(np.median(stats["lidar_nonzero"])),
+        "radar_intensity_histogram": stats["radar_histogram"].mean(axis=0).round(4).tolist(),
+        "radar_mean_range_m": float(_mean_position(stats["radar_range_occupancy"], np.linspace(0, 10.8, 256))),
+        "lidar_mean_range_m": float(_mean_position(stats["lidar_range_occupancy"], np.linspace(0, 10.8, 256))),
+    }
+
+
+def _mean_position(weights: np.ndarray, grid: np.ndarray) -> float:
+    return float((weights * grid).sum() / max(weights.sum(), 1e-12))
+
+
+def _wasserstein_1d(p: np.ndarray, q: np.ndarray, grid: np.ndarray) -> float:
+    """Earth mover's distance between two non-negative profiles on a common grid (normalised)."""
+    p = p / max(p.sum(), 1e-12)
+    q = q / max(q.sum(), 1e-12)
+    return float(np.sum(np.abs(np.cumsum(p) - np.cumsum(q))[:-1] * np.diff(grid)))
+
+
+def compare_statistics(a: dict, b: dict) -> dict:
+    """Distances between two datasets' statistics (``a`` − ``b``)."""
+    rng_grid = np.linspace(0, 10.8, 256)
+    return {
+        "radar_nonzero_mean_ratio": float(a["radar_nonzero"].mean() / max(b["radar_nonzero"].mean(), 1e-12)),
+        "lidar_nonzero_mean_ratio": float(a["lidar_nonzero"].mean() / max(b["lidar_nonzero"].mean(), 1e-12)),
+        "radar_histogram_total_variation": float(0.5 * np.abs(a["radar_histogram"].mean(0)
+                                                              - b["radar_histogram"].mean(0)).sum()),
+        "radar_range_emd_m": _wasserstein_1d(a["radar_range_occupancy"], b["radar_range_occupancy"], rng_grid),
+        "lidar_range_emd_m": _wasserstein_1d(a["lidar_range_occupancy"], b["lidar_range_occupancy"], rng_grid),
+        "radar_azimuth_emd_deg": _wasserstein_1d(a["radar_azimuth_occupancy"], b["radar_azimuth_occupancy"],
+                                                 np.linspace(-90, 90, 64)),
+        "lidar_azimuth_emd_deg": _wasserstein_1d(a["lidar_azimuth_occupancy"], b["lidar_azimuth_occupancy"],
+                                                 np.linspace(-90, 90, 512)),
+    }
+
+
+def side_by_side(datasets: dict[str, RadarHDDataset], path, frames_per_dataset: int = 3) -> None:
+    """A picture: for each dataset, a few frames' radar (upsampled to 512 columns) and lidar images."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = len(datasets)
+    fig, axes = plt.subplots(rows, 2 * frames_per_dataset, figsize=(2.2 * 2 * frames_per_dataset, 2.6 * rows),
+                             dpi=80, squeeze=False)
+    for r, (name, ds) in enumerate(datasets.items()):
+        keys = [(t, f) for t, frames in ds.frames.items() for f in frames]
+        picks = [keys[int(i)] for i in np.linspace(0, len(keys) - 1, frames_per_dataset)]
+        for c, (traj, frame) in enumerate(picks):
+            for j, (image, kind) in enumerate(((np.repeat(ds.radar(traj, frame), 8, axis=1), "radar"),
+                                               (ds.lidar(traj, frame), "lidar"))):
+                ax = axes[r, 2 * c + j]
+                ax.imshow(image, origin="lower", aspect="auto", cmap="magma", extent=[-90, 90, 0, 10.8])
+                ax.set_title(f"{name} {traj}/{frame} {kind}", fontsize=7)
+                ax.tick_params(labelsize=6)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("range [m]", fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

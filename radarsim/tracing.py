@@ -105,7 +105,7 @@ def trace(scene: Scene, pose: RadarPose, wavelength_m: float, settings: TracerSe
     frequency_hz = frequency_hz or 299_792_458.0 / wavelength_m
     mi_scene = scene.mitsuba_scene()
     n = settings.rays
-    rng = mi.PCG32(size=n, initstate=mi.UInt64(0x853C49E6748FEA9B + 0x9E3779B97F4A7C15 * settings.seed % 2**63))
+    rng = mi.PCG32(size=n, initstate=mi.UInt64((0x853C49E6748FEA9B + 0x9E3779B97F4A7C15 * settings.seed) % 2**64))
 
     # materials as flat tables
     power_table, phase_table = fresnel_tables(scene, frequency_hz)

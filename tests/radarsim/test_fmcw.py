@@ -25,7 +25,7 @@ NOISE_DB_TOL = 1.0
 
 
 def clean(**kw) -> Synthesizer:
-    options = ReceiverOptions(thermal_noise=False, quantize=False, leakage_db=None, **kw)
+    options = ReceiverOptions(thermal_noise=False, quantize=False, leakage_db=None, if_highpass=False, **kw)
     return Synthesizer(CONFIG, awr1843boost(pattern=isotropic_pattern()), options)
 
 
@@ -195,3 +195,18 @@ def test_cfar_point_cloud_from_a_heatmap_finds_the_targets():
     distances = np.linalg.norm(points[:, None, :] - targets[None, :, :2], axis=-1)
     assert (distances.min(axis=0) < 0.1).all()  # every target detected within 0.1 m
     assert len(points) < 0.005 * 64 * 512  # unwindowed range sidelobes aside, the rest stays quiet
+
+
+def test_if_highpass_matches_its_closed_form():
+    """Two first-order high-passes at 175 and 350 kHz: a target whose beat sits at f loses
+    10·log10(Π 1/(1 + (f_c/f)²)) dB."""
+    bin_m = CONFIG.range_bin_m
+    on = Synthesizer(CONFIG, awr1843boost(pattern=isotropic_pattern()),
+                     ReceiverOptions(thermal_noise=False, quantize=False, leakage_db=None))
+    off = clean()
+    for n in (8, 20, 120):
+        paths = target(n * bin_m, 0.0)
+        ratio_db = 20 * np.log10(np.abs(range_fft(on.frame(paths)[0, 0])[n]) / np.abs(range_fft(off.frame(paths)[0, 0])[n]))
+        f = n * CONFIG.sample_rate_hz / CONFIG.adc_samples
+        expected = sum(-10 * np.log10(1 + (fc / f) ** 2) for fc in (175e3, 350e3))
+        assert ratio_db == pytest.approx(expected, abs=0.05)

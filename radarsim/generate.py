@@ -1,0 +1,311 @@
+"""``radarsim generate``: synthetic RadarHD datasets, one trajectory per job.
+
+Per frame: pose → ray tracing (paths) → FMCW synthesis of the single- and multi-bounce paths
+(summed, then the receiver: leakage, noise, ADC) → DSP → radar image, multipath label; lidar scan
+→ lidar image. Output (the radarhd reader takes it unchanged)::
+
+    OUT/radar/R_<traj>_<i>.png   OUT/lidar/L_<traj>_<i>.png   OUT/multipath/M_<traj>_<i>.png
+    OUT/meta/<traj>/poses.tum, config.json (resolved, with seeds), timings.json, done.json
+    OUT/raw/<traj>.bin (DCA1000, with --write-bin)
+
+A trajectory is written to ``OUT/.staging/<traj>`` and moved into place only when complete, then
+marked ``done.json``: an interrupted run never leaves a trajectory that looks finished, and a rerun
+skips finished ones. Trajectories run in parallel on local processes, or on a Ray cluster.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import shutil
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+STAGES = ("tracing", "synthesis", "lidar", "dsp", "writing")
+
+
+class GenerateConfig(BaseModel):
+    """Everything that decides a generated dataset; written (resolved) next to every trajectory."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    out: str
+    preset: str = Field("office_default", description="office preset name or TOML (ignored with mesh)")
+    mesh: str | None = Field(None, description="user mesh or Mitsuba XML scene instead of a procedural office")
+    materials: str | None = Field(None, description="TOML mapping mesh names to radar materials")
+    trajectories: int = Field(2, ge=1)
+    frames: int = Field(200, ge=1, description="frames per trajectory (20 Hz)")
+    first_name: int = Field(900, ge=0, description="trajectory names count up from here")
+    seed: int = 0
+    rays: int = Field(100_000, ge=1000)
+    max_depth: int = Field(3, ge=1, le=6)
+    sensor_height_m: float = 1.0
+    static: bool = Field(False, description="static viewpoints instead of walks")
+    poses: list[str] | None = Field(None, description="TUM files, one per trajectory, replacing generated walks")
+    radar_cfg: str | None = Field(None, description="TI mmWave SDK .cfg (default: RadarHD's AWR1843 profile)")
+    write_bin: bool = False
+    workers: int = Field(2, ge=1)
+    ray_address: str | None = Field(None, description="Ray cluster address ('auto', 'ray://…' or 'local')")
+
+    def trajectory_names(self) -> list[str]:
+        return [str(self.first_name + k) for k in range(self.trajectories)]
+
+
+def _seed(*parts: int) -> int:
+    return int(np.random.SeedSequence([p & 0xFFFFFFFF for p in parts]).generate_state(1)[0])
+
+
+def build_world(config: GenerateConfig, k: int):
+    """(scene, obstacles for walking, floor extent, description) of trajectory ``k``."""
+    from radarsim.office import generate_office, load_preset
+    from radarsim.scene import load_scene
+
+    if config.mesh:
+        scene = load_scene(config.mesh, config.materials)
+        lo, hi = scene.vertices_m.min(axis=0), scene.vertices_m.max(axis=0)
+        obstacles = []
+        for m in range(len(scene.mesh_names)):
+            v = scene.vertices_m[scene.faces[scene.face_mesh == m]].reshape(-1, 3)
+            obstacles.append((v[:, :2].min(0) - lo[:2], v[:, :2].max(0) - lo[:2], v[:, 2].min(), v[:, 2].max()))
+        band = [(a, b) for a, b, z0, z1 in obstacles if z1 > lo[2] + 0.2 and z0 < lo[2] + 2.0 and
+                (b - a).min() < 0.9 * (hi[:2] - lo[:2]).min()]
+        return scene, band, tuple(hi[:2] - lo[:2]), lo
+    office_config = load_preset(config.preset)
+    office_config = office_config.model_copy() if hasattr(office_config, "model_copy") else office_config
+    from dataclasses import replace
+
+    office = generate_office(replace(office_config, seed=office_config.seed + config.seed * 1000 + k))
+    return office.scene(), office.obstacles_2d(), (office.config.width_m, office.config.depth_m), np.zeros(3)
+
+
+def trajectory_for(config: GenerateConfig, k: int, obstacles, extent, origin):
+    from radarsim.trajectory import Trajectory, WalkConfig, static_trajectory, walk
+
+    if config.poses:
+        if len(config.poses) != config.trajectories:
+            raise ValueError(f"--poses gives {len(config.poses)} files for {config.trajectories} trajectories")
+        trajectory = Trajectory.read_tum(config.poses[k])
+        return Trajectory(trajectory.times_s[: config.frames], trajectory.positions_m[: config.frames],
+                          trajectory.yaw_rad[: config.frames])
+    walk_config = WalkConfig(duration_s=config.frames / 20.0, sensor_height_m=config.sensor_height_m,
+                             seed=_seed(config.seed, k, 1))
+    trajectory = walk(obstacles, extent, walk_config)
+    trajectory.positions_m[:, :2] += origin[:2]
+    trajectory.positions_m[:, 2] += origin[2]
+    if config.static:
+        rng = np.random.default_rng(_seed(config.seed, k, 2))
+        i = rng.integers(len(trajectory))
+        return static_trajectory(trajectory.positions_m[i], np.degrees(trajectory.yaw_rad[i]), config.frames)
+    return trajectory
+
+
+def generate_trajectory(config_json: str, k: int, progress=None) -> dict:
+    """Generate trajectory ``k`` of the dataset into place; returns its stage timings [s]."""
+    from radarhd.data import write_png
+    from radarsim.config import RadarConfig
+    from radarsim.dca1000 import write_bin
+    from radarsim.dsp import radarhd_radar_image, range_azimuth_heatmap
+    from radarsim.fmcw import ReceiverOptions, Synthesizer
+    from radarsim.labels import multipath_label_image, subset
+    from radarsim.lidar import LidarConfig, lidar_image, scan
+    from radarsim.tracing import RadarPose, TracerSettings, trace
+
+    config = GenerateConfig.model_validate_json(config_json)
+    name = config.trajectory_names()[k]
+    out = Path(config.out)
+    stage = out / ".staging" / name
+    shutil.rmtree(stage, ignore_errors=True)
+    for sub in ("radar", "lidar", "multipath", "meta"):
+        (stage / sub).mkdir(parents=True, exist_ok=True)
+    timings = dict.fromkeys(STAGES, 0.0)
+    clock = time.perf_counter
+
+    t0 = clock()
+    scene, obstacles, extent, origin = build_world(config, k)
+    trajectory = trajectory_for(config, k, obstacles, extent, origin)
+    radar = RadarConfig.from_ti_cfg(config.radar_cfg) if config.radar_cfg else RadarConfig()
+    threads = 1 if config.workers > 1 else (os.cpu_count() or 1)
+    synth = Synthesizer(radar, options=ReceiverOptions(seed=_seed(config.seed, k, 3), threads=threads))
+    lidar_config = LidarConfig(seed=_seed(config.seed, k, 4))
+    timings["setup"] = clock() - t0
+    bin_path = stage / "raw.bin"
+    for i in range(len(trajectory)):
+        pose = RadarPose(trajectory.positions_m[i], trajectory.rotation(i), trajectory.velocity(i))
+        frame_time = float(trajectory.times_s[i])
+        t = clock()
+        traced = trace(scene, pose, radar.wavelength_m, TracerSettings(rays=config.rays, max_depth=config.max_depth,
+                                                                        seed=_seed(config.seed, k, 5, i)))
+        timings["tracing"] += clock() - t
+        t = clock()
+        single = synth.signal(subset(traced.paths, traced.paths.bounces <= 1), "first_loop", frame_time)
+        multi = synth.signal(subset(traced.paths, traced.paths.bounces > 1), "first_loop", frame_time)
+        codes = synth.receive(single + multi, "first_loop", frame_time)
+        timings["synthesis"] += clock() - t
+        t = clock()
+        points = scan(scene, pose, lidar_config, frame_index=i)
+        lidar = lidar_image(points)
+        timings["lidar"] += clock() - t
+        t = clock()
+        heatmap = range_azimuth_heatmap(codes, radar.tx_order)
+        radar_image = radarhd_radar_image(heatmap)
+        p_single = range_azimuth_heatmap(single, radar.tx_order) ** 2
+        p_multi = range_azimuth_heatmap(multi, radar.tx_order) ** 2
+        total = p_single + p_multi
+        share = np.divide(p_multi, total, out=np.zeros_like(total), where=total > 0)
+        label = multipath_label_image(heatmap, share)
+        timings["dsp"] += clock() - t
+        t = clock()
+        write_png(stage / "radar" / f"R_{name}_{i}.png", radar_image)
+        write_png(stage / "lidar" / f"L_{name}_{i}.png", lidar)
+        write_png(stage / "multipath" / f"M_{name}_{i}.png", label)
+        if config.write_bin:
+            write_bin(bin_path, codes[None], append=i > 0)
+        timings["writing"] += clock() - t
+        if progress is not None:
+            progress.put(1)
+    trajectory.write_tum(stage / "meta" / "poses.tum")
+    resolved = {"generate": json.loads(config_json), "trajectory": name, "index": k, "radar": radar.model_dump(),
+                "seeds": {"office": k, "walk": _seed(config.seed, k, 1), "receiver": _seed(config.seed, k, 3),
+                          "lidar": _seed(config.seed, k, 4), "tracer": f"seed_sequence({config.seed}, {k}, 5, frame)"},
+                "frames": len(trajectory), "scene_triangles": scene.n_faces,
+                "materials": scene.material_names(), "dca1000_chirps_per_frame": len(radar.tx_order)}
+    (stage / "meta" / "config.json").write_text(json.dumps(resolved, indent=1, default=str) + "\n")
+    (stage / "meta" / "timings.json").write_text(json.dumps(timings, indent=1) + "\n")
+    _publish(stage, out, name, config.write_bin)
+    return {"trajectory": name, "frames": len(trajectory), **timings}
+
+
+def _publish(stage: Path, out: Path, name: str, with_bin: bool) -> None:
+    """Move a finished trajectory into place, then mark it done (the marker is written last)."""
+    for sub in ("radar", "lidar", "multipath"):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+        for f in (stage / sub).iterdir():
+            f.replace(out / sub / f.name)
+    meta = out / "meta" / name
+    shutil.rmtree(meta, ignore_errors=True)
+    meta.parent.mkdir(parents=True, exist_ok=True)
+    (stage / "meta").replace(meta)
+    if with_bin:
+        (out / "raw").mkdir(exist_ok=True)
+        (stage / "raw.bin").replace(out / "raw" / f"{name}.bin")
+    (meta / "done.json").write_text(json.dumps({"finished": time.time()}) + "\n")
+    shutil.rmtree(stage, ignore_errors=True)
+
+
+def _remove_partial(out: Path, name: str) -> None:
+    """Frames of an unfinished trajectory left by an older, interrupted layout."""
+    for sub, prefix in (("radar", "R"), ("lidar", "L"), ("multipath", "M")):
+        for f in (out / sub).glob(f"{prefix}_{name}_*.png") if (out / sub).exists() else []:
+            f.unlink()
+
+
+def pending_trajectories(config: GenerateConfig) -> list[int]:
+    out = Path(config.out)
+    return [k for k, name in enumerate(config.trajectory_names()) if not (out / "meta" / name / "done.json").exists()]
+
+
+def generate(config: GenerateConfig, progress: bool = True) -> dict:
+    """Generate (or finish) a dataset; returns throughput and per-stage timings."""
+    out = Path(config.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "generate.json").write_text(config.model_dump_json(indent=1) + "\n")
+    todo = pending_trajectories(config)
+    for k in todo:
+        _remove_partial(out, config.trajectory_names()[k])
+    started = time.perf_counter()
+    results: list[dict] = []
+    total_frames = config.frames * len(todo)
+    bar = task = None
+    if progress and todo:
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+        bar = Progress(TextColumn("generating frames"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+        task = bar.add_task("frames", total=total_frames)
+        bar.start()
+    payload = config.model_dump_json()
+    try:
+        if not todo:
+            pass
+        elif config.ray_address:
+            results = _run_ray(config, payload, todo, lambda n: bar and bar.update(task, advance=n))
+        elif config.workers == 1 or len(todo) == 1:
+            queue = _LocalQueue(lambda n: bar and bar.update(task, advance=n))
+            results = [generate_trajectory(payload, k, queue) for k in todo]
+        else:
+            ctx = mp.get_context("spawn")  # Dr.Jit / LLVM state must not be forked
+            with ctx.Manager() as manager:
+                queue = manager.Queue()
+                with ProcessPoolExecutor(min(config.workers, len(todo)), mp_context=ctx) as pool:
+                    futures = [pool.submit(generate_trajectory, payload, k, queue) for k in todo]
+                    remaining = set(futures)
+                    while remaining:
+                        while not queue.empty():
+                            queue.get()
+                            if bar:
+                                bar.update(task, advance=1)
+                        done = [f for f in remaining if f.done()]
+                        for f in done:
+                            results.append(f.result())
+                            remaining.discard(f)
+                        time.sleep(0.2)
+                    for f in as_completed(futures):
+                        pass
+                    while not queue.empty():
+                        queue.get()
+                        if bar:
+                            bar.update(task, advance=1)
+    finally:
+        if bar:
+            bar.stop()
+    elapsed = time.perf_counter() - started
+    frames = sum(r["frames"] for r in results)
+    stage_totals = {s: sum(r[s] for r in results) for s in STAGES}
+    busy = sum(stage_totals.values()) or 1.0
+    summary = {"trajectories_generated": len(results), "trajectories_skipped": config.trajectories - len(todo),
+               "frames": frames, "elapsed_s": elapsed, "frame_pairs_per_s": frames / elapsed if elapsed else 0.0,
+               "stage_seconds": stage_totals, "stage_share": {s: v / busy for s, v in stage_totals.items()},
+               "workers": config.workers if not config.ray_address else "ray"}
+    if results:
+        (out / "throughput.json").write_text(json.dumps(summary, indent=1) + "\n")
+    return summary
+
+
+class _LocalQueue:
+    def __init__(self, callback):
+        self.callback = callback
+
+    def put(self, n: int) -> None:
+        self.callback(n)
+
+
+def _run_ray(config: GenerateConfig, payload: str, todo: list[int], advance) -> list[dict]:
+    try:
+        import ray
+    except ImportError as exc:
+        raise ImportError("the Ray path needs Ray: pip install 'radarsim-radarhd[ray]' (or pip install ray)") from exc
+    started_here = not ray.is_initialized()
+    if started_here:
+        if config.ray_address == "local":
+            ray.init(num_cpus=config.workers, include_dashboard=False, log_to_driver=False)
+        else:
+            ray.init(address=config.ray_address, log_to_driver=False)
+    try:
+        remote = ray.remote(num_cpus=1)(generate_trajectory)
+        pending = {remote.remote(payload, k): k for k in todo}
+        results = []
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                result = ray.get(ref)
+                results.append(result)
+                advance(result["frames"])
+                pending.pop(ref)
+        return results
+    finally:
+        if started_here:
+            ray.shutdown()

@@ -1,0 +1,229 @@
+"""Procedural offices, seeded: corridors and rooms with walls, doors and glass partitions;
+open-plan areas with cubicles (partitions 1.2–1.6 m), desks, chairs, monitors, metal filing
+cabinets and lockers; pillars, floor and ceiling; a lobby. Every surface carries a radar material.
+
+World frame: x along the floor's width, y along its depth, z up, floor at z = 0. Each object is a
+box (or a few), kept as a named group, so the scene exports to GLB/PLY with its material names
+and the walking-space map comes from the same boxes.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from radarsim.materials import default_library
+from radarsim.scene import Scene, box_mesh, build_scene
+
+PRESETS_DIR = Path(__file__).resolve().parent.parent / "scenes"
+
+
+@dataclass(frozen=True)
+class OfficeConfig:
+    """Knobs of the generator; sizes in metres."""
+
+    width_m: float = 20.0  #: x extent of the floor
+    depth_m: float = 14.0  #: y extent
+    height_m: float = 2.8  #: floor to ceiling
+    room_depth_m: float = 4.5  #: depth of the band of closed rooms (0 = none)
+    corridor_width_m: float = 2.0
+    cubicle_size_m: float = 2.4
+    aisle_width_m: float = 1.6
+    lobby_length_m: float = 4.0  #: open space at x = 0 (0 = none)
+    pillar_spacing_m: float = 8.0  #: 0 = no pillars
+    clutter: float = 0.8  #: share of cubicles and rooms furnished, in [0, 1]
+    metal_share: float = 0.4  #: share of cabinets, monitors and chair bases that are metal
+    glass_share: float = 0.4  #: share of room fronts that are glass partitions
+    roughness_scale: float = 1.0  #: multiplies every material's roughness
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.width_m < 3 or self.depth_m < 3 or self.height_m < 2:
+            raise ValueError("an office needs width_m, depth_m >= 3 m and height_m >= 2 m")
+        for name in ("clutter", "metal_share", "glass_share"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise ValueError(f"{name} must be in [0, 1]")
+        if self.roughness_scale <= 0:
+            raise ValueError("roughness_scale must be > 0")
+
+    @property
+    def area_m2(self) -> float:
+        return self.width_m * self.depth_m
+
+
+@dataclass
+class Office:
+    """The generated office: named boxes with materials, and the Scene built from them."""
+
+    config: OfficeConfig
+    boxes: list[tuple[str, np.ndarray, np.ndarray, str]] = field(default_factory=list)  #: name, min, max, material
+
+    def add(self, name: str, lo, hi, material: str) -> None:
+        lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+        if np.all(hi - lo > 1e-6):
+            self.boxes.append((f"{name}_{len(self.boxes)}", lo, hi, material))
+
+    def scene(self) -> Scene:
+        library = default_library()
+        scale = self.config.roughness_scale
+        library = {k: replace(m, roughness_deg=float(np.clip(m.roughness_deg * scale, 0.05, 60))) for k, m in
+                   library.items()}
+        meshes = [(name, *box_mesh((lo + hi) / 2, hi - lo), material) for name, lo, hi, material in self.boxes]
+        return build_scene(meshes, library)
+
+    def obstacles_2d(self, z_min: float = 0.2, z_max: float = 2.0) -> list[tuple[np.ndarray, np.ndarray]]:
+        """(min xy, max xy) of every box that reaches into the walking band [z_min, z_max]."""
+        return [(lo[:2], hi[:2]) for _, lo, hi, _ in self.boxes if hi[2] > z_min and lo[2] < z_max
+                and not (hi[2] - lo[2] < 0.2 and lo[2] > z_max)]
+
+    def export(self, path: str | Path) -> Path:
+        """Write GLB, PLY, OBJ … (by suffix) with one node and one material name per box."""
+        import trimesh
+
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        scene = trimesh.Scene()
+        for name, lo, hi, material in self.boxes:
+            mesh = trimesh.creation.box(extents=hi - lo)
+            mesh.apply_translation((lo + hi) / 2)
+            mesh.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(name=material))
+            scene.add_geometry(mesh, node_name=name, geom_name=name)
+        scene.export(path)
+        return path
+
+
+def generate_office(config: OfficeConfig = OfficeConfig()) -> Office:
+    """Build an office from its knobs (deterministic per ``config.seed``)."""
+    rng = np.random.default_rng(config.seed)
+    o = Office(config)
+    W, D, H = config.width_m, config.depth_m, config.height_m
+    t = 0.2  # outer wall thickness
+    o.add("floor", [0, 0, -0.05], [W, D, 0.0], rng.choice(["floorboard", "carpet"]))
+    o.add("ceiling", [0, 0, H], [W, D, H + 0.05], "ceiling_board")
+    for name, lo, hi in (("wall_south", [-t, -t, 0], [W + t, 0, H]), ("wall_north", [-t, D, 0], [W + t, D + t, H]),
+                         ("wall_west", [-t, 0, 0], [0, D, H]), ("wall_east", [W, 0, 0], [W + t, D, H])):
+        o.add(name, lo, hi, "concrete")
+
+    rooms_y0 = D - config.room_depth_m if config.room_depth_m > 0 and D > config.room_depth_m + 4 else D
+    open_y1 = rooms_y0 - config.corridor_width_m if rooms_y0 < D else D
+    if rooms_y0 < D:
+        _rooms(o, rng, rooms_y0, D)
+    if config.pillar_spacing_m > 0:
+        for x in np.arange(config.pillar_spacing_m, W - 1, config.pillar_spacing_m):
+            for y in np.arange(config.pillar_spacing_m / 2, open_y1 - 1, config.pillar_spacing_m):
+                o.add("pillar", [x - 0.25, y - 0.25, 0], [x + 0.25, y + 0.25, H], "concrete")
+    _open_plan(o, rng, config.lobby_length_m, 0.0, W, open_y1)
+    return o
+
+
+def _rooms(o: Office, rng: np.random.Generator, y0: float, y1: float) -> None:
+    c = o.config
+    x = 0.0
+    while x < c.width_m - 2.5:
+        width = min(rng.uniform(3.0, 6.0), c.width_m - x)
+        if c.width_m - (x + width) < 2.5:
+            width = c.width_m - x
+        x1 = x + width
+        if x1 < c.width_m:
+            o.add("room_wall", [x1 - 0.05, y0, 0], [x1 + 0.05, y1, c.height_m], "plasterboard")
+        door = rng.uniform(x + 0.3, x1 - 1.3)
+        front = "glass" if rng.random() < c.glass_share else "plasterboard"
+        o.add("room_front", [x, y0 - 0.05, 0], [door, y0 + 0.05, c.height_m], front)
+        o.add("room_front", [door + 1.0, y0 - 0.05, 0], [x1, y0 + 0.05, c.height_m], front)
+        o.add("door_lintel", [door, y0 - 0.05, 2.1], [door + 1.0, y0 + 0.05, c.height_m], front)
+        if rng.random() < c.clutter:
+            cx, cy = (x + x1) / 2, (y0 + y1) / 2 + 0.3
+            if width > 4.0:  # conference room: a long table and chairs
+                o.add("conference_table", [cx - 1.5, cy - 0.6, 0.7], [cx + 1.5, cy + 0.6, 0.75], "wood")
+                o.add("table_leg", [cx - 0.1, cy - 0.4, 0], [cx + 0.1, cy + 0.4, 0.7], "metal")
+                for k in range(4):
+                    for side in (-1, 1):
+                        _chair(o, rng, cx - 1.2 + 0.8 * k, cy + side * 0.95)
+            else:
+                _desk(o, rng, cx - 0.7, y1 - 1.2)
+                _cabinet(o, rng, x1 - 0.7, y0 + 0.3)
+            o.add("whiteboard", [x + 0.3, y1 - 0.03, 0.9], [x + 1.8, y1, 2.0], "metal")
+        x = x1
+
+
+def _open_plan(o: Office, rng: np.random.Generator, lobby: float, x0: float, x1: float, y1: float) -> None:
+    """Rows of cubicle pairs separated by aisles, cabinets along the south wall, lobby at x0."""
+    c = o.config
+    size, aisle = c.cubicle_size_m, c.aisle_width_m
+    start_x = x0 + max(lobby, aisle)
+    n_cols = int((x1 - aisle - start_x) // size)
+    y = aisle
+    rows_placed = 0
+    while y + 2 * size <= y1:  # the corridor (or the north wall aisle) bounds the last pair
+        for row in range(2):  # a pair of cubicle rows back to back
+            cy0 = y + row * size
+            height = rng.uniform(1.2, 1.6)
+            for col in range(n_cols):
+                cx0 = start_x + col * size
+                if rng.random() > c.clutter:
+                    continue
+                # partitions: back, and one side; the aisle side stays open
+                back_y = cy0 + size if row == 0 else cy0
+                o.add("partition", [cx0, back_y - 0.03, 0], [cx0 + size, back_y + 0.03, height], "fabric")
+                o.add("partition", [cx0 - 0.03, cy0, 0], [cx0 + 0.03, cy0 + size, height], "fabric")
+                desk_y = back_y - 0.75 if row == 0 else back_y + 0.05
+                _desk(o, rng, cx0 + 0.3, desk_y)
+                _chair(o, rng, cx0 + size / 2, desk_y - 0.5 if row == 0 else desk_y + 1.2)
+        y += 2 * size + aisle
+        rows_placed += 1
+    if rows_placed == 0:  # too small for cubicles: desks and chairs along the walls
+        for k in range(max(1, round(c.clutter * (x1 - start_x) / 2.0))):
+            x = start_x + 2.0 * k
+            if x + 1.4 > x1 - 0.2:
+                break
+            _desk(o, rng, x, y1 - 0.75)
+            _chair(o, rng, x + 0.7, y1 - 1.25)
+    # filing cabinets and lockers along the south wall between aisle entries
+    for x in np.arange(start_x, x1 - 1.0, 3.0):
+        if rng.random() < c.clutter:
+            _cabinet(o, rng, x, 0.05)
+    if lobby > 0:  # lobby: a reception counter and a sofa
+        o.add("reception", [x0 + 0.5, y1 / 2 - 1.0, 0], [x0 + 1.1, y1 / 2 + 1.0, 1.1], "wood")
+        o.add("sofa", [x0 + 0.2, 0.6, 0], [x0 + 1.0, 2.4, 0.8], "fabric")
+
+
+def _desk(o: Office, rng: np.random.Generator, x: float, y: float) -> None:
+    o.add("desk", [x, y, 0.72], [x + 1.4, y + 0.7, 0.75], rng.choice(["chipboard", "wood"]))
+    o.add("desk_panel", [x, y + 0.65, 0], [x + 1.4, y + 0.7, 0.72], "chipboard")
+    monitor = "metal" if rng.random() < o.config.metal_share else "chipboard"
+    mx = x + rng.uniform(0.3, 0.7)
+    o.add("monitor", [mx, y + 0.45, 0.8], [mx + 0.55, y + 0.5, 1.15], monitor)
+    o.add("monitor_stand", [mx + 0.22, y + 0.45, 0.75], [mx + 0.33, y + 0.55, 0.8], "metal")
+
+
+def _chair(o: Office, rng: np.random.Generator, x: float, y: float) -> None:
+    base = "metal" if rng.random() < o.config.metal_share else "chipboard"
+    o.add("chair_base", [x - 0.04, y - 0.04, 0], [x + 0.04, y + 0.04, 0.45], base)
+    o.add("chair_seat", [x - 0.25, y - 0.25, 0.45], [x + 0.25, y + 0.25, 0.52], "fabric")
+    o.add("chair_back", [x - 0.25, y + 0.2, 0.52], [x + 0.25, y + 0.26, 1.0], "fabric")
+
+
+def _cabinet(o: Office, rng: np.random.Generator, x: float, y: float) -> None:
+    metal = rng.random() < o.config.metal_share
+    tall = rng.random() < 0.5  # lockers are tall, filing cabinets waist high
+    o.add("locker" if tall else "filing_cabinet", [x, y, 0], [x + 0.9, y + 0.5, 1.9 if tall else 1.0],
+          "metal" if metal else "wood")
+
+
+def load_preset(name_or_path: str | Path) -> OfficeConfig:
+    """A named preset from ``scenes/<name>.toml`` or a TOML file; its ``[office]`` table holds
+    OfficeConfig fields."""
+    path = Path(name_or_path)
+    if not path.suffix:
+        path = PRESETS_DIR / f"{name_or_path}.toml"
+    if not path.exists():
+        known = sorted(p.stem for p in PRESETS_DIR.glob("*.toml"))
+        raise ValueError(f"no office preset {name_or_path!r}; known: {', '.join(known)} (or give a TOML file)")
+    data = tomllib.loads(path.read_text()).get("office", {})
+    unknown = set(data) - set(asdict(OfficeConfig()))
+    if unknown:
+        raise ValueError(f"{path}: unknown [office] keys {sorted(unknown)}")
+    return OfficeConfig(**data)

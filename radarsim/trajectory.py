@@ -1,0 +1,197 @@
+"""Walking trajectories for the sensor rig: collision-free paths through an office's free space
+(0.3–1.5 m/s, turns in place, stops), 20 Hz poses, TUM text I/O (``t x y z qx qy qz qw``, sensor
+frame x forward, y left, z up), and static viewpoints.
+"""
+
+from __future__ import annotations
+
+import heapq
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy import ndimage
+
+GRID_M = 0.1  #: free-space map resolution [m]
+
+
+@dataclass(frozen=True)
+class WalkConfig:
+    duration_s: float = 30.0
+    rate_hz: float = 20.0
+    sensor_height_m: float = 1.0
+    min_speed_m_per_s: float = 0.3
+    max_speed_m_per_s: float = 1.5
+    clearance_m: float = 0.45  #: distance kept from every obstacle [m]
+    yaw_rate_deg_per_s: float = 90.0  #: turning in place at corners
+    stop_probability: float = 0.3  #: chance of a stop at each waypoint
+    seed: int = 0
+
+
+@dataclass
+class Trajectory:
+    """Poses at ``rate_hz``: times [s] ``[n]``, positions [m] ``[n, 3]``, yaw [rad] ``[n]``
+    (level sensor; x forward along yaw)."""
+
+    times_s: np.ndarray
+    positions_m: np.ndarray
+    yaw_rad: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.times_s)
+
+    def rotation(self, i: int) -> np.ndarray:
+        c, s = np.cos(self.yaw_rad[i]), np.sin(self.yaw_rad[i])
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+    def velocity(self, i: int) -> np.ndarray:
+        """World-frame velocity [m/s] at pose i (central differences)."""
+        j0, j1 = max(i - 1, 0), min(i + 1, len(self) - 1)
+        if j1 == j0:
+            return np.zeros(3)
+        return (self.positions_m[j1] - self.positions_m[j0]) / (self.times_s[j1] - self.times_s[j0])
+
+    def write_tum(self, path: str | Path) -> None:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        q = np.stack([np.zeros(len(self)), np.zeros(len(self)), np.sin(self.yaw_rad / 2), np.cos(self.yaw_rad / 2)], 1)
+        rows = np.column_stack([self.times_s, self.positions_m, q])
+        np.savetxt(path, rows, fmt="%.6f", header="t x y z qx qy qz qw", comments="# ")
+
+    @classmethod
+    def read_tum(cls, path: str | Path) -> Trajectory:
+        path = Path(path)
+        try:
+            rows = np.loadtxt(path, comments="#", ndmin=2)
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"{path}: not a TUM trajectory (t x y z qx qy qz qw per line): {exc}") from exc
+        if rows.shape[1] != 8:
+            raise ValueError(f"{path}: TUM lines need 8 values (t x y z qx qy qz qw), got {rows.shape[1]}")
+        qx, qy, qz, qw = rows[:, 4], rows[:, 5], rows[:, 6], rows[:, 7]
+        yaw = np.arctan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy**2 + qz**2))
+        return cls(rows[:, 0], rows[:, 1:4], yaw)
+
+
+def static_trajectory(position_m, yaw_deg: float, frames: int, rate_hz: float = 20.0) -> Trajectory:
+    """A radar standing still: ``frames`` identical poses."""
+    return Trajectory(np.arange(frames) / rate_hz, np.tile(np.asarray(position_m, float), (frames, 1)),
+                      np.full(frames, np.radians(yaw_deg)))
+
+
+def free_space(obstacles: list[tuple[np.ndarray, np.ndarray]], extent_m: tuple[float, float],
+               clearance_m: float) -> np.ndarray:
+    """Boolean grid ``[nx, ny]`` (cell = GRID_M) of positions at least ``clearance_m`` from every
+    obstacle box and inside the floor."""
+    nx, ny = int(np.ceil(extent_m[0] / GRID_M)), int(np.ceil(extent_m[1] / GRID_M))
+    occupied = np.zeros((nx, ny), dtype=bool)
+    for lo, hi in obstacles:
+        i0, j0 = np.floor(np.asarray(lo) / GRID_M).astype(int)
+        i1, j1 = np.ceil(np.asarray(hi) / GRID_M).astype(int)
+        occupied[max(i0, 0):max(min(i1, nx), 0), max(j0, 0):max(min(j1, ny), 0)] = True
+    occupied[[0, -1], :] = True
+    occupied[:, [0, -1]] = True
+    distance = ndimage.distance_transform_edt(~occupied) * GRID_M
+    return distance >= clearance_m
+
+
+def _astar(free: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> list[tuple[int, int]] | None:
+    steps = [(1, 0, 1.0), (-1, 0, 1.0), (0, 1, 1.0), (0, -1, 1.0), (1, 1, 1.414), (1, -1, 1.414), (-1, 1, 1.414),
+             (-1, -1, 1.414)]
+    open_heap = [(0.0, start)]
+    cost = {start: 0.0}
+    parent: dict[tuple[int, int], tuple[int, int]] = {}
+    while open_heap:
+        _, node = heapq.heappop(open_heap)
+        if node == goal:
+            path = [node]
+            while node in parent:
+                node = parent[node]
+                path.append(node)
+            return path[::-1]
+        for di, dj, step in steps:
+            nxt = (node[0] + di, node[1] + dj)
+            if not (0 <= nxt[0] < free.shape[0] and 0 <= nxt[1] < free.shape[1]) or not free[nxt]:
+                continue
+            new = cost[node] + step
+            if new < cost.get(nxt, np.inf):
+                cost[nxt] = new
+                parent[nxt] = node
+                heapq.heappush(open_heap, (new + np.hypot(goal[0] - nxt[0], goal[1] - nxt[1]), nxt))
+    return None
+
+
+def _line_free(free: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
+    n = int(np.ceil(np.linalg.norm(b - a) * 2)) + 1
+    pts = np.round(a[None] + (b - a)[None] * np.linspace(0, 1, n)[:, None]).astype(int)
+    return bool(free[pts[:, 0], pts[:, 1]].all())
+
+
+def _shortcut(free: np.ndarray, cells: list[tuple[int, int]]) -> list[np.ndarray]:
+    points = [np.array(c, dtype=float) for c in cells]
+    out = [points[0]]
+    i = 0
+    while i < len(points) - 1:
+        j = len(points) - 1
+        while j > i + 1 and not _line_free(free, points[i], points[j]):
+            j -= 1
+        out.append(points[j])
+        i = j
+    return out
+
+
+def walk(obstacles: list[tuple[np.ndarray, np.ndarray]], extent_m: tuple[float, float],
+         config: WalkConfig = WalkConfig()) -> Trajectory:
+    """A seeded random walk through the largest free region: waypoints joined by shortest paths,
+    straight legs at a random speed, turns in place at corners, random stops."""
+    rng = np.random.default_rng(config.seed)
+    free = free_space(obstacles, extent_m, config.clearance_m)
+    labels, n = ndimage.label(free)
+    if n == 0:
+        raise ValueError("no free space for the walk: the scene is too cluttered for clearance_m "
+                         f"= {config.clearance_m} m")
+    largest = 1 + int(np.argmax(ndimage.sum(free, labels, range(1, n + 1))))
+    region = np.argwhere(labels == largest)
+    dt = 1.0 / config.rate_hz
+    yaw_rate = np.radians(config.yaw_rate_deg_per_s)
+    times, positions, yaws = [], [], []
+    t = 0.0
+    here = region[rng.integers(len(region))]
+    yaw = rng.uniform(-np.pi, np.pi)
+
+    def emit(p, y):
+        nonlocal t
+        times.append(t)
+        positions.append([p[0] * GRID_M, p[1] * GRID_M, config.sensor_height_m])
+        yaws.append(y)
+        t += dt
+
+    while t < config.duration_s:
+        goal = region[rng.integers(len(region))]
+        if np.linalg.norm(goal - here) * GRID_M < 3.0:
+            continue
+        cells = _astar(free, tuple(here), tuple(goal))
+        if cells is None:
+            continue
+        corners = _shortcut(free, cells)
+        for a, b in zip(corners[:-1], corners[1:], strict=True):
+            leg = b - a
+            length = np.linalg.norm(leg)
+            if length < 1e-9:
+                continue
+            heading = np.arctan2(leg[1], leg[0])
+            turn = (heading - yaw + np.pi) % (2 * np.pi) - np.pi
+            for k in range(1, int(abs(turn) / (yaw_rate * dt)) + 1):  # turn in place
+                emit(a, yaw + np.sign(turn) * k * yaw_rate * dt)
+            yaw = heading
+            speed = rng.uniform(config.min_speed_m_per_s, config.max_speed_m_per_s) / GRID_M  # cells / s
+            steps = max(1, int(np.ceil(length / (speed * dt))))
+            for k in range(steps):
+                emit(a + leg * (k / steps), yaw)
+            if t >= config.duration_s:
+                break
+        here = np.asarray(corners[-1]).round().astype(int)
+        if rng.random() < config.stop_probability:
+            for _ in range(int(rng.uniform(1.0, 3.0) / dt)):
+                emit(here, yaw)
+    n_poses = int(config.duration_s * config.rate_hz)
+    return Trajectory(np.asarray(times[:n_poses]), np.asarray(positions[:n_poses]), np.asarray(yaws[:n_poses]))
