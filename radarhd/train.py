@@ -218,6 +218,8 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     budget_samples = config.max_samples or math.inf
     budget_s = config.max_minutes * 60 if config.max_minutes else math.inf
     total = min(budget_samples, config.epochs * len(train_samples))
+    if config.max_minutes and not config.max_samples:
+        total = None  # a wall-time budget: the sample count at the end is not known in advance
     started = time.perf_counter() - state["elapsed_s"]
     run_started_samples = state["samples_seen"]
     run_started_time = time.perf_counter()
@@ -232,7 +234,7 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
             save_checkpoint(path, model, optimizer, config, state)
 
     bar = _progress_bar(progress and dist.main)
-    task = bar.add_task("training", total=total, completed=min(state["samples_seen"], total)) if bar else None
+    task = bar.add_task("training", total=total, completed=state["samples_seen"]) if bar else None
     try:
         if bar:
             bar.start()

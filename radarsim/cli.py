@@ -108,7 +108,8 @@ def generate_command(
     rays: Annotated[int, typer.Option(min=1000, help="radar rays per frame", rich_help_panel="Radar")] = 100_000,
     max_depth: Annotated[int, typer.Option(min=1, max=6, help="interactions per path", rich_help_panel="Radar")] = 3,
     cfg: CfgOpt = None,
-    write_bin: Annotated[bool, typer.Option(help="also write raw I/Q as DCA1000 .bin", rich_help_panel="Radar")] = False,
+    write_bin: Annotated[bool, typer.Option(help="also write raw I/Q as DCA1000 .bin",
+                                            rich_help_panel="Radar")] = False,
     seed: int = 0,
     workers: Annotated[int, typer.Option(min=1, help="local processes (one trajectory each)")] = 2,
     ray_address: Annotated[str | None, typer.Option(help="run on a Ray cluster: its address, or 'local'")] = None,
@@ -194,6 +195,45 @@ def inspect_command(
         for key, value in report["distances"].items():
             typer.echo(f"{key:34s} {value:.3f}")
     typer.echo(f"wrote {out / 'inspect.json'}, {out / 'frames.png'}")
+
+
+@app.command("office")
+def office_command(
+    export: Annotated[Path, typer.Option(help="output: .glb / .gltf / .obj, or .xml (Mitsuba / Sionna RT + PLYs)")],
+    preset: Annotated[str, typer.Option(help="preset name (scenes/*.toml) or TOML file")] = "office_default",
+    seed: Annotated[int | None, typer.Option(help="override the preset's seed")] = None,
+) -> None:
+    """Generate a procedural office and export it with its radar material names."""
+    from dataclasses import replace
+
+    from radarsim.office import generate_office, load_preset
+
+    try:
+        config = load_preset(preset)
+    except ValueError as exc:
+        _fail(str(exc))
+    if seed is not None:
+        config = replace(config, seed=seed)
+    office = generate_office(config)
+    office.export(export)
+    typer.echo(f"{len(office.boxes)} objects, {config.area_m2:.0f} m² → {export}")
+
+
+@app.command("demo")
+def demo_command(
+    out: Annotated[Path, typer.Option(help="output folder (reruns resume)")] = Path("runs/demo_e2e"),
+    frames: Annotated[int, typer.Option(min=41, help="synthetic frames per trajectory (20 Hz)")] = 120,
+    minutes: Annotated[float, typer.Option(min=0.1, help="wall time of each training stage [min]")] = 2.0,
+    rays: Annotated[int, typer.Option(min=1000, help="radar rays per frame")] = 100_000,
+    workers: Annotated[int, typer.Option(min=1, help="processes for generation and evaluation")] = 2,
+    real: Annotated[Path | None, typer.Option(help="RadarHD dataset_5 folder with train/ and test/ "
+                                                   "(default: ../shared)", exists=True)] = None,
+) -> None:
+    """The end-to-end demo: simulate → pretrain → fine-tune on real pairs → evaluate against CFAR and the
+    original model, in minutes on 2 cores."""
+    from radarsim.demo import run_demo
+
+    run_demo(out, frames=frames, minutes=minutes, rays=rays, workers=workers, real_root=real)
 
 
 def main() -> None:

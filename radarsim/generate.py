@@ -253,8 +253,8 @@ def generate(config: GenerateConfig, progress: bool = True) -> dict:
                             results.append(f.result())
                             remaining.discard(f)
                         time.sleep(0.2)
-                    for f in as_completed(futures):
-                        pass
+                    for future in as_completed(futures):
+                        future.result()  # re-raises a worker's error
                     while not queue.empty():
                         queue.get()
                         if bar:

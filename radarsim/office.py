@@ -80,11 +80,15 @@ class Office:
                 and not (hi[2] - lo[2] < 0.2 and lo[2] > z_max)]
 
     def export(self, path: str | Path) -> Path:
-        """Write GLB, PLY, OBJ … (by suffix) with one node and one material name per box."""
+        """Write the office keeping its material names: ``.glb``/``.gltf``/``.obj`` (one node and
+        material per box), or ``.xml`` (a Mitsuba / Sionna RT scene with one PLY per material, BSDF
+        ids ``mat-itu_<material>``)."""
         import trimesh
 
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
+        if path.suffix.lower() == ".xml":
+            return self._export_xml(path)
         scene = trimesh.Scene()
         for name, lo, hi, material in self.boxes:
             mesh = trimesh.creation.box(extents=hi - lo)
@@ -92,6 +96,28 @@ class Office:
             mesh.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(name=material))
             scene.add_geometry(mesh, node_name=name, geom_name=name)
         scene.export(path)
+        return path
+
+    def _export_xml(self, path: Path) -> Path:
+        import trimesh
+
+        folder = path.parent / f"{path.stem}_meshes"
+        folder.mkdir(parents=True, exist_ok=True)
+        by_material: dict[str, list] = {}
+        for _, lo, hi, material in self.boxes:
+            mesh = trimesh.creation.box(extents=hi - lo)
+            mesh.apply_translation((lo + hi) / 2)
+            by_material.setdefault(material, []).append(mesh)
+        lines = ['<scene version="2.1.0">']
+        for material in sorted(by_material):
+            lines.append(f'  <bsdf type="itu-radio-material" id="mat-itu_{material}">'
+                         f'<string name="type" value="{material}"/></bsdf>')
+        for material, meshes in sorted(by_material.items()):
+            trimesh.util.concatenate(meshes).export(folder / f"{material}.ply")
+            lines.append(f'  <shape type="ply" id="mesh-{material}"><string name="filename" '
+                         f'value="{folder.name}/{material}.ply"/><ref id="mat-itu_{material}" name="bsdf"/></shape>')
+        lines.append("</scene>")
+        path.write_text("\n".join(lines) + "\n")
         return path
 
 

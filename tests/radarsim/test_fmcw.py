@@ -206,7 +206,8 @@ def test_if_highpass_matches_its_closed_form():
     off = clean()
     for n in (8, 20, 120):
         paths = target(n * bin_m, 0.0)
-        ratio_db = 20 * np.log10(np.abs(range_fft(on.frame(paths)[0, 0])[n]) / np.abs(range_fft(off.frame(paths)[0, 0])[n]))
+        with_filter = np.abs(range_fft(on.frame(paths)[0, 0])[n])
+        ratio_db = 20 * np.log10(with_filter / np.abs(range_fft(off.frame(paths)[0, 0])[n]))
         f = n * CONFIG.sample_rate_hz / CONFIG.adc_samples
         expected = sum(-10 * np.log10(1 + (fc / f) ** 2) for fc in (175e3, 350e3))
         assert ratio_db == pytest.approx(expected, abs=0.05)

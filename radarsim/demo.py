@@ -1,0 +1,86 @@
+"""The end-to-end demo (the README's main job): generate a small synthetic dataset on the default
+office preset, pretrain a CPU-sized network on it, fine-tune on real RadarHD pairs when they are
+there, and evaluate on the real test set against CFAR and the original model, with one metric.
+
+Without real data the evaluation uses a held-out synthetic trajectory instead.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+from rich.console import Console
+
+
+def run_demo(out: Path, frames: int = 120, minutes: float = 2.0, rays: int = 100_000, workers: int = 2,
+             real_root: Path | None = None, every: int = 10) -> dict:
+    from radarhd.cli import run_evaluation
+    from radarhd.data import RadarHDDataset
+    from radarhd.paths import original_predictions, real_split
+    from radarhd.predict import predict_dataset
+    from radarhd.train import TrainConfig, load_checkpoint, model_from_checkpoint, train
+    from radarsim.generate import GenerateConfig, generate
+
+    console = Console()
+    out.mkdir(parents=True, exist_ok=True)
+    timings: dict[str, float] = {}
+    train_real = Path(real_root) / "train" if real_root else real_split("train")
+    test_real = Path(real_root) / "test" if real_root else real_split("test")
+    have_real = train_real is not None and train_real.exists() and test_real is not None and test_real.exists()
+
+    console.rule("1/4 generate synthetic pairs (default office preset)")
+    t = time.perf_counter()
+    n_traj = 2 if have_real else 3
+    synthetic = out / "synthetic"
+    gen = generate(GenerateConfig(out=str(synthetic), trajectories=n_traj, frames=frames, rays=rays, workers=workers))
+    timings["generate_s"] = time.perf_counter() - t
+    console.print(f"{gen['frames']} new frame pairs, {gen['frame_pairs_per_s']:.2f} pairs/s")
+
+    console.rule(f"2/4 pretrain the 'cpu' U-Net on synthetic data ({minutes:g} min)")
+    t = time.perf_counter()
+    synthetic_trajs = [str(900 + k) for k in range(n_traj)]
+    pretrain_dir = out / "pretrain"
+    if not (pretrain_dir / "summary.json").exists():
+        train(TrainConfig(data=[str(synthetic)], trajectories=synthetic_trajs[:2], model="cpu", lr=1e-3,
+                          max_minutes=minutes, epochs=1000, out=str(pretrain_dir)),
+              resume=(pretrain_dir / "last.pt").exists())
+    timings["pretrain_s"] = time.perf_counter() - t
+    checkpoint = pretrain_dir / "last.pt"
+
+    if have_real:
+        console.rule(f"3/4 fine-tune on real pairs ({minutes:g} min, trajectories 112 114 116)")
+        t = time.perf_counter()
+        finetune_dir = out / "finetune"
+        if not (finetune_dir / "summary.json").exists():
+            train(TrainConfig(data=[str(train_real)], trajectories=["112", "114", "116"], model="cpu", lr=1e-3,
+                              every=2, max_minutes=minutes, epochs=1000, init=str(checkpoint), out=str(finetune_dir)),
+                  resume=(finetune_dir / "last.pt").exists())
+        timings["finetune_s"] = time.perf_counter() - t
+        checkpoint = finetune_dir / "last.pt"
+        eval_data, eval_trajs = test_real, None
+    else:
+        console.print("no real RadarHD data found (set RADARHD_SHARED): evaluating on a held-out synthetic trajectory")
+        eval_data, eval_trajs = synthetic, [synthetic_trajs[2]]
+
+    console.rule("4/4 predict and evaluate (published metric, CFAR 1…8 dB)")
+    t = time.perf_counter()
+    ckpt = load_checkpoint(checkpoint)
+    model = model_from_checkpoint(ckpt)
+    dataset = RadarHDDataset.open(eval_data, trajectories=eval_trajs)
+    pred_dir = out / "pred"
+    predict_dataset(model, dataset, pred_dir, epoch=int(ckpt["epoch"]), every=every)
+    preds = [f"synthetic_then_real={pred_dir}" if have_real else f"synthetic={pred_dir}"]
+    original = original_predictions()
+    if have_real and original is not None and original.exists():
+        preds.append(f"original={original}")
+    report = run_evaluation([eval_data], preds, [float(v) for v in range(1, 9)], every, 40,
+                            out / "eval.json", workers, trajs=eval_trajs,
+                            title="End-to-end demo: synthetic pretraining → real fine-tuning vs CFAR")
+    timings["evaluate_s"] = time.perf_counter() - t
+    summary = {"real_data": have_real, "generation": gen, "timings": timings, "methods": report["methods"],
+               "cfar_comparison": report["cfar_comparison"]}
+    (out / "demo.json").write_text(json.dumps(summary, indent=1, default=str) + "\n")
+    console.print(f"total {sum(timings.values()) / 60:.1f} min; outputs in {out} (eval_cdf.png, demo.json)")
+    return summary

@@ -1,0 +1,140 @@
+"""Dataset generation: determinism, free-space walks, reader round trip, resume, Ray, and the
+corner-reflector scene."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from radarhd.data import HistorySamples, RadarHDDataset
+from radarsim.generate import GenerateConfig, generate, generate_trajectory, pending_trajectories
+from radarsim.office import OfficeConfig, generate_office, load_preset
+from radarsim.trajectory import GRID_M, Trajectory, WalkConfig, free_space, walk
+
+SMALL = dict(preset="single_room", frames=4, rays=20_000, max_depth=2, workers=1)
+
+
+def _images(root: Path) -> dict[str, bytes]:
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*.png"))}
+
+
+def test_generation_is_deterministic_and_readable(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    generate(GenerateConfig(out=str(a), trajectories=1, seed=3, **SMALL), progress=False)
+    generate(GenerateConfig(out=str(b), trajectories=1, seed=3, **SMALL), progress=False)
+    assert _images(a) == _images(b) and len(_images(a)) == 12
+    c = tmp_path / "c"
+    generate(GenerateConfig(out=str(c), trajectories=1, seed=4, **SMALL), progress=False)
+    assert _images(a) != _images(c)
+    ds = RadarHDDataset.open(a)  # the radarhd reader takes the folder unchanged
+    assert ds.frames == {"900": [0, 1, 2, 3]}
+    x, y = HistorySamples(ds, history=2)[0]
+    assert x.shape == (3, 256, 64) and y.shape == (1, 256, 512)
+    meta = json.loads((a / "meta" / "900" / "config.json").read_text())
+    assert meta["generate"]["seed"] == 3 and meta["frames"] == 4
+    assert Trajectory.read_tum(a / "meta" / "900" / "poses.tum").positions_m.shape == (4, 3)
+
+
+def test_walks_stay_in_free_space():
+    office = generate_office(load_preset("office_default"))
+    obstacles = office.obstacles_2d()
+    extent = (office.config.width_m, office.config.depth_m)
+    config = WalkConfig(duration_s=30, seed=7)
+    trajectory = walk(obstacles, extent, config)
+    assert len(trajectory) == 600
+    cells = np.round(trajectory.positions_m[:, :2] / GRID_M).astype(int)
+    clearance_map = free_space(obstacles, extent, config.clearance_m - GRID_M)  # one cell of rounding
+    assert clearance_map[cells[:, 0], cells[:, 1]].all()
+    speeds = np.linalg.norm(np.diff(trajectory.positions_m, axis=0), axis=1) * config.rate_hz
+    assert speeds.max() <= config.max_speed_m_per_s + 1e-6
+    moving = speeds[speeds > 0.05]
+    assert moving.min() >= config.min_speed_m_per_s - 1e-6 and (speeds < 1e-9).any()  # stops and turns
+
+
+def test_resume_after_an_interrupted_run(tmp_path):
+    config = GenerateConfig(out=str(tmp_path / "d"), trajectories=2, **SMALL)
+    generate_trajectory(config.model_dump_json(), 0)  # trajectory 900 finished …
+    staging = tmp_path / "d" / ".staging" / "901" / "radar"  # … 901 interrupted mid-way
+    staging.mkdir(parents=True)
+    (staging / "R_901_0.png").write_bytes(b"partial")
+    assert pending_trajectories(config) == [1]
+    assert RadarHDDataset.open(tmp_path / "d").trajectories == ["900"]  # the partial one is invisible
+    before = (tmp_path / "d" / "radar" / "R_900_0.png").stat().st_mtime_ns
+    summary = generate(config, progress=False)
+    assert summary["trajectories_generated"] == 1 and summary["trajectories_skipped"] == 1
+    assert (tmp_path / "d" / "radar" / "R_900_0.png").stat().st_mtime_ns == before  # not regenerated
+    assert RadarHDDataset.open(tmp_path / "d").trajectories == ["900", "901"]
+    assert not (tmp_path / "d" / ".staging" / "901").exists()
+
+
+def test_two_local_processes(tmp_path):
+    summary = generate(GenerateConfig(out=str(tmp_path / "p"), trajectories=2, **{**SMALL, "workers": 2}),
+                       progress=False)
+    assert summary["frames"] == 8
+    assert set(summary["stage_seconds"]) == {"tracing", "synthesis", "lidar", "dsp", "writing"}
+    assert RadarHDDataset.open(tmp_path / "p").trajectories == ["900", "901"]
+
+
+def test_ray_local_cluster(tmp_path):
+    pytest.importorskip("ray")
+    local = generate(GenerateConfig(out=str(tmp_path / "l"), trajectories=2, **SMALL), progress=False)
+    remote = generate(GenerateConfig(out=str(tmp_path / "r"), trajectories=2, ray_address="local",
+                                     **{**SMALL, "workers": 2}), progress=False)
+    assert remote["workers"] == "ray" and remote["frames"] == local["frames"] == 8
+    assert _images(tmp_path / "l") == _images(tmp_path / "r")  # same seeds, same data, wherever it runs
+
+
+def test_corner_reflector_scene(tmp_path):
+    """One metal trihedral, apex 4 m away at +20°, static radar: the brightest radar pixel sits at
+    that range row and azimuth column, and the lidar sees it at the same azimuth."""
+    import trimesh
+
+    from radarsim.scene import trihedral_mesh
+
+    azimuth = np.radians(20.0)
+    apex = np.array([4.0 * np.cos(azimuth), 4.0 * np.sin(azimuth), 1.0])
+    vertices, faces = trihedral_mesh(apex, -(apex - [0, 0, 1.0]), 0.25)
+    mesh = trimesh.Trimesh(vertices, np.concatenate([faces, faces[:, ::-1]]), process=False)
+    scene = trimesh.Scene()
+    scene.add_geometry(mesh, node_name="trihedral", geom_name="trihedral")
+    scene.export(tmp_path / "reflector.glb")
+    (tmp_path / "materials.toml").write_text('[materials]\n"trihedral*" = "metal"\n')
+    poses = tmp_path / "static.tum"
+    poses.write_text("0.0 0 0 1.0 0 0 0 1\n0.05 0 0 1.0 0 0 0 1\n")
+    out = tmp_path / "cr"
+    generate(GenerateConfig(out=str(out), mesh=str(tmp_path / "reflector.glb"),
+                            materials=str(tmp_path / "materials.toml"), poses=[str(poses)], trajectories=1, frames=2,
+                            rays=200_000, workers=1), progress=False)
+    ds = RadarHDDataset.open(out)
+    radar = ds.radar("900", 0)
+    row, col = np.unravel_index(np.argmax(radar), radar.shape)
+    # the trihedral's phase centre is its apex: 4 m, +20°
+    assert abs(row - np.searchsorted(np.linspace(0, 10.8, 256), 4.0)) <= 2
+    assert abs(col - np.searchsorted(np.linspace(-90, 90, 64), 20.0)) <= 1
+    lidar_cols = np.nonzero(ds.lidar("900", 0))[1]
+    lidar_az = np.linspace(-90, 90, 512)[lidar_cols]
+    assert len(lidar_cols) > 0 and abs(np.median(lidar_az) - 20.0) < 4.0
+
+
+def test_office_presets_and_knobs():
+    default = load_preset("office_default")
+    assert default == OfficeConfig(width_m=20.0, depth_m=14.0, clutter=0.8, metal_share=0.4, glass_share=0.4)
+    floor = generate_office(load_preset("office_floor"))
+    assert floor.config.area_m2 == 800 and len(floor.boxes) > 400
+    metal = lambda o: sum(m == "metal" for *_, m in o.boxes)  # noqa: E731
+    assert metal(generate_office(OfficeConfig(metal_share=1.0))) > metal(generate_office(OfficeConfig(metal_share=0.0)))
+    with pytest.raises(ValueError, match="no office preset 'nope'"):
+        load_preset("nope")
+
+
+@pytest.mark.parametrize("suffix", [".glb", ".xml"])
+def test_office_export_keeps_material_names(tmp_path, suffix):
+    from radarsim.scene import load_scene
+
+    office = generate_office(load_preset("single_room"))
+    path = office.export(tmp_path / f"office{suffix}")
+    scene = load_scene(path)  # no material map needed: the names travel with the file
+    expected = {m for *_, m in office.boxes}
+    names = {n.removeprefix("itu_") for n in scene.material_names()}
+    assert names == expected and scene.n_faces == 12 * len(office.boxes)
