@@ -94,6 +94,10 @@ def summarise_statistics(stats: dict) -> dict:
         "radar_intensity_histogram": stats["radar_histogram"].mean(axis=0).round(4).tolist(),
         "radar_mean_range_m": float(_mean_position(stats["radar_range_occupancy"], np.linspace(0, 10.8, 256))),
         "lidar_mean_range_m": float(_mean_position(stats["lidar_range_occupancy"], np.linspace(0, 10.8, 256))),
+        "radar_range_occupancy": stats["radar_range_occupancy"].round(5).tolist(),
+        "radar_azimuth_occupancy": stats["radar_azimuth_occupancy"].round(5).tolist(),
+        "lidar_range_occupancy": stats["lidar_range_occupancy"].round(5).tolist(),
+        "lidar_azimuth_occupancy": stats["lidar_azimuth_occupancy"].round(5).tolist(),
     }
 
 

@@ -138,3 +138,19 @@ def test_office_export_keeps_material_names(tmp_path, suffix):
     expected = {m for *_, m in office.boxes}
     names = {n.removeprefix("itu_") for n in scene.material_names()}
     assert names == expected and scene.n_faces == 12 * len(office.boxes)
+
+
+def test_raw_capture_matches_the_radar_images(tmp_path):
+    """--write-bin: the DCA1000 capture holds the ADC codes the radar images were made from."""
+    from PIL import Image
+
+    from radarsim.dca1000 import read_bin
+    from radarsim.dsp import frame_to_radarhd_image
+
+    out = tmp_path / "b"
+    generate(GenerateConfig(out=str(out), trajectories=1, write_bin=True, **SMALL), progress=False)
+    cube = read_bin(out / "raw" / "900.bin", chirps_per_frame=3)
+    assert cube.shape == (4, 3, 4, 512)
+    for i in range(4):
+        image = np.asarray(Image.open(out / "radar" / f"R_900_{i}.png"))
+        assert np.array_equal(image, frame_to_radarhd_image(cube[i]))
