@@ -296,6 +296,59 @@ def predict_command(
     typer.echo(f"{len(paths)} predictions in {out}")
 
 
+@app.command("odometry")
+def odometry_command(
+    data: Annotated[Path, typer.Argument(help="dataset with meta/<traj>/poses.tum (radarsim generate)", exists=True)],
+    ckpt: Annotated[Path | None, typer.Option(help="network checkpoint for the 'network' source", exists=True,
+                                              dir_okay=False)] = None,
+    trajs: TrajOpt = None,
+    cfar_threshold: Annotated[float | None, typer.Option(help="CFAR threshold [dB] (default: the best median "
+                                                              "Chamfer on each trajectory)")] = None,
+    out: Annotated[Path, typer.Option(help="TUM trajectories, maps and odometry.json")] = Path("runs/odometry"),
+) -> None:
+    """KISS-ICP odometry and occupancy mapping from lidar, network and CFAR point clouds; absolute
+    trajectory error (SE(3)-aligned) and relative pose error per metre [m] with evo."""
+    import numpy as np
+    from rich.console import Console
+    from rich.table import Table
+
+    from radarhd.data import DatasetError, RadarHDDataset
+    from radarhd.odometry import run_odometry
+    from radarhd.report import write_json
+
+    try:
+        dataset = RadarHDDataset.open(data, trajectories=_parse_list(trajs))
+    except DatasetError as exc:
+        _fail(str(exc))
+    model = None
+    if ckpt:
+        from radarhd.train import load_checkpoint, model_from_checkpoint
+
+        model = model_from_checkpoint(load_checkpoint(ckpt))
+    results = []
+    for traj in dataset.trajectories:
+        poses = data / "meta" / traj / "poses.tum"
+        if not poses.exists():
+            _fail(f"{poses}: no ground-truth poses for trajectory {traj} (generated datasets carry them)")
+        typer.echo(f"trajectory {traj}")
+        try:
+            results.append(run_odometry(dataset, traj, np.loadtxt(poses, comments="#", ndmin=2), model=model,
+                                        cfar_threshold_db=cfar_threshold, out=out))
+        except ImportError as exc:
+            _fail(str(exc))
+    table = Table(title="Odometry (KISS-ICP) and mapping: ATE after SE(3) alignment, RPE per 1 m, map Chamfer [m]")
+    for column in ("trajectory", "path [m]", "source", "ATE rmse", "ATE median", "RPE rmse", "map Chamfer"):
+        table.add_column(column, justify="left" if column in ("source", "trajectory") else "right")
+    for r in results:
+        for name, s in r["sources"].items():
+            table.add_row(r["trajectory"], f"{r['path_length_m']:.1f}", name, f"{s['ate_rmse_m']:.3f}",
+                          f"{s['ate_median_m']:.3f}", f"{s['rpe_rmse_m_per_m']:.3f}", f"{s['map_chamfer_m']:.3f}")
+    Console(width=max(Console().width, 110)).print(table)
+    write_json({"data": str(data), "checkpoint": str(ckpt) if ckpt else None, "trajectories": results},
+               out / "odometry.json")
+    typer.echo(f"wrote {out / 'odometry.json'} and per-trajectory TUM files and *_maps.png in {out}")
+
+
 @app.command("demo")
 def demo_command(
     every: Annotated[int, typer.Option(min=1, help="every n-th frame for the CFAR sweep (10 = the 1,045 "
