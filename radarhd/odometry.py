@@ -171,12 +171,13 @@ def network_images(model, dataset: RadarHDDataset, traj: str, frames: Sequence[i
 
 def best_cfar_threshold(dataset: RadarHDDataset, traj: str, frames: Sequence[int],
                         thresholds: Sequence[float] = tuple(float(t) for t in range(1, 9)),
-                        window: CfarWindow = CfarWindow()) -> float:
+                        window: CfarWindow | None = None) -> float:
     """The CFAR threshold with the lowest median Chamfer distance to lidar on these frames."""
     scores = {t: [] for t in thresholds}
     for frame in frames[::5]:
         label_points = polar_image_to_points(label_image(dataset.lidar(traj, frame)))
-        images = detections_to_lidar_image(cfar_radar_image(dataset.radar(traj, frame), np.array(thresholds), window))
+        detections = cfar_radar_image(dataset.radar(traj, frame), np.array(thresholds), window or CfarWindow())
+        images = detections_to_lidar_image(detections)
         for t, image in zip(thresholds, images, strict=True):
             scores[t].append(point_cloud_distances(label_points, polar_image_to_points(image)).chamfer_m)
     return min(thresholds, key=lambda t: np.median(scores[t]))
