@@ -184,7 +184,8 @@ def best_cfar_threshold(dataset: RadarHDDataset, traj: str, frames: Sequence[int
 
 
 def run_odometry(dataset: RadarHDDataset, traj: str, reference_tum: np.ndarray, model=None,
-                 cfar_threshold_db: float | None = None, start: int = DEFAULT_HISTORY,
+                 cfar_threshold_db: float | None = None, cfar_sweep_db: Sequence[float] = (),
+                 start: int = DEFAULT_HISTORY,
                  out: Path | None = None, progress: Callable[[str], None] | None = None) -> dict:
     """Odometry and maps of one trajectory for every source; writes TUM files and a picture to
     ``out`` when given. ``reference_tum``: the trajectory's ground-truth TUM rows (all frames)."""
@@ -197,8 +198,9 @@ def run_odometry(dataset: RadarHDDataset, traj: str, reference_tum: np.ndarray, 
         images = network_images(model, dataset, traj, frames)
         sources["network"] = [image_to_cloud(images[f]) for f in frames]
     threshold = cfar_threshold_db if cfar_threshold_db is not None else best_cfar_threshold(dataset, traj, frames)
-    sources[f"cfar_{threshold:g}dB"] = [image_to_cloud(detections_to_lidar_image(
-        cfar_radar_image(dataset.radar(traj, f), threshold))) for f in frames]
+    for t in sorted({threshold, *cfar_sweep_db}):
+        sources[f"cfar_{t:g}dB" + (" (best)" if t == threshold else "")] = [image_to_cloud(detections_to_lidar_image(
+            cfar_radar_image(dataset.radar(traj, f), t))) for f in frames]
     # the ground-truth map: lidar scans at the reference poses, in the first pose's frame
     first_inv = np.linalg.inv(reference[0])
     reference_rel = np.einsum("ij,njk->nik", first_inv, reference)
@@ -215,7 +217,7 @@ def run_odometry(dataset: RadarHDDataset, traj: str, reference_tum: np.ndarray, 
                          "rpe_rmse_m_per_m": errors.rpe_rmse_m, "map_chamfer_m": map_error_m(source_map, truth_map),
                          "points_per_scan": float(np.mean([len(c) for c in clouds]))}
         if out is not None:
-            write_tum(out / f"{traj}_{name}.tum", times, estimate)
+            write_tum(out / f"{traj}_{name.split()[0]}.tum", times, estimate)
     if out is not None:
         write_tum(out / f"{traj}_ground_truth.tum", times, reference_rel)
         plot_maps(maps, out / f"{traj}_maps.png", title=f"trajectory {traj}")
