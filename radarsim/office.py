@@ -18,7 +18,14 @@ import numpy as np
 from radarsim.materials import default_library
 from radarsim.scene import Scene, box_mesh, build_scene
 
-PRESETS_DIR = Path(__file__).resolve().parent.parent / "scenes"
+def _presets_dir() -> Path:
+    """The shipped presets: the repository's ``scenes/`` folder, installed as ``radarsim.presets``."""
+    from importlib.resources import files
+
+    return Path(str(files("radarsim.presets")))
+
+
+PRESETS_DIR = _presets_dir()
 
 
 @dataclass(frozen=True)

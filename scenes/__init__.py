@@ -1,0 +1,1 @@
+"""Office presets shipped with radarsim (the repository's scenes/ folder)."""
