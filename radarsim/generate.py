@@ -111,7 +111,7 @@ def generate_trajectory(config_json: str, k: int, progress=None) -> dict:
     from radarsim.dca1000 import write_bin
     from radarsim.dsp import radarhd_radar_image, range_azimuth_heatmap
     from radarsim.fmcw import ReceiverOptions, Synthesizer
-    from radarsim.labels import multipath_label_image, subset
+    from radarsim.labels import multipath_label_image, share_from_signals, split_signals
     from radarsim.lidar import LidarConfig, lidar_image, scan
     from radarsim.tracing import RadarPose, TracerSettings, trace
 
@@ -142,8 +142,7 @@ def generate_trajectory(config_json: str, k: int, progress=None) -> dict:
                                                                         seed=_seed(config.seed, k, 5, i)))
         timings["tracing"] += clock() - t
         t = clock()
-        single = synth.signal(subset(traced.paths, traced.paths.bounces <= 1), "first_loop", frame_time)
-        multi = synth.signal(subset(traced.paths, traced.paths.bounces > 1), "first_loop", frame_time)
+        single, multi = split_signals(synth, traced.paths, frame_time)
         codes = synth.receive(single + multi, "first_loop", frame_time)
         timings["synthesis"] += clock() - t
         t = clock()
@@ -153,11 +152,7 @@ def generate_trajectory(config_json: str, k: int, progress=None) -> dict:
         t = clock()
         heatmap = range_azimuth_heatmap(codes, radar.tx_order)
         radar_image = radarhd_radar_image(heatmap)
-        p_single = range_azimuth_heatmap(single, radar.tx_order) ** 2
-        p_multi = range_azimuth_heatmap(multi, radar.tx_order) ** 2
-        total = p_single + p_multi
-        share = np.divide(p_multi, total, out=np.zeros_like(total), where=total > 0)
-        label = multipath_label_image(heatmap, share)
+        label = multipath_label_image(heatmap, share_from_signals(single, multi, radar.tx_order))
         timings["dsp"] += clock() - t
         t = clock()
         write_png(stage / "radar" / f"R_{name}_{i}.png", radar_image)

@@ -20,15 +20,24 @@ def subset(paths: Paths, mask: np.ndarray) -> Paths:
                  paths.length_rate_m_per_s[mask], paths.bounces[mask])
 
 
-def multipath_share_heatmap(synth: Synthesizer, paths: Paths, frame_start_s: float = 0.0) -> np.ndarray:
+def split_signals(synth: Synthesizer, paths: Paths, frame_start_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Noise-free first-loop signals of the single- and the multi-bounce paths; they add up to
+    the signal of all paths, so a frame costs one synthesis and still gets its labels."""
+    return tuple(synth.signal(subset(paths, mask), "first_loop", frame_start_s)
+                 for mask in (paths.bounces <= 1, paths.bounces > 1))
+
+
+def share_from_signals(single: np.ndarray, multi: np.ndarray, tx_order: tuple[int, ...]) -> np.ndarray:
     """``[64 azimuth, 512 range]`` share of multi-bounce energy in [0, 1] (0 where no energy)."""
-    tx_order = synth.config.tx_order
-    powers = []
-    for mask in (paths.bounces <= 1, paths.bounces > 1):
-        signal = synth.signal(subset(paths, mask), "first_loop", frame_start_s)
-        powers.append(range_azimuth_heatmap(signal, tx_order) ** 2)
-    total = powers[0] + powers[1]
-    return np.divide(powers[1], total, out=np.zeros_like(total), where=total > 0)
+    p_single = range_azimuth_heatmap(single, tx_order) ** 2
+    p_multi = range_azimuth_heatmap(multi, tx_order) ** 2
+    total = p_single + p_multi
+    return np.divide(p_multi, total, out=np.zeros_like(total), where=total > 0)
+
+
+def multipath_share_heatmap(synth: Synthesizer, paths: Paths, frame_start_s: float = 0.0) -> np.ndarray:
+    """``[64 azimuth, 512 range]`` share of multi-bounce energy of a frame's paths."""
+    return share_from_signals(*split_signals(synth, paths, frame_start_s), synth.config.tx_order)
 
 
 def multipath_label_image(heatmap: np.ndarray, share: np.ndarray) -> np.ndarray:

@@ -18,6 +18,7 @@ import numpy as np
 from radarsim.materials import default_library
 from radarsim.scene import Scene, box_mesh, build_scene
 
+
 def _presets_dir() -> Path:
     """The shipped presets: the repository's ``scenes/`` folder, installed as ``radarsim.presets``."""
     from importlib.resources import files
