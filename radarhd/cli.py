@@ -305,6 +305,9 @@ def odometry_command(
     cfar_threshold: Annotated[float | None, typer.Option(help="CFAR threshold [dB] (default: the best median "
                                                               "Chamfer on each trajectory)")] = None,
     cfar_sweep: Annotated[bool, typer.Option(help="also run CFAR at every threshold 1…8 dB")] = False,
+    network_probability: Annotated[float | None, typer.Option(min=0.0, max=0.99, help="network pixels above "
+                                                              "this probability become points (default: the cut "
+                                                              "with the best median Chamfer)")] = None,
     out: Annotated[Path, typer.Option(help="TUM trajectories, maps and odometry.json")] = Path("runs/odometry"),
 ) -> None:
     """KISS-ICP odometry and occupancy mapping from lidar, network and CFAR point clouds; absolute
@@ -335,7 +338,8 @@ def odometry_command(
         try:
             results.append(run_odometry(dataset, traj, np.loadtxt(poses, comments="#", ndmin=2), model=model,
                                         cfar_threshold_db=cfar_threshold,
-                                        cfar_sweep_db=[float(t) for t in range(1, 9)] if cfar_sweep else (), out=out))
+                                        cfar_sweep_db=[float(t) for t in range(1, 9)] if cfar_sweep else (),
+                                        network_probability=network_probability, out=out))
         except ImportError as exc:
             _fail(str(exc))
     table = Table(title="Odometry (KISS-ICP) and mapping: ATE after SE(3) alignment, RPE per 1 m, map Chamfer [m]")

@@ -115,11 +115,16 @@ def trajectory_errors(times_s: np.ndarray, reference: np.ndarray, estimate: np.n
 
     ref = PoseTrajectory3D(poses_se3=list(reference), timestamps=np.asarray(times_s, float))
     est = PoseTrajectory3D(poses_se3=list(estimate), timestamps=np.asarray(times_s, float))
-    rotation, translation, _ = est.align(ref, correct_scale=False)
+    from evo.core.geometry import GeometryException
+
+    try:
+        rotation, translation, _ = est.align(ref, correct_scale=False)
+    except GeometryException:  # an estimate that never moved: compare in the common start frame
+        rotation, translation = np.eye(3), np.zeros(3)
     ape = metrics.APE(metrics.PoseRelation.translation_part)
     ape.process_data((ref, est))
     rpe = metrics.RPE(metrics.PoseRelation.translation_part, delta=rpe_delta_m, delta_unit=Unit.meters,
-                      all_pairs=True)
+                      all_pairs=True, pairs_from_reference=True)  # pairs 1 m apart along the true path
     try:
         rpe.process_data((ref, est))
         rpe_rmse = float(rpe.get_statistic(metrics.StatisticsType.rmse))
@@ -183,12 +188,31 @@ def best_cfar_threshold(dataset: RadarHDDataset, traj: str, frames: Sequence[int
     return min(thresholds, key=lambda t: np.median(scores[t]))
 
 
+PROBABILITY_CUTS = (1 / 255, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
+
+
+def best_probability_cut(dataset: RadarHDDataset, traj: str, frames: Sequence[int],
+                         images: dict[int, np.ndarray], cuts: Sequence[float] = PROBABILITY_CUTS) -> float:
+    """The probability cut of a network's images with the lowest median Chamfer distance to lidar."""
+    scores = {c: [] for c in cuts}
+    for frame in frames[::5]:
+        label_points = polar_image_to_points(label_image(dataset.lidar(traj, frame)))
+        for c in cuts:
+            kept = np.where(images[frame] > int(c * 255), images[frame], 0).astype(np.uint8)
+            scores[c].append(point_cloud_distances(label_points, polar_image_to_points(kept)).chamfer_m)
+    return min(cuts, key=lambda c: np.median(scores[c]))
+
+
 def run_odometry(dataset: RadarHDDataset, traj: str, reference_tum: np.ndarray, model=None,
                  cfar_threshold_db: float | None = None, cfar_sweep_db: Sequence[float] = (),
+                 network_probability: float | None = None,
                  start: int = DEFAULT_HISTORY,
                  out: Path | None = None, progress: Callable[[str], None] | None = None) -> dict:
     """Odometry and maps of one trajectory for every source; writes TUM files and a picture to
-    ``out`` when given. ``reference_tum``: the trajectory's ground-truth TUM rows (all frames)."""
+    ``out`` when given. ``reference_tum``: the trajectory's ground-truth TUM rows (all frames).
+    ``network_probability``: a network pixel is a point when sigmoid > this; None picks, like the
+    CFAR threshold, the cut with the lowest median Chamfer distance to lidar on these frames (the
+    published metric's 1/255 turns a still-uncertain network's output into a blob)."""
     frames = dataset.frames[traj][start:]
     times = reference_tum[frames, 0]
     reference = poses_from_tum(reference_tum[frames])
@@ -196,7 +220,11 @@ def run_odometry(dataset: RadarHDDataset, traj: str, reference_tum: np.ndarray, 
     sources: dict[str, list[np.ndarray]] = {"lidar": lidar_clouds}
     if model is not None:
         images = network_images(model, dataset, traj, frames)
-        sources["network"] = [image_to_cloud(images[f]) for f in frames]
+        probability = network_probability if network_probability is not None else best_probability_cut(
+            dataset, traj, frames, images)
+        cut = int(probability * 255)
+        kept = {f: np.where(images[f] > cut, images[f], 0).astype(np.uint8) for f in frames}
+        sources[f"network_p>{probability:.3g}"] = [image_to_cloud(kept[f]) for f in frames]
     threshold = cfar_threshold_db if cfar_threshold_db is not None else best_cfar_threshold(dataset, traj, frames)
     for t in sorted({threshold, *cfar_sweep_db}):
         sources[f"cfar_{t:g}dB" + (" (best)" if t == threshold else "")] = [image_to_cloud(detections_to_lidar_image(
@@ -211,13 +239,15 @@ def run_odometry(dataset: RadarHDDataset, traj: str, reference_tum: np.ndarray, 
             progress(name)
         estimate = kiss_icp_poses(clouds)
         errors = trajectory_errors(times, reference_rel, estimate)
-        source_map = accumulate_map(clouds, estimate, errors.alignment)
+        # maps live in the first pose's frame, where both the estimate and the truth start: no
+        # alignment (a nearly straight walk leaves Umeyama's roll about the path undetermined)
+        source_map = accumulate_map(clouds, estimate)
         maps[name] = source_map
         results[name] = {"ate_rmse_m": errors.ate_rmse_m, "ate_median_m": errors.ate_median_m,
                          "rpe_rmse_m_per_m": errors.rpe_rmse_m, "map_chamfer_m": map_error_m(source_map, truth_map),
                          "points_per_scan": float(np.mean([len(c) for c in clouds]))}
         if out is not None:
-            write_tum(out / f"{traj}_{name.split()[0]}.tum", times, estimate)
+            write_tum(out / f"{traj}_{name.split()[0].replace('>', '_gt_')}.tum", times, estimate)
     if out is not None:
         write_tum(out / f"{traj}_ground_truth.tum", times, reference_rel)
         plot_maps(maps, out / f"{traj}_maps.png", title=f"trajectory {traj}")
