@@ -75,8 +75,21 @@ def main() -> None:
         dr.eval(hit.t, hit.prim_index)
         dr.sync_thread()
 
+    # the same, incoherent: random origins inside the room, random directions (what bounces and
+    # shadow rays look like)
+    origins = rng.uniform([0.5, -3.5, 0.2], [9.5, 3.5, 2.8], (args.rays, 3)).astype(np.float32)
+    scattered = rng.normal(size=(args.rays, 3))
+    scattered = (scattered / np.linalg.norm(scattered, axis=1, keepdims=True)).astype(np.float32)
+
+    def incoherent():
+        ray = mi.Ray3f(mi.Point3f(*origins.T), mi.Vector3f(*scattered.T))
+        si = mi_scene.ray_intersect(ray)
+        dr.eval(si.t, si.p, si.n, si.prim_index)
+        dr.sync_thread()
+
     plain_t = time_repeated(plain, args.repeats)
     preliminary_t = time_repeated(preliminary, args.repeats)
+    incoherent_t = time_repeated(incoherent, args.repeats)
     traced = trace(scene, pose, wavelength, settings)
     rays_cast = traced.rays_cast
     tracer_t = time_repeated(lambda: trace(scene, pose, wavelength, settings), args.repeats)
@@ -87,13 +100,17 @@ def main() -> None:
         "scene_triangles": scene.n_faces, "primary_rays": args.rays, "max_depth": args.depth,
         "plain_ray_intersect": {**plain_t, "rays_per_s": plain_rate},
         "ray_intersect_preliminary": {**preliminary_t, "rays_per_s": args.rays / preliminary_t["median_s"]},
+        "plain_ray_intersect_incoherent": {**incoherent_t, "rays_per_s": args.rays / incoherent_t["median_s"]},
         "tracer": {**tracer_t, "rays_cast_per_frame": rays_cast, "rays_per_s": tracer_rate,
                    "paths_per_frame": len(traced.paths)},
         "tracer_over_plain": tracer_rate / plain_rate,
+        "tracer_over_incoherent_plain": tracer_rate / (args.rays / incoherent_t["median_s"]),
         "peak_rss_mib": peak_rss_mib(),
     }
-    print(f"{scene.n_faces} triangles, {mi.variant()}: plain ray_intersect {plain_rate / 1e6:.2f} M rays/s; tracer "
-          f"{tracer_rate / 1e6:.2f} M rays/s ({result['tracer_over_plain'] * 100:.0f} %), "
+    print(f"{scene.n_faces} triangles, {mi.variant()}: plain ray_intersect {plain_rate / 1e6:.2f} M rays/s "
+          f"(incoherent {args.rays / incoherent_t['median_s'] / 1e6:.2f}); tracer "
+          f"{tracer_rate / 1e6:.2f} M rays/s ({result['tracer_over_plain'] * 100:.0f} %, "
+          f"{result['tracer_over_incoherent_plain'] * 100:.0f} % of incoherent), "
           f"{len(traced.paths)} paths in {tracer_t['median_s']:.2f} s per frame, peak RSS {peak_rss_mib():.0f} MiB")
     write_result(result, args.out)
 
