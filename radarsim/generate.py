@@ -75,10 +75,9 @@ def build_world(config: GenerateConfig, k: int):
         band = [(a, b) for a, b, z0, z1 in obstacles if z1 > lo[2] + 0.2 and z0 < lo[2] + 2.0 and
                 (b - a).min() < 0.9 * (hi[:2] - lo[:2]).min()]
         return scene, band, tuple(hi[:2] - lo[:2]), lo
-    office_config = load_preset(config.preset)
-    office_config = office_config.model_copy() if hasattr(office_config, "model_copy") else office_config
     from dataclasses import replace
 
+    office_config = load_preset(config.preset)
     office = generate_office(replace(office_config, seed=office_config.seed + config.seed * 1000 + k))
     return office.scene(), office.obstacles_2d(), (office.config.width_m, office.config.depth_m), np.zeros(3)
 
@@ -193,7 +192,7 @@ def _publish(stage: Path, out: Path, name: str, with_bin: bool) -> None:
 
 
 def _remove_partial(out: Path, name: str) -> None:
-    """Frames of an unfinished trajectory left by an older, interrupted layout."""
+    """Frames of a trajectory whose publishing was interrupted (moved into place, no done.json)."""
     for sub, prefix in (("radar", "R"), ("lidar", "L"), ("multipath", "M")):
         for f in (out / sub).glob(f"{prefix}_{name}_*.png") if (out / sub).exists() else []:
             f.unlink()
@@ -225,7 +224,7 @@ def generate(config: GenerateConfig, progress: bool = True) -> dict:
     payload = config.model_dump_json()
     try:
         if not todo:
-            pass
+            results = []
         elif config.ray_address:
             results = _run_ray(config, payload, todo, lambda n: bar and bar.update(task, advance=n))
         elif config.workers == 1 or len(todo) == 1:
