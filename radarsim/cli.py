@@ -95,7 +95,7 @@ def generate_command(
                                         rich_help_panel="World")] = "office_default",
     mesh: Annotated[Path | None, typer.Option(help="your mesh (OBJ, PLY, GLB/glTF, STL) or Mitsuba XML instead",
                                               exists=True, rich_help_panel="World")] = None,
-    materials: Annotated[Path | None, typer.Option(help="TOML: [materials] mesh-name glob = radar material",
+    materials: Annotated[Path | None, typer.Option(help="TOML: \\[materials] mesh-name glob = radar material",
                                                    exists=True, rich_help_panel="World")] = None,
     trajectories: Annotated[int, typer.Option(min=1, rich_help_panel="Trajectories")] = 2,
     frames: Annotated[int, typer.Option(min=1, help="frames per trajectory (20 Hz)",
