@@ -150,6 +150,35 @@ def generate_command(
     typer.echo(f"{summary['frame_pairs_per_s']:.2f} frame pairs/s over {summary['elapsed_s']:.0f} s → {out}")
 
 
+@app.command("stress")
+def stress_command(
+    out: Annotated[Path, typer.Option(help="sweep folder: one dataset per value, OUT/<parameter>=<value>/")],
+    parameter: Annotated[str, typer.Option(help="roughness_scale, metal_share, glass_share or max_depth")],
+    values: Annotated[str | None, typer.Option(help="comma-separated values (default: a sensible sweep)")] = None,
+    preset: Annotated[str, typer.Option(help="office preset")] = "office_default",
+    trajectories: Annotated[int, typer.Option(min=1)] = 2,
+    frames: Annotated[int, typer.Option(min=1, help="frames per trajectory (20 Hz)")] = 100,
+    rays: Annotated[int, typer.Option(min=1000)] = 100_000,
+    seed: int = 0,
+    workers: Annotated[int, typer.Option(min=1)] = 2,
+) -> None:
+    """Matched datasets over one swept parameter (same offices, same walks, same seeds), with
+    multipath labels: how a model's output changes with specularity and multipath."""
+    from radarsim.generate import GenerateConfig
+    from radarsim.stress import run_stress
+
+    try:
+        parsed = [float(v) for v in values.split(",")] if values else None
+        base = GenerateConfig(out=str(out), preset=preset, trajectories=trajectories, frames=frames, rays=rays,
+                              seed=seed, workers=workers)
+        manifest = run_stress(base, parameter, parsed)
+    except ValueError as exc:
+        _fail(str(exc))
+    for entry in manifest["datasets"]:
+        typer.echo(f"{parameter} = {entry['value']:g}: {entry['dataset']}")
+    typer.echo(f"wrote {out / 'sweep.json'}")
+
+
 @app.command("inspect")
 def inspect_command(
     dataset: Annotated[Path, typer.Argument(help="RadarHD dataset (folder or tars)", exists=True)],

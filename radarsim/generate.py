@@ -36,6 +36,8 @@ class GenerateConfig(BaseModel):
 
     out: str
     preset: str = Field("office_default", description="office preset name or TOML (ignored with mesh)")
+    office_overrides: dict[str, float] | None = Field(None, description="OfficeConfig fields replacing the preset's "
+                                                                        "(roughness_scale, metal_share, glass_share …)")
     mesh: str | None = Field(None, description="user mesh or Mitsuba XML scene instead of a procedural office")
     materials: str | None = Field(None, description="TOML mapping mesh names to radar materials")
     trajectories: int = Field(2, ge=1)
@@ -77,7 +79,7 @@ def build_world(config: GenerateConfig, k: int):
         return scene, band, tuple(hi[:2] - lo[:2]), lo
     from dataclasses import replace
 
-    office_config = load_preset(config.preset)
+    office_config = replace(load_preset(config.preset), **(config.office_overrides or {}))
     office = generate_office(replace(office_config, seed=office_config.seed + config.seed * 1000 + k))
     return office.scene(), office.obstacles_2d(), (office.config.width_m, office.config.depth_m), np.zeros(3)
 

@@ -1,0 +1,51 @@
+"""Stress sweeps: matched geometry and walks, only the swept property changes."""
+
+import json
+
+import numpy as np
+import pytest
+
+from radarhd.data import RadarHDDataset
+from radarsim.generate import GenerateConfig, build_world
+from radarsim.stress import run_stress
+from radarsim.trajectory import Trajectory
+
+SMALL = dict(preset="office_default", trajectories=1, frames=2, rays=20_000, max_depth=2, workers=1)
+
+
+def test_material_share_sweep_keeps_geometry_and_walks(tmp_path):
+    base = GenerateConfig(out=str(tmp_path / "s"), **SMALL)
+    manifest = run_stress(base, "metal_share", [0.0, 1.0], progress=False)
+    assert [e["value"] for e in manifest["datasets"]] == [0.0, 1.0]
+    worlds = [build_world(base.model_copy(update={"office_overrides": {"metal_share": v}}), 0) for v in (0.0, 1.0)]
+    (scene_a, *_), (scene_b, *_) = worlds
+    assert np.array_equal(scene_a.vertices_m, scene_b.vertices_m)  # same geometry
+    metal = [sum(s.materials[i].name == "metal" for i in s.face_material) for s in (scene_a, scene_b)]
+    assert metal[1] > metal[0]  # only the materials changed
+    poses = [Trajectory.read_tum(tmp_path / "s" / f"metal_share={v:g}" / "meta" / "900" / "poses.tum").positions_m
+             for v in (0.0, 1.0)]
+    assert np.array_equal(poses[0], poses[1])  # same walk
+    for v in (0.0, 1.0):
+        ds = RadarHDDataset.open(tmp_path / "s" / f"metal_share={v:g}")
+        assert ds.frames == {"900": [0, 1]}
+        assert (tmp_path / "s" / f"metal_share={v:g}" / "multipath" / "M_900_0.png").exists()
+    assert json.loads((tmp_path / "s" / "sweep.json").read_text())["parameter"] == "metal_share"
+
+
+def test_depth_sweep_changes_multipath_only(tmp_path):
+    base = GenerateConfig(out=str(tmp_path / "d"), **SMALL)
+    run_stress(base, "max_depth", [1, 2], progress=False)
+    from PIL import Image
+
+    labels = [np.asarray(Image.open(tmp_path / "d" / f"max_depth={d}" / "multipath" / "M_900_0.png"))
+              for d in (1, 2)]
+    assert labels[0].max() == 0  # one bounce: no multipath energy anywhere
+    assert labels[1].max() > 0
+
+
+def test_bad_sweeps():
+    base = GenerateConfig(out="unused", **SMALL)
+    with pytest.raises(ValueError, match="cannot sweep 'colour'"):
+        run_stress(base, "colour", [1.0], progress=False)
+    with pytest.raises(ValueError, match="office knob"):
+        run_stress(base.model_copy(update={"mesh": "x.glb"}), "metal_share", [0.5], progress=False)
