@@ -355,6 +355,45 @@ def odometry_command(
     typer.echo(f"wrote {out / 'odometry.json'} and per-trajectory TUM files and *_maps.png in {out}")
 
 
+@app.command("stress-eval")
+def stress_eval_command(
+    sweep: Annotated[Path, typer.Argument(help="folder made by radarsim stress (with sweep.json)", exists=True)],
+    ckpt: Annotated[Path | None, typer.Option(help="checkpoint to evaluate beside CFAR", exists=True,
+                                              dir_okay=False)] = None,
+    cfar_threshold: Annotated[float, typer.Option(help="CFAR threshold [dB]")] = 5.0,
+    every: Annotated[int, typer.Option(min=1, help="every n-th frame from frame 40")] = 2,
+    out: Annotated[Path | None, typer.Option(help="JSON and plot (default: inside the sweep folder)")] = None,
+) -> None:
+    """CFAR (and a checkpoint) across a stress sweep: Chamfer and modified Hausdorff medians [m],
+    ghost rate (predicted points > 0.3 m from lidar), share of ghosts on multipath pixels, recall."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from radarhd.ghosts import METRICS, evaluate_sweep, plot_sweep
+    from radarhd.report import write_json
+
+    model = None
+    if ckpt:
+        from radarhd.train import load_checkpoint, model_from_checkpoint
+
+        model = model_from_checkpoint(load_checkpoint(ckpt))
+    try:
+        report = evaluate_sweep(sweep, cfar_threshold, model, every)
+    except (FileNotFoundError, ValueError) as exc:
+        _fail(str(exc))
+    out = out or sweep
+    write_json(report, out / "stress_eval.json")
+    plot_sweep(report, out / "stress_eval.png")
+    table = Table(title=f"stress sweep over {report['parameter']}")
+    for column in ("value", "method", "frames", *METRICS):
+        table.add_column(column, justify="left" if column == "method" else "right")
+    for r in report["results"]:
+        for method, m in r["methods"].items():
+            table.add_row(f"{r['value']:g}", method, str(m["frames"]), *[f"{m[k]:.3f}" for k in METRICS])
+    Console(width=max(Console().width, 120)).print(table)
+    typer.echo(f"wrote {out / 'stress_eval.json'}, {out / 'stress_eval.png'}")
+
+
 @app.command("demo")
 def demo_command(
     every: Annotated[int, typer.Option(min=1, help="every n-th frame for the CFAR sweep (10 = the 1,045 "
