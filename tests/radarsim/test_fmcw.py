@@ -211,3 +211,17 @@ def test_if_highpass_matches_its_closed_form():
         f = n * CONFIG.sample_rate_hz / CONFIG.adc_samples
         expected = sum(-10 * np.log10(1 + (fc / f) ** 2) for fc in (175e3, 350e3))
         assert ratio_db == pytest.approx(expected, abs=0.05)
+
+
+def test_phase_noise_has_its_rms():
+    """White LO phase jitter of σ rad: the phase of a strong tone, demodulated by its noise-free
+    copy, scatters with σ around zero."""
+    sigma = 0.05
+    quiet = clean()
+    noisy = Synthesizer(CONFIG, awr1843boost(pattern=isotropic_pattern()),
+                        ReceiverOptions(thermal_noise=False, quantize=False, leakage_db=None, if_highpass=False,
+                                        phase_noise_rad_rms=sigma, seed=4))
+    paths = target(3.0, 0.5)
+    residual = np.angle(noisy.frame(paths, chirps="all") / quiet.frame(paths, chirps="all"))
+    assert np.std(residual) == pytest.approx(sigma, rel=0.05)
+    assert abs(np.mean(residual)) < 0.1 * sigma  # zero-mean jitter
