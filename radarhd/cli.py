@@ -27,6 +27,18 @@ def _fail(message: str) -> None:
     raise typer.Exit(2)
 
 
+def _load_model(ckpt: Path | None):
+    """The model of a checkpoint (None without one); a bad file exits with its reason."""
+    if ckpt is None:
+        return None
+    from radarhd.train import load_checkpoint, model_from_checkpoint
+
+    try:
+        return model_from_checkpoint(load_checkpoint(ckpt))
+    except (ValueError, FileNotFoundError, KeyError) as exc:
+        _fail(str(exc))
+
+
 def _parse_list(text: str | None) -> list[str] | None:
     if text is None or text.strip() == "":
         return None
@@ -324,11 +336,7 @@ def odometry_command(
         dataset = RadarHDDataset.open(data, trajectories=_parse_list(trajs))
     except DatasetError as exc:
         _fail(str(exc))
-    model = None
-    if ckpt:
-        from radarhd.train import load_checkpoint, model_from_checkpoint
-
-        model = model_from_checkpoint(load_checkpoint(ckpt))
+    model = _load_model(ckpt)
     results = []
     for traj in dataset.trajectories:
         poses = data / "meta" / traj / "poses.tum"
@@ -372,11 +380,7 @@ def stress_eval_command(
     from radarhd.ghosts import METRICS, evaluate_sweep, plot_sweep
     from radarhd.report import write_json
 
-    model = None
-    if ckpt:
-        from radarhd.train import load_checkpoint, model_from_checkpoint
-
-        model = model_from_checkpoint(load_checkpoint(ckpt))
+    model = _load_model(ckpt)
     try:
         report = evaluate_sweep(sweep, cfar_threshold, model, every)
     except (FileNotFoundError, ValueError) as exc:

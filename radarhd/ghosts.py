@@ -71,9 +71,9 @@ def evaluate_dataset(root: Path, cfar_threshold_db: float, model=None, every: in
         picked = frames[history::every]
         images = {}
         if model is not None:
-            from radarhd.odometry import network_images
+            from radarhd.predict import trajectory_images
 
-            images = network_images(model, dataset, traj, picked)
+            images = trajectory_images(model, dataset, traj, picked)
         for frame in picked:
             lidar = dataset.lidar(traj, frame)
             label = multipath_label(root, traj, frame)

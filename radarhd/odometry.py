@@ -154,38 +154,28 @@ def map_error_m(source_map: np.ndarray, reference_map: np.ndarray) -> float:
     return point_cloud_distances(reference_map, source_map).chamfer_m
 
 
-def network_images(model, dataset: RadarHDDataset, traj: str, frames: Sequence[int], batch_size: int = 8,
-                   device: str = "cpu") -> dict[int, np.ndarray]:
-    """Prediction images ``uint8(sigmoid × 255)`` of a checkpoint's model for ``frames``."""
-    import torch
-
-    from radarhd.data import history_stack
-    from radarhd.predict import probabilities_to_image
-
-    model = model.to(device).eval()
-    stack = dataset.radar_stack(traj)
-    out = {}
-    with torch.no_grad():
-        for start in range(0, len(frames), batch_size):
-            chunk = list(frames[start:start + batch_size])
-            x = torch.from_numpy(np.stack([history_stack(stack, f, model.config.history) for f in chunk])).to(device)
-            probabilities = torch.sigmoid(model(x).float())[:, 0].cpu().numpy()
-            out.update({f: probabilities_to_image(p) for f, p in zip(chunk, probabilities, strict=True)})
-    return out
-
-
 def best_cfar_threshold(dataset: RadarHDDataset, traj: str, frames: Sequence[int],
                         thresholds: Sequence[float] = tuple(float(t) for t in range(1, 9)),
                         window: CfarWindow | None = None) -> float:
     """The CFAR threshold with the lowest median Chamfer distance to lidar on these frames."""
-    scores = {t: [] for t in thresholds}
+
+    def images(frame: int) -> np.ndarray:
+        detections = cfar_radar_image(dataset.radar(traj, frame), np.array(thresholds), window or CfarWindow())
+        return detections_to_lidar_image(detections)
+
+    return _best_by_chamfer(dataset, traj, frames, thresholds, images)
+
+
+def _best_by_chamfer(dataset: RadarHDDataset, traj: str, frames: Sequence[int], candidates: Sequence[float],
+                     images: Callable[[int], Sequence[np.ndarray]]) -> float:
+    """The candidate whose image (``images(frame)[k]`` for candidate k) has the lowest median
+    Chamfer distance to lidar over every 5th frame."""
+    scores: list[list[float]] = [[] for _ in candidates]
     for frame in frames[::5]:
         label_points = polar_image_to_points(label_image(dataset.lidar(traj, frame)))
-        detections = cfar_radar_image(dataset.radar(traj, frame), np.array(thresholds), window or CfarWindow())
-        images = detections_to_lidar_image(detections)
-        for t, image in zip(thresholds, images, strict=True):
-            scores[t].append(point_cloud_distances(label_points, polar_image_to_points(image)).chamfer_m)
-    return min(thresholds, key=lambda t: np.median(scores[t]))
+        for k, image in enumerate(images(frame)):
+            scores[k].append(point_cloud_distances(label_points, polar_image_to_points(image)).chamfer_m)
+    return candidates[int(np.argmin([np.median(s) for s in scores]))]
 
 
 PROBABILITY_CUTS = (1 / 255, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
@@ -194,13 +184,13 @@ PROBABILITY_CUTS = (1 / 255, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
 def best_probability_cut(dataset: RadarHDDataset, traj: str, frames: Sequence[int],
                          images: dict[int, np.ndarray], cuts: Sequence[float] = PROBABILITY_CUTS) -> float:
     """The probability cut of a network's images with the lowest median Chamfer distance to lidar."""
-    scores = {c: [] for c in cuts}
-    for frame in frames[::5]:
-        label_points = polar_image_to_points(label_image(dataset.lidar(traj, frame)))
-        for c in cuts:
-            kept = np.where(images[frame] > int(c * 255), images[frame], 0).astype(np.uint8)
-            scores[c].append(point_cloud_distances(label_points, polar_image_to_points(kept)).chamfer_m)
-    return min(cuts, key=lambda c: np.median(scores[c]))
+    return _best_by_chamfer(dataset, traj, frames, cuts,
+                            lambda frame: [cut_image(images[frame], c) for c in cuts])
+
+
+def cut_image(image: np.ndarray, probability: float) -> np.ndarray:
+    """A prediction image with the pixels at or below ``probability`` cleared."""
+    return np.where(image > int(probability * 255), image, 0).astype(np.uint8)
 
 
 def run_odometry(dataset: RadarHDDataset, traj: str, reference_tum: np.ndarray, model=None,
@@ -219,12 +209,12 @@ def run_odometry(dataset: RadarHDDataset, traj: str, reference_tum: np.ndarray, 
     lidar_clouds = [image_to_cloud(label_image(dataset.lidar(traj, f))) for f in frames]
     sources: dict[str, list[np.ndarray]] = {"lidar": lidar_clouds}
     if model is not None:
-        images = network_images(model, dataset, traj, frames)
+        from radarhd.predict import trajectory_images
+
+        images = trajectory_images(model, dataset, traj, frames)
         probability = network_probability if network_probability is not None else best_probability_cut(
             dataset, traj, frames, images)
-        cut = int(probability * 255)
-        kept = {f: np.where(images[f] > cut, images[f], 0).astype(np.uint8) for f in frames}
-        sources[f"network_p>{probability:.3g}"] = [image_to_cloud(kept[f]) for f in frames]
+        sources[f"network_p>{probability:.3g}"] = [image_to_cloud(cut_image(images[f], probability)) for f in frames]
     threshold = cfar_threshold_db if cfar_threshold_db is not None else best_cfar_threshold(dataset, traj, frames)
     for t in sorted({threshold, *cfar_sweep_db}):
         sources[f"cfar_{t:g}dB" + (" (best)" if t == threshold else "")] = [image_to_cloud(detections_to_lidar_image(

@@ -19,6 +19,28 @@ def probabilities_to_image(probabilities: np.ndarray) -> np.ndarray:
 
 
 @torch.no_grad()
+def predict_images(model: RadarHDUNet, inputs: np.ndarray, device: torch.device | str = "cpu") -> np.ndarray:
+    """Network inputs ``[B, history+1, 256, 64]`` → prediction images ``[B, 256, 512]`` uint8
+    (sigmoid × 255). The model must already be on ``device`` and in eval mode."""
+    probabilities = torch.sigmoid(model(torch.from_numpy(inputs).to(device)).float())[:, 0].cpu().numpy()
+    return probabilities_to_image(probabilities)
+
+
+def trajectory_images(model: RadarHDUNet, dataset: RadarHDDataset, traj: str, frames: Sequence[int],
+                      batch_size: int = 8, device: torch.device | str = "cpu") -> dict[int, np.ndarray]:
+    """Prediction images of ``frames`` of one trajectory, in memory: frame → ``[256, 512]`` uint8."""
+    from radarhd.data import history_stack
+
+    model = model.to(device).eval()
+    stack = dataset.radar_stack(traj)
+    out: dict[int, np.ndarray] = {}
+    for start in range(0, len(frames), batch_size):
+        chunk = list(frames[start:start + batch_size])
+        x = np.stack([history_stack(stack, f, model.config.history) for f in chunk])
+        out.update(zip(chunk, predict_images(model, x, device), strict=True))
+    return out
+
+
 def predict_dataset(model: RadarHDUNet, dataset: RadarHDDataset, out: Path, epoch: int,
                     trajectories: Sequence[str] | None = None, every: int = 1, batch_size: int = 8,
                     device: torch.device | str = "cpu", overwrite: bool = False,
@@ -34,10 +56,9 @@ def predict_dataset(model: RadarHDUNet, dataset: RadarHDDataset, out: Path, epoc
         progress(len(paths) - len(todo))
     for start in range(0, len(todo), batch_size):
         batch = todo[start:start + batch_size]
-        x = torch.from_numpy(np.stack([samples.input(k) for k in batch])).to(device)
-        probabilities = torch.sigmoid(model(x).float())[:, 0].cpu().numpy()  # (B, 256, 512)
-        for k, p in zip(batch, probabilities, strict=True):
-            write_png(paths[k], probabilities_to_image(p))
+        images = predict_images(model, np.stack([samples.input(k) for k in batch]), device)  # (B, 256, 512)
+        for k, image in zip(batch, images, strict=True):
+            write_png(paths[k], image)
         if progress:
             progress(len(batch))
     return paths

@@ -151,7 +151,7 @@ def trace(scene: Scene, pose: RadarPose, wavelength_m: float, settings: TracerSe
     active = mi.Bool(True)
     material_history = []
     contributions = []
-    rays_cast = 0
+    counts = []  # rays cast per bounce: continuing / primary, then shadow
     for depth in range(1, settings.max_depth + 1):
         # preliminary intersection only: position from t, normal from the face table (Mitsuba's
         # full surface interaction — UVs, shading frames — is not needed here)
@@ -191,13 +191,11 @@ def trace(scene: Scene, pose: RadarPose, wavelength_m: float, settings: TracerSe
         visible &= power > settings.min_amplitude**2
         contribution = (visible, length + distance, power, phase + phi_back, w_o, depth, position)
         contributions.append(contribution)
-        n_cast, n_shadow = dr.count(cast), dr.count(shadow_cast)
+        counts.extend((dr.count(cast), dr.count(shadow_cast)))
 
         if depth == settings.max_depth:
             # one kernel for the whole last bounce
-            dr.eval(material_history[-1], *contribution[:5], contribution[6], n_cast, n_shadow)
-            rays_cast += int(n_cast[0] if hasattr(n_cast, "__len__") else n_cast)
-            rays_cast += int(n_shadow[0] if hasattr(n_shadow, "__len__") else n_shadow)
+            dr.eval(material_history[-1], *contribution[:5], contribution[6], *counts[-2:])
             break
         # continue by sampling the BRDF: lobe with probability 1 − k_d, else cosine hemisphere
         u_choice, u1, u2 = rng.next_float32(), rng.next_float32(), rng.next_float32()
@@ -219,10 +217,9 @@ def trace(scene: Scene, pose: RadarPose, wavelength_m: float, settings: TracerSe
         ray = mi.Ray3f(origin, new_d)
         # evaluate the wavefront once per bounce, so later reads never recompute earlier bounces
         dr.eval(ray.o, ray.d, throughput, length, phase, active, material_history[-1], *contribution[:5],
-                contribution[6], n_cast, n_shadow)
-        rays_cast += int(n_cast[0] if hasattr(n_cast, "__len__") else n_cast)
-        rays_cast += int(n_shadow[0] if hasattr(n_shadow, "__len__") else n_shadow)
+                contribution[6], *counts[-2:])
 
+    rays_cast = sum(int(c[0] if hasattr(c, "__len__") else c) for c in counts)
     # gather the contributions into NumPy
     inverse = rotation.T  # world → sensor
     departure_sensor = np.array(d_sensor).T  # (n, 3)
