@@ -243,10 +243,21 @@ def train_command(
     amp: Annotated[bool, typer.Option(help="mixed precision on CUDA")] = True,
     init: Annotated[Path | None, typer.Option(help="start from this checkpoint's weights (fine-tuning)",
                                               exists=True, dir_okay=False)] = None,
+    pretrain_data: Annotated[list[Path] | None, typer.Option(
+        help="two stages in one run: pretrain on these datasets (e.g. synthetic, all trajectories) into "
+             "OUT/pretrain, then fine-tune on --data (repeatable)", exists=True,
+        rich_help_panel="Pretraining")] = None,
+    pretrain_samples: Annotated[int | None, typer.Option(min=1, help="stage 1 budget [samples]",
+                                                         rich_help_panel="Pretraining")] = None,
+    pretrain_minutes: Annotated[float | None, typer.Option(min=0.01, help="stage 1 budget [min]",
+                                                           rich_help_panel="Pretraining")] = None,
+    pretrain_lr: Annotated[float | None, typer.Option(help="stage 1 learning rate (default: --lr)",
+                                                      rich_help_panel="Pretraining")] = None,
     resume: Annotated[bool, typer.Option(help="continue the run in --out from last.pt")] = False,
 ) -> None:
-    """Train a RadarHD U-Net: 0.9·BCE + 0.1·Dice, Adam. Multi-GPU: ``torchrun --nproc_per_node N
-    -m radarhd.cli train ...``."""
+    """Train a RadarHD U-Net: 0.9·BCE + 0.1·Dice, Adam. Synthetic and real data go through the same
+    reader; sim-to-real is --pretrain-data SYN … --data REAL, or two runs joined by --init.
+    Multi-GPU: ``torchrun --nproc_per_node N -m radarhd.cli train ...``."""
     from pydantic import ValidationError
 
     from radarhd.data import DatasetError
@@ -259,7 +270,9 @@ def train_command(
             head_convs=head_convs,
             history=history, epochs=epochs, max_samples=max_samples, max_minutes=max_minutes,
             batch_size=batch_size, lr=lr, weight_decay=weight_decay, every=every, seed=seed,
-            workers=workers, device=device, amp=amp, init=str(init) if init else None, out=str(out))
+            workers=workers, device=device, amp=amp, init=str(init) if init else None, out=str(out),
+            pretrain_data=[str(p) for p in pretrain_data] if pretrain_data else None,
+            pretrain_samples=pretrain_samples, pretrain_minutes=pretrain_minutes, pretrain_lr=pretrain_lr)
         config.unet()
         summary = train(config, resume=resume)
     except ValidationError as exc:
@@ -396,6 +409,65 @@ def stress_eval_command(
             table.add_row(f"{r['value']:g}", method, str(m["frames"]), *[f"{m[k]:.3f}" for k in METRICS])
     Console(width=max(Console().width, 120)).print(table)
     typer.echo(f"wrote {out / 'stress_eval.json'}, {out / 'stress_eval.png'}")
+
+
+@app.command("sim2real")
+def sim2real_command(
+    synthetic: Annotated[list[str], typer.Option(help="NAME=PATH of a synthetic dataset (repeatable): each gives "
+                                                      "a synthetic-only and a sim2real arm family")],
+    real_train: Annotated[Path, typer.Option(help="real training dataset", exists=True)] = Path(
+        "../shared/data/radarhd_dataset5/train"),
+    real_test: Annotated[Path, typer.Option(help="real test dataset", exists=True)] = Path(
+        "../shared/data/radarhd_dataset5/test"),
+    fractions: Annotated[str, typer.Option(help="real training fractions (whole trajectories, closest share)")]
+    = "0.05,0.25,1",
+    val_trajs: Annotated[str, typer.Option("--val-trajs", help="held-out real training trajectories")] = "119",
+    model: Annotated[str, typer.Option(help="model preset for every arm (cpu: 2.5 GFLOP/frame)")] = "cpu",
+    budget_samples: Annotated[int, typer.Option(min=1, help="training samples per arm, pretraining included")] = 2400,
+    pretrain_share: Annotated[float, typer.Option(min=0.01, max=0.99, help="share of a sim2real arm's budget "
+                                                                          "spent on synthetic pretraining")] = 0.5,
+    lr: Annotated[float, typer.Option(help="Adam learning rate")] = 1e-3,
+    batch_size: Annotated[int, typer.Option(min=1)] = 6,
+    every: Annotated[int, typer.Option(min=1, help="evaluate every n-th real test frame from frame 40")] = 10,
+    original: Annotated[str, typer.Option(help="original model's predictions to list beside ('none' to skip)")]
+    = "../shared/data/radarhd_original_pred",
+    thresholds: Annotated[str, typer.Option(help="CFAR thresholds [dB] listed beside")] = "1..8",
+    seed: int = 0,
+    workers: WorkersOpt = 2,
+    out: Annotated[Path, typer.Option(help="experiment folder (resumable)")] = Path("runs/sim2real"),
+) -> None:
+    """Sim-to-real experiment: real-only, synthetic-only and synthetic→real arms at several real
+    fractions, one model and one sample budget per arm, scored on the real test trajectories beside
+    the original predictions and CFAR → sim2real.json, sim2real.md, sim2real_cdf.png."""
+    from pydantic import ValidationError
+
+    from radarhd.data import DatasetError
+    from radarhd.sim2real import Sim2RealConfig, run_sim2real
+
+    try:
+        named = {}
+        for spec in synthetic:
+            name, sep, path = spec.partition("=")
+            if not sep or not Path(path).exists():
+                _fail(f"--synthetic {spec!r}: expected NAME=PATH of an existing dataset")
+            named[name] = path
+        config = Sim2RealConfig(
+            real_train=str(real_train), real_test=str(real_test), synthetic=named,
+            fractions=[float(f) for f in fractions.split(",")], val_trajectories=_parse_list(val_trajs),
+            model=model, lr=lr, batch_size=batch_size, budget_samples=budget_samples, pretrain_share=pretrain_share,
+            every=every, original=None if original == "none" else original,
+            cfar_thresholds_db=_parse_thresholds(thresholds), seed=seed, workers=workers, out=str(out))
+        report = run_sim2real(config)
+    except ValidationError as exc:
+        _fail(f"invalid options: {exc}")
+    except (DatasetError, FileNotFoundError, ValueError) as exc:
+        _fail(str(exc))
+    except KeyboardInterrupt:
+        typer.secho("interrupted: finished arms are kept; rerun the same command to continue", err=True)
+        raise typer.Exit(130) from None
+    typer.echo((out / "sim2real.md").read_text())
+    typer.echo(f"wrote {out / 'sim2real.json'}, {out / 'sim2real.md'}, {out / 'sim2real_cdf.png'}; "
+               f"{report['frames']} frames")
 
 
 @app.command("demo")

@@ -44,19 +44,26 @@ def trajectory_images(model: RadarHDUNet, dataset: RadarHDDataset, traj: str, fr
 def predict_dataset(model: RadarHDUNet, dataset: RadarHDDataset, out: Path, epoch: int,
                     trajectories: Sequence[str] | None = None, every: int = 1, batch_size: int = 8,
                     device: torch.device | str = "cpu", overwrite: bool = False,
-                    progress: Callable[[int], None] | None = None) -> list[Path]:
-    """Write one prediction PNG per sample (frames ≥ history); existing files are kept unless
-    ``overwrite`` (so an interrupted run resumes). Returns the paths written or found."""
+                    progress: Callable[[int], None] | None = None,
+                    frames: Sequence[tuple[str, int]] | None = None) -> list[Path]:
+    """Write one prediction PNG per sample (frames ≥ history, every ``every``-th; or exactly
+    ``frames``, ``(traj, frame)`` pairs); existing files are kept unless ``overwrite`` (so an
+    interrupted run resumes). Returns the paths written or found."""
+    from radarhd.data import history_stack
+
     device = torch.device(device)
     model = model.to(device).eval()
-    samples = HistorySamples(dataset, trajectories, model.config.history, every)
-    paths = [out / prediction_filename(epoch, t, f) for t, f in samples.index]
+    keys = list(frames) if frames is not None else HistorySamples(dataset, trajectories, model.config.history,
+                                                                  every).index
+    paths = [out / prediction_filename(epoch, t, f) for t, f in keys]
     todo = [k for k, p in enumerate(paths) if overwrite or not p.exists()]
     if progress and len(todo) < len(paths):
         progress(len(paths) - len(todo))
     for start in range(0, len(todo), batch_size):
         batch = todo[start:start + batch_size]
-        images = predict_images(model, np.stack([samples.input(k) for k in batch]), device)  # (B, 256, 512)
+        x = np.stack([history_stack(dataset.radar_stack(keys[k][0]), keys[k][1], model.config.history)
+                      for k in batch])
+        images = predict_images(model, x, device)  # (B, 256, 512)
         for k, image in zip(batch, images, strict=True):
             write_png(paths[k], image)
         if progress:

@@ -55,6 +55,11 @@ class TrainConfig(BaseModel):
     device: str = "auto"
     amp: bool = True
     init: str | None = Field(None, description="checkpoint to start from (weights only)")
+    pretrain_data: list[str] | None = Field(None, description="stage 1 (e.g. synthetic) datasets, all their "
+                                                              "trajectories; the run then fine-tunes on data")
+    pretrain_samples: int | None = Field(None, ge=1, description="stage 1 budget in samples")
+    pretrain_minutes: float | None = Field(None, gt=0, description="stage 1 budget in wall time [min]")
+    pretrain_lr: float | None = Field(None, gt=0, description="stage 1 learning rate (default: lr)")
     out: str = "runs/train"
 
     @field_validator("device")
@@ -63,6 +68,20 @@ class TrainConfig(BaseModel):
         if v not in ("auto", "cpu", "cuda") and not v.startswith("cuda:"):
             raise ValueError("device must be auto, cpu, cuda or cuda:N")
         return v
+
+    def pretrain_stage(self) -> TrainConfig:
+        """The stage 1 run of a two-stage config: pretrain data, budget and lr, into ``out/pretrain``."""
+        if not self.pretrain_data:
+            raise ValueError("no pretrain_data: this is a one-stage run")
+        if self.init:
+            raise ValueError("pretrain_data and init both given: pretrain from scratch, or fine-tune from init")
+        if not (self.pretrain_samples or self.pretrain_minutes):
+            raise ValueError("pretraining needs a budget: pretrain_samples and/or pretrain_minutes")
+        return self.model_copy(update={
+            "data": self.pretrain_data, "trajectories": None, "val_trajectories": None, "val_count": 0,
+            "max_samples": self.pretrain_samples, "max_minutes": self.pretrain_minutes,
+            "lr": self.pretrain_lr or self.lr, "pretrain_data": None, "pretrain_samples": None,
+            "pretrain_minutes": None, "pretrain_lr": None, "out": str(Path(self.out) / "pretrain")})
 
     def unet(self) -> UNetConfig:
         return model_config(self.model, width=self.width, head_width=self.head_width,
@@ -156,16 +175,32 @@ def choose_trajectories(dataset: RadarHDDataset, config: TrainConfig) -> tuple[l
 
 
 def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> dict:
-    """Run (or resume) a training run; returns the summary written to ``summary.json``."""
-    dist = _setup_distributed()
-    device = _device(config, dist)
+    """Run (or resume) a training run; returns the summary written to ``summary.json``.
+
+    With ``pretrain_data`` the run has two stages: pretraining into ``out/pretrain`` (skipped once
+    its ``summary.json`` exists), then fine-tuning on ``data`` from its ``last.pt``."""
+    requested = config
     out = Path(config.out)
     last = out / "last.pt"
     if not resume and last.exists():
         raise FileExistsError(f"{out} already holds a run (last.pt); pass --resume to continue it "
                               "or choose another --out")
+    stages = None
+    if config.pretrain_data:
+        stage1 = config.pretrain_stage()
+        pre_out = Path(stage1.out)
+        if not (pre_out / "summary.json").exists():
+            pre_resume = (pre_out / "last.pt").exists()
+            if pre_resume and not resume:
+                raise FileExistsError(f"{pre_out} holds an unfinished pretraining run; pass --resume")
+            train(stage1, resume=pre_resume, progress=progress)
+        stages = {"pretrain": json.loads((pre_out / "summary.json").read_text()) | {"data": stage1.data}}
+        resume = resume and last.exists()
+        config = config.model_copy(update={"init": str(pre_out / "last.pt"), "pretrain_data": None})
     if resume and not last.exists():
         raise FileNotFoundError(f"--resume: no {last} to resume from")
+    dist = _setup_distributed()
+    device = _device(config, dist)
     torch.manual_seed(config.seed)
 
     unet_config = config.unet()
@@ -187,8 +222,11 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
         model.load_state_dict(checkpoint["model"])
         optimizer.load_state_dict(checkpoint["optimizer"])
         state.update({k: checkpoint[k] for k in state})
-    elif config.init:
+    init_from = None
+    if config.init and not resume:
         checkpoint = load_checkpoint(config.init)
+        init_from = {"checkpoint": config.init, "samples_seen": checkpoint.get("samples_seen"),
+                     "train": checkpoint.get("train_config")}
         if UNetConfig(**checkpoint["model_config"]) != unet_config:
             raise ValueError(f"--init {config.init}: its model {checkpoint['model_config']} differs "
                              f"from this run's {unet_config.to_dict()}")
@@ -205,9 +243,10 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     if dist.main:
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.json").write_text(json.dumps(
-            {"train": config.model_dump(), "model": unet_config.to_dict(), "train_trajectories": train_trajs,
+            {"train": requested.model_dump(), "model": unet_config.to_dict(), "train_trajectories": train_trajs,
              "val_trajectories": val_trajs, "train_samples": len(train_samples),
-             "world_size": dist.world, "device": str(device)}, indent=1) + "\n")
+             "init_from": init_from, "stages": stages,
+             "world_size": dist.world, "device": str(device)}, indent=1, default=str) + "\n")
     log_path = out / "loss.csv"
     new_log = not log_path.exists() or not resume
     log_file = open(log_path, "w" if new_log else "a", newline="") if dist.main else None  # noqa: SIM115
@@ -307,6 +346,7 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
         "device": str(device),
         "world_size": dist.world,
         "checkpoint": str(last),
+        "stages": stages,
     }
     if dist.main:
         (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")

@@ -88,6 +88,33 @@ def orientation_command(
                f"{check.correlation_mirrored:.4f}; as stored wins in {check.unmirrored_wins * 100:.1f} % of frames")
 
 
+def parse_knobs(items: list[str]) -> dict[str, float] | None:
+    """``["office.clutter=1", …]`` → ``{"office.clutter": 1.0, …}``."""
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep:
+            raise typer.BadParameter(f"{item!r}: expected NAME=VALUE, e.g. office.diffuse_scale=2")
+    return out or None
+
+
+def parse_knob_ranges(items: list[str]) -> dict[str, tuple[float, float]] | None:
+    """``["office.roughness_scale=0.5:2", …]`` → ``{"office.roughness_scale": (0.5, 2.0), …}``."""
+    out = {}
+    for item in items:
+        name, _, span = item.partition("=")
+        low, _, high = span.partition(":")
+        try:
+            out[name.strip()] = (float(low), float(high))
+        except ValueError:
+            raise typer.BadParameter(f"{item!r}: expected NAME=LOW:HIGH, e.g. office.roughness_scale=0.5:2") from None
+    return out or None
+
+
 @app.command("generate")
 def generate_command(
     out: Annotated[Path, typer.Option(help="dataset folder (radar/, lidar/, multipath/, meta/)")],
@@ -110,6 +137,13 @@ def generate_command(
     cfg: CfgOpt = None,
     write_bin: Annotated[bool, typer.Option(help="also write raw I/Q as DCA1000 .bin",
                                             rich_help_panel="Radar")] = False,
+    knob: Annotated[list[str] | None, typer.Option(
+        "--set", help="override a knob, NAME=VALUE: office.diffuse_scale=2, office.clutter=1, "
+                      "receiver.leakage_db=-50 [dB], radar.noise_figure_db=12 [dB] … (repeatable)",
+        rich_help_panel="Realism")] = None,
+    randomise: Annotated[list[str] | None, typer.Option(
+        help="domain randomisation, NAME=LOW:HIGH drawn uniformly per trajectory, e.g. "
+             "office.roughness_scale=0.5:2 (repeatable)", rich_help_panel="Realism")] = None,
     seed: int = 0,
     workers: Annotated[int, typer.Option(min=1, help="local processes (one trajectory each)")] = 2,
     ray_address: Annotated[str | None, typer.Option(help="run on a Ray cluster: its address, or 'local'")] = None,
@@ -127,7 +161,8 @@ def generate_command(
                                 frames=frames, sensor_height_m=sensor_height, static=static,
                                 poses=[str(p) for p in poses] if poses else None, rays=rays, max_depth=max_depth,
                                 radar_cfg=str(cfg) if cfg else None, write_bin=write_bin, seed=seed,
-                                workers=workers, ray_address=ray_address)
+                                workers=workers, ray_address=ray_address, overrides=parse_knobs(knob or []),
+                                randomise=parse_knob_ranges(randomise or []))
         summary = generate(config)
     except ValidationError as exc:
         _fail(f"invalid options: {exc}")
@@ -186,9 +221,13 @@ def inspect_command(
                                                  exists=True)] = None,
     every: Annotated[int, typer.Option(min=1, help="every n-th frame of each trajectory")] = 10,
     out: Annotated[Path, typer.Option(help="folder for inspect.json and frames.png")] = Path("runs/inspect"),
+    two_sample: Annotated[bool, typer.Option(
+        help="with --against: also train a small CNN to tell the two datasets' radar frames apart "
+             "(held-out trajectories; accuracy near 50 % = indistinguishable); ~20-40 s on 2 cores")] = False,
 ) -> None:
     """Per-frame statistics of radar and lidar images (non-zero pixels, intensity histogram, range and
-    azimuth occupancy), distances to another dataset, and a picture of a few frames side by side."""
+    azimuth occupancy), distances to another dataset (and one realism distance, 0 = identical), an
+    optional classifier two-sample test, and a picture of a few frames side by side."""
     import json
 
     from radarhd.data import DatasetError, RadarHDDataset
@@ -204,7 +243,17 @@ def inspect_command(
     report = {name: summarise_statistics(s) for name, s in stats.items()}
     names = list(stats)
     if against:
+        from radarsim.realism import realism_distance, two_sample_test
+
         report["distances"] = compare_statistics(stats[names[0]], stats[names[1]])
+        report["distances"]["realism_distance"] = realism_distance(report["distances"])
+        if two_sample:
+            try:
+                report["two_sample"] = two_sample_test(datasets[names[1]], datasets[names[0]])
+            except ValueError as exc:
+                _fail(str(exc))
+    elif two_sample:
+        _fail("--two-sample needs --against (the dataset to tell apart from)")
     out.mkdir(parents=True, exist_ok=True)
     (out / "inspect.json").write_text(json.dumps(report, indent=1) + "\n")
     side_by_side(datasets, out / "frames.png")
@@ -223,6 +272,10 @@ def inspect_command(
     if against:
         for key, value in report["distances"].items():
             typer.echo(f"{key:34s} {value:.3f}")
+    if "two_sample" in report:
+        t = report["two_sample"]
+        typer.echo(f"two-sample classifier accuracy {t['accuracy'] * 100:.1f} % (95 % CI {t['interval'][0] * 100:.1f}"
+                   f"–{t['interval'][1] * 100:.1f} %) on {t['test_frames']} held-out frames; 50 % = indistinguishable")
     typer.echo(f"wrote {out / 'inspect.json'}, {out / 'frames.png'}")
 
 

@@ -100,6 +100,10 @@ class ReceiverOptions:
     if_highpass: bool = True  #: the IF chain's two first-order high-pass filters (config corners)
     leakage_length_m: float = 0.04  #: electrical length of the coupling path [m] (range bin 0–1)
     phase_noise_rad_rms: float = 0.0  #: white LO phase jitter per ADC sample, common to all RX [rad]
+    #: fixed per-(TX, RX) channel mismatch of an uncalibrated board, drawn once per Synthesizer:
+    #: gain error rms [dB] and phase error rms [deg]; it raises the azimuth sidelobes
+    channel_gain_rms_db: float = 0.0
+    channel_phase_rms_deg: float = 0.0
     nufft_eps: float = 1e-9  #: finufft relative tolerance
     threads: int = field(default_factory=lambda: os.cpu_count() or 1)  #: channels summed in parallel
     seed: int | None = 0
@@ -121,6 +125,11 @@ class Synthesizer:
         if max(self.config.tx_order) >= self.array.n_tx:
             raise ValueError(f"tx_order {self.config.tx_order} uses a TX the array lacks ({self.array.n_tx})")
         self._rng = np.random.default_rng(self.options.seed)
+        mismatch = np.random.default_rng(None if self.options.seed is None else [self.options.seed, 7])
+        shape = (self.array.n_tx, self.array.n_rx)
+        gain_db = mismatch.normal(0.0, 1.0, shape) * self.options.channel_gain_rms_db
+        phase = np.radians(mismatch.normal(0.0, 1.0, shape) * self.options.channel_phase_rms_deg)
+        self.channel_error = 10 ** (gain_db / 20) * np.exp(1j * phase)  #: ``[tx, rx]`` complex gain
 
     @property
     def full_scale_w(self) -> float:
@@ -232,11 +241,14 @@ class Synthesizer:
     def receive(self, signal: np.ndarray, chirps: Literal["first_loop", "all"] | np.ndarray = "first_loop",
                 frame_start_s: float = 0.0) -> np.ndarray:
         """The receiver on a noise-free beat signal ``[chirp, rx, sample]`` [sqrt(W)]: TX→RX leakage,
-        phase noise, thermal noise, ADC quantisation → codes (complex64). Signals of path subsets
+        channel mismatch, phase noise, thermal noise, ADC quantisation → codes (complex64). Signals of path subsets
         add linearly, so callers may synthesise subsets separately (the multipath labels do)."""
         o = self.options
         if o.leakage_db is not None:
             signal = signal + self.signal(self.leakage_paths(), chirps, frame_start_s)
+        if o.channel_gain_rms_db > 0 or o.channel_phase_rms_deg > 0:
+            tx = self.config.chirp_tx()[self.chirp_indices(chirps)]
+            signal = signal * self.channel_error[tx][:, : self.config.rx_channels, None]
         if o.phase_noise_rad_rms > 0:
             jitter = self._rng.normal(0.0, o.phase_noise_rad_rms, (signal.shape[0], 1, signal.shape[2]))
             signal = signal * np.exp(1j * jitter)

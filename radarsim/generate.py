@@ -24,9 +24,34 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 STAGES = ("tracing", "synthesis", "lidar", "dsp", "writing")
+#: receiver impairments a dataset may override or randomise (``receiver.<name>``)
+RECEIVER_KNOBS = ("leakage_db", "leakage_length_m", "phase_noise_rad_rms", "channel_gain_rms_db",
+                  "channel_phase_rms_deg")
+
+
+def _knob_groups() -> dict[str, set[str]]:
+    from dataclasses import fields
+
+    from radarsim.config import RadarConfig
+    from radarsim.office import OfficeConfig
+
+    return {"office": {f.name for f in fields(OfficeConfig)} - {"seed"}, "receiver": set(RECEIVER_KNOBS),
+            "radar": set(RadarConfig.model_fields)}
+
+
+def _check_knobs(values: dict) -> dict:
+    groups = _knob_groups()
+    for key in values:
+        group, _, name = key.partition(".")
+        if group not in groups or name not in groups[group]:
+            known = ", ".join(f"{g}.{n}" for g in ("office", "receiver") for n in sorted(groups[g]))
+            receiver = "|".join(RECEIVER_KNOBS)
+            raise ValueError(f"unknown knob {key!r}: use office.<OfficeConfig field>, receiver.<{receiver}> or "
+                             f"radar.<RadarConfig field> (e.g. {known}, radar.noise_figure_db)")
+    return values
 
 
 class GenerateConfig(BaseModel):
@@ -36,8 +61,11 @@ class GenerateConfig(BaseModel):
 
     out: str
     preset: str = Field("office_default", description="office preset name or TOML (ignored with mesh)")
-    office_overrides: dict[str, float] | None = Field(None, description="OfficeConfig fields replacing the preset's "
-                                                                        "(roughness_scale, metal_share, glass_share …)")
+    overrides: dict[str, float] | None = Field(None, description="knobs replacing the defaults, by dotted name: "
+                                                                "office.diffuse_scale, receiver.leakage_db, "
+                                                                "radar.noise_figure_db …")
+    randomise: dict[str, tuple[float, float]] | None = Field(
+        None, description="domain randomisation: knob → (low, high), drawn uniformly per trajectory (after overrides)")
     mesh: str | None = Field(None, description="user mesh or Mitsuba XML scene instead of a procedural office")
     materials: str | None = Field(None, description="TOML mapping mesh names to radar materials")
     trajectories: int = Field(2, ge=1)
@@ -54,8 +82,38 @@ class GenerateConfig(BaseModel):
     workers: int = Field(2, ge=1)
     ray_address: str | None = Field(None, description="Ray cluster address ('auto', 'ray://…' or 'local')")
 
+    @field_validator("overrides")
+    @classmethod
+    def _overrides(cls, v):
+        return _check_knobs(v) if v else v
+
+    @field_validator("randomise")
+    @classmethod
+    def _randomise(cls, v):
+        if v:
+            _check_knobs(v)
+            for key, (low, high) in v.items():
+                if not low <= high:
+                    raise ValueError(f"randomise {key}: low {low} > high {high}")
+        return v
+
     def trajectory_names(self) -> list[str]:
         return [str(self.first_name + k) for k in range(self.trajectories)]
+
+    def knobs(self, k: int) -> dict[str, dict[str, float]]:
+        """The knob values of trajectory ``k`` grouped by ``office`` / ``receiver`` / ``radar``:
+        overrides, then this trajectory's draw of the randomised ones (seeded, so reruns agree)."""
+        values = dict(self.overrides or {})
+        if self.randomise:
+            rng = np.random.default_rng(_seed(self.seed, k, 6))
+            for key in sorted(self.randomise):
+                low, high = self.randomise[key]
+                values[key] = float(rng.uniform(low, high))
+        grouped: dict[str, dict[str, float]] = {"office": {}, "receiver": {}, "radar": {}}
+        for key, value in values.items():
+            group, _, name = key.partition(".")
+            grouped[group][name] = value
+        return grouped
 
 
 def _seed(*parts: int) -> int:
@@ -79,7 +137,7 @@ def build_world(config: GenerateConfig, k: int):
         return scene, band, tuple(hi[:2] - lo[:2]), lo
     from dataclasses import replace
 
-    office_config = replace(load_preset(config.preset), **(config.office_overrides or {}))
+    office_config = replace(load_preset(config.preset), **config.knobs(k)["office"])
     office = generate_office(replace(office_config, seed=office_config.seed + config.seed * 1000 + k))
     return office.scene(), office.obstacles_2d(), (office.config.width_m, office.config.depth_m), np.zeros(3)
 
@@ -129,9 +187,13 @@ def generate_trajectory(config_json: str, k: int, progress=None) -> dict:
     t0 = clock()
     scene, obstacles, extent, origin = build_world(config, k)
     trajectory = trajectory_for(config, k, obstacles, extent, origin)
+    knobs = config.knobs(k)
     radar = RadarConfig.from_ti_cfg(config.radar_cfg) if config.radar_cfg else RadarConfig()
+    if knobs["radar"]:
+        radar = RadarConfig.model_validate({**radar.model_dump(), **knobs["radar"]})
     threads = 1 if config.workers > 1 else (os.cpu_count() or 1)
-    synth = Synthesizer(radar, options=ReceiverOptions(seed=_seed(config.seed, k, 3), threads=threads))
+    synth = Synthesizer(radar, options=ReceiverOptions(seed=_seed(config.seed, k, 3), threads=threads,
+                                                       **knobs["receiver"]))
     lidar_config = LidarConfig(seed=_seed(config.seed, k, 4))
     timings["setup"] = clock() - t0
     bin_path = stage / "raw.bin"
@@ -168,7 +230,7 @@ def generate_trajectory(config_json: str, k: int, progress=None) -> dict:
     resolved = {"generate": json.loads(config_json), "trajectory": name, "index": k, "radar": radar.model_dump(),
                 "seeds": {"office": k, "walk": _seed(config.seed, k, 1), "receiver": _seed(config.seed, k, 3),
                           "lidar": _seed(config.seed, k, 4), "tracer": f"seed_sequence({config.seed}, {k}, 5, frame)"},
-                "frames": len(trajectory), "scene_triangles": scene.n_faces,
+                "knobs": knobs, "frames": len(trajectory), "scene_triangles": scene.n_faces,
                 "materials": scene.material_names(), "dca1000_chirps_per_frame": len(radar.tx_order)}
     (stage / "meta" / "config.json").write_text(json.dumps(resolved, indent=1, default=str) + "\n")
     (stage / "meta" / "timings.json").write_text(json.dumps(timings, indent=1) + "\n")

@@ -46,6 +46,7 @@ class OfficeConfig:
     metal_share: float = 0.4  #: share of cabinets, monitors and chair bases that are metal
     glass_share: float = 0.4  #: share of room fronts that are glass partitions
     roughness_scale: float = 1.0  #: multiplies every material's roughness
+    diffuse_scale: float = 1.0  #: multiplies every material's diffuse (Lambertian) fraction, capped at 1
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -56,6 +57,8 @@ class OfficeConfig:
                 raise ValueError(f"{name} must be in [0, 1]")
         if self.roughness_scale <= 0:
             raise ValueError("roughness_scale must be > 0")
+        if self.diffuse_scale < 0:
+            raise ValueError("diffuse_scale must be >= 0")
 
     @property
     def area_m2(self) -> float:
@@ -76,9 +79,10 @@ class Office:
 
     def scene(self) -> Scene:
         library = default_library()
-        scale = self.config.roughness_scale
-        library = {k: replace(m, roughness_deg=float(np.clip(m.roughness_deg * scale, 0.05, 60))) for k, m in
-                   library.items()}
+        rough, diffuse = self.config.roughness_scale, self.config.diffuse_scale
+        library = {k: replace(m, roughness_deg=float(np.clip(m.roughness_deg * rough, 0.05, 60)),
+                              diffuse_fraction=float(min(m.diffuse_fraction * diffuse, 1.0)))
+                   for k, m in library.items()}
         meshes = [(name, *box_mesh((lo + hi) / 2, hi - lo), material) for name, lo, hi, material in self.boxes]
         return build_scene(meshes, library)
 

@@ -47,8 +47,8 @@ def run_stress(base: GenerateConfig, parameter: str, values: list[float] | None 
     for value in values:
         folder = sweep_folder(out, parameter, value)
         if PARAMETERS[parameter] == "office":
-            overrides = {**(base.office_overrides or {}), parameter: float(value)}
-            config = base.model_copy(update={"out": str(folder), "office_overrides": overrides})
+            overrides = {**(base.overrides or {}), f"office.{parameter}": float(value)}
+            config = base.model_copy(update={"out": str(folder), "overrides": overrides})
         else:
             config = base.model_copy(update={"out": str(folder), "max_depth": int(value)})
         summary = generate(config, progress=progress)

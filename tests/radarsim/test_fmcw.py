@@ -225,3 +225,20 @@ def test_phase_noise_has_its_rms():
     residual = np.angle(noisy.frame(paths, chirps="all") / quiet.frame(paths, chirps="all"))
     assert np.std(residual) == pytest.approx(sigma, rel=0.05)
     assert abs(np.mean(residual)) < 0.1 * sigma  # zero-mean jitter
+
+
+def test_channel_mismatch_is_a_fixed_gain_per_tx_rx_pair():
+    """Channel errors multiply each (TX, RX) channel by one complex gain, the same for every chirp
+    of that TX; drawn gains scatter with the requested rms (dB and degrees) over many boards."""
+    paths = target(3.0, 0.5)
+    quiet = clean()
+    board = clean(channel_gain_rms_db=1.5, channel_phase_rms_deg=20.0, seed=5)
+    ratio = board.frame(paths, chirps="all") / quiet.frame(paths, chirps="all")  # (chirp, rx, sample)
+    tx = CONFIG.chirp_tx()
+    expected = board.channel_error[tx][:, : CONFIG.rx_channels, None]
+    assert np.max(np.abs(ratio - expected)) < 1e-5  # frames are complex64
+    boards = np.stack([clean(channel_gain_rms_db=1.5, channel_phase_rms_deg=20.0, seed=s).channel_error
+                       for s in range(200)])
+    assert np.std(20 * np.log10(np.abs(boards))) == pytest.approx(1.5, rel=0.05)
+    assert np.std(np.degrees(np.angle(boards))) == pytest.approx(20.0, rel=0.05)
+    assert np.all(clean(seed=5).channel_error == 1)  # off by default

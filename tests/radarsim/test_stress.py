@@ -17,7 +17,7 @@ def test_material_share_sweep_keeps_geometry_and_walks(tmp_path):
     base = GenerateConfig(out=str(tmp_path / "s"), **SMALL)
     manifest = run_stress(base, "metal_share", [0.0, 1.0], progress=False)
     assert [e["value"] for e in manifest["datasets"]] == [0.0, 1.0]
-    worlds = [build_world(base.model_copy(update={"office_overrides": {"metal_share": v}}), 0) for v in (0.0, 1.0)]
+    worlds = [build_world(base.model_copy(update={"overrides": {"office.metal_share": v}}), 0) for v in (0.0, 1.0)]
     (scene_a, *_), (scene_b, *_) = worlds
     assert np.array_equal(scene_a.vertices_m, scene_b.vertices_m)  # same geometry
     metal = [sum(s.materials[i].name == "metal" for i in s.face_material) for s in (scene_a, scene_b)]

@@ -1,0 +1,81 @@
+"""Realism sweep: small matched synthetic datasets (same offices, walks and seeds) for candidate
+simulator settings, each scored against real radar images with ``radarsim inspect``'s statistics
+(``radarsim.realism.realism_distance``; 0 = identical). The winner set the simulator's defaults.
+
+    .venv/bin/python benchmarks/realism_sweep.py --out runs/realism_sweep
+    .venv/bin/python benchmarks/realism_sweep.py --candidates my.json   # {"name": {"office.clutter": 1}, …}
+
+Resumable: finished candidate datasets are reused. Writes ``OUT/sweep.json`` and prints a table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from radarhd.data import RadarHDDataset
+from radarsim.generate import GenerateConfig, generate
+from radarsim.inspect import compare_statistics, frame_statistics
+from radarsim.realism import realism_distance
+
+#: the candidates tried for the shipped defaults (overrides relative to the code's defaults)
+CANDIDATES: dict[str, dict[str, float]] = {
+    "untuned": {"office.diffuse_scale": 1.0, "office.roughness_scale": 1.0, "receiver.channel_phase_rms_deg": 0.0,
+                "receiver.channel_gain_rms_db": 0.0},
+    "diffuse x2": {"office.diffuse_scale": 2.0},
+    "roughness x2": {"office.roughness_scale": 2.0},
+    "noise figure 35 dB": {"radar.noise_figure_db": 35.0},
+    "rx gain 42 dB (ADC clipping)": {"radar.rx_gain_db": 42.0},
+    "channel 20 deg / 1 dB": {"receiver.channel_phase_rms_deg": 20.0, "receiver.channel_gain_rms_db": 1.0},
+    "channel 40 deg / 2 dB": {"receiver.channel_phase_rms_deg": 40.0, "receiver.channel_gain_rms_db": 2.0},
+    "channel 60 deg / 3 dB": {"receiver.channel_phase_rms_deg": 60.0, "receiver.channel_gain_rms_db": 3.0},
+    "channel 40/2 + roughness x2": {"receiver.channel_phase_rms_deg": 40.0, "receiver.channel_gain_rms_db": 2.0,
+                                    "office.roughness_scale": 2.0},
+    "channel 40/2 + roughness x2 + diffuse x2": {"receiver.channel_phase_rms_deg": 40.0,
+                                                 "receiver.channel_gain_rms_db": 2.0,
+                                                 "office.roughness_scale": 2.0, "office.diffuse_scale": 2.0},
+}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--real", default="../shared/data/radarhd_dataset5/train", help="real RadarHD dataset")
+    parser.add_argument("--out", default="runs/realism_sweep")
+    parser.add_argument("--candidates", help="JSON file: name → {knob: value} (default: the built-in list)")
+    parser.add_argument("--trajectories", type=int, default=6, help="one office and walk each")
+    parser.add_argument("--frames", type=int, default=6, help="frames per trajectory")
+    parser.add_argument("--rays", type=int, default=100_000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--real-every", type=int, default=10, help="every n-th real frame")
+    args = parser.parse_args()
+
+    candidates = json.loads(Path(args.candidates).read_text()) if args.candidates else CANDIDATES
+    real_stats = frame_statistics(RadarHDDataset.open(args.real), args.real_every)
+    out = Path(args.out)
+    rows = []
+    for k, (name, overrides) in enumerate(candidates.items()):
+        folder = out / f"c{k}"
+        config = GenerateConfig(out=str(folder), trajectories=args.trajectories, frames=args.frames, rays=args.rays,
+                                seed=args.seed, overrides=overrides or None)
+        generate(config, progress=False)
+        stats = frame_statistics(RadarHDDataset.open(folder), 1)
+        distances = compare_statistics(stats, real_stats)
+        rows.append({"name": name, "overrides": overrides, "dataset": str(folder),
+                     "radar_nonzero_mean": float(stats["radar_nonzero"].mean()),
+                     "distance": realism_distance(distances), **distances})
+        r = rows[-1]
+        print(f"{name:32s} distance {r['distance']:.3f}  nonzero {r['radar_nonzero_mean']:7.0f} "
+              f"(ratio {r['radar_nonzero_mean_ratio']:.2f})  range EMD {r['radar_range_emd_m']:.2f} m  "
+              f"hist TV {r['radar_histogram_total_variation']:.3f}  azimuth EMD {r['radar_azimuth_emd_deg']:.1f} deg",
+              flush=True)
+    best = min(rows, key=lambda r: r["distance"])
+    report = {"real": args.real, "real_radar_nonzero_mean": float(real_stats["radar_nonzero"].mean()),
+              "frames_per_candidate": args.trajectories * args.frames, "candidates": rows, "best": best["name"]}
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "sweep.json").write_text(json.dumps(report, indent=1) + "\n")
+    print(f"best: {best['name']} (distance {best['distance']:.3f}); wrote {out / 'sweep.json'}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,68 @@
+"""Two-stage training and the sim-to-real experiment runner on tiny datasets."""
+
+import json
+
+import pytest
+
+from radarhd.sim2real import Sim2RealConfig, fraction_trajectories, run_sim2real
+from radarhd.train import TrainConfig, load_checkpoint, train
+from tests.conftest import write_tiny_dataset
+
+TINY = dict(model="tiny", history=4, width=4, head_width=4, batch_size=2)
+
+
+def test_fraction_takes_whole_trajectories_closest_to_the_share():
+    frames = {"a": 10, "b": 30, "c": 60}
+    assert fraction_trajectories(frames, 0.05) == ["a"]  # 10 of 100 is the closest prefix to 5
+    assert fraction_trajectories(frames, 0.35) == ["a", "b"]  # 40 beats 10 and 100
+    assert fraction_trajectories(frames, 1.0) == ["a", "b", "c"]
+    assert fraction_trajectories(frames, 0.0) == ["a"]  # never empty
+
+
+def test_one_command_pretrains_then_fine_tunes(tmp_path):
+    real, synthetic = tmp_path / "real", tmp_path / "syn"
+    write_tiny_dataset(real, {"7": 30, "12": 30}, seed=1)
+    write_tiny_dataset(synthetic, {"900": 30}, seed=2)
+    out = tmp_path / "run"
+    config = TrainConfig(data=[str(real)], val_trajectories=["12"], val_every=4, max_samples=6, out=str(out),
+                         pretrain_data=[str(synthetic)], pretrain_samples=4, **TINY)
+    summary = train(config, progress=False)
+    pre = json.loads((out / "pretrain" / "config.json").read_text())
+    assert pre["train_trajectories"] == ["900"] and pre["val_trajectories"] == []
+    assert load_checkpoint(out / "pretrain" / "last.pt")["samples_seen"] == 4
+    saved = json.loads((out / "config.json").read_text())
+    assert saved["train"]["pretrain_data"] == [str(synthetic)]  # the schedule is in the saved config
+    assert saved["init_from"]["checkpoint"] == str(out / "pretrain" / "last.pt")
+    assert saved["init_from"]["samples_seen"] == 4 and saved["stages"]["pretrain"]["samples_seen"] == 4
+    assert saved["train_trajectories"] == ["7"] and summary["samples_seen"] == 6
+    with pytest.raises(ValueError, match="budget"):
+        TrainConfig(data=[str(real)], pretrain_data=[str(synthetic)], out=str(tmp_path / "x")).pretrain_stage()
+
+
+def test_runner_trains_every_arm_on_one_budget_and_reports_gains(tmp_path):
+    real, synthetic = tmp_path / "real", tmp_path / "syn"
+    write_tiny_dataset(real, {"1": 44, "2": 44, "3": 88, "9": 44}, seed=1)  # frames >= 40 are scored
+    write_tiny_dataset(synthetic, {"900": 30, "901": 30}, seed=2)
+    config = Sim2RealConfig(real_train=str(real), real_test=str(real), synthetic={"s": str(synthetic)},
+                            fractions=[0.25, 1.0], val_trajectories=["9"], model="tiny", budget_samples=8,
+                            batch_size=2, val_every=8, every=8, original=None, cfar_thresholds_db=[5.0],
+                            workers=1, out=str(tmp_path / "exp"))
+    report = run_sim2real(config, progress=False)
+    arms = {a["name"]: a for a in report["arms"]}
+    assert set(arms) == {"real 25%", "real 100%", "synthetic s", "sim2real s 25%", "sim2real s 100%"}
+    assert all(a["samples"] == 8 for a in arms.values())  # pretraining counts in the budget
+    assert arms["real 25%"]["real_trajectories"] == ["1"] and arms["real 25%"]["real_share"] == pytest.approx(0.25)
+    assert arms["real 100%"]["real_trajectories"] == ["1", "2", "3"]
+    methods = report["methods"]
+    for gain in report["gains"]:
+        base, ours = methods[gain["against"]], methods[gain["arm"]]
+        assert gain["chamfer_gain_m"] == pytest.approx(base["chamfer_median_m"] - ours["chamfer_median_m"])
+        assert gain["mhd_gain_pct"] == pytest.approx(
+            100 * (base["mhd_median_m"] - ours["mhd_median_m"]) / base["mhd_median_m"])
+    zero = report["zero_shot"][0]
+    assert zero["chamfer_best_cfar_over_arm"] == pytest.approx(
+        methods["cfar_5dB"]["chamfer_median_m"] / methods["synthetic s"]["chamfer_median_m"])
+    text = (tmp_path / "exp" / "sim2real.md").read_text()
+    assert "| sim2real s 25% | real 25% |" in text and (tmp_path / "exp" / "sim2real_cdf.png").stat().st_size > 0
+    again = run_sim2real(config, progress=False)  # finished arms are reused, not retrained
+    assert again["methods"] == report["methods"]
