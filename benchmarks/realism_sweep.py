@@ -1,6 +1,8 @@
 """Realism sweep: small matched synthetic datasets (same offices, walks and seeds) for candidate
 simulator settings, each scored against real radar images with ``radarsim inspect``'s statistics
-(``radarsim.realism.realism_distance``; 0 = identical). The winner set the simulator's defaults.
+(``radarsim.realism.realism_distance``; 0 = identical). The winner set the simulator's defaults
+(``radarsim.generate.REALISM_DEFAULTS``). Candidates are relative to the datasheet physics
+(``realism_defaults=False``); the shipped defaults are scored as one more candidate.
 
     .venv/bin/python benchmarks/realism_sweep.py --out runs/realism_sweep
     .venv/bin/python benchmarks/realism_sweep.py --candidates my.json   # {"name": {"office.clutter": 1}, …}
@@ -14,15 +16,16 @@ import argparse
 import json
 from pathlib import Path
 
+import numpy as np
+
 from radarhd.data import RadarHDDataset
-from radarsim.generate import GenerateConfig, generate
+from radarsim.generate import REALISM_DEFAULTS, GenerateConfig, generate
 from radarsim.inspect import compare_statistics, frame_statistics
 from radarsim.realism import realism_distance
 
 #: the candidates tried for the shipped defaults (overrides relative to the code's defaults)
 CANDIDATES: dict[str, dict[str, float]] = {
-    "untuned": {"office.diffuse_scale": 1.0, "office.roughness_scale": 1.0, "receiver.channel_phase_rms_deg": 0.0,
-                "receiver.channel_gain_rms_db": 0.0},
+    "untuned": {},
     "diffuse x2": {"office.diffuse_scale": 2.0},
     "roughness x2": {"office.roughness_scale": 2.0},
     "noise figure 35 dB": {"radar.noise_figure_db": 35.0},
@@ -51,13 +54,15 @@ def main() -> None:
     args = parser.parse_args()
 
     candidates = json.loads(Path(args.candidates).read_text()) if args.candidates else CANDIDATES
+    if REALISM_DEFAULTS and REALISM_DEFAULTS not in candidates.values():
+        candidates = {**candidates, "shipped defaults": dict(REALISM_DEFAULTS)}
     real_stats = frame_statistics(RadarHDDataset.open(args.real), args.real_every)
     out = Path(args.out)
     rows = []
     for k, (name, overrides) in enumerate(candidates.items()):
         folder = out / f"c{k}"
         config = GenerateConfig(out=str(folder), trajectories=args.trajectories, frames=args.frames, rays=args.rays,
-                                seed=args.seed, overrides=overrides or None)
+                                seed=args.seed, realism_defaults=False, overrides=overrides or None)
         generate(config, progress=False)
         stats = frame_statistics(RadarHDDataset.open(folder), 1)
         distances = compare_statistics(stats, real_stats)
@@ -65,12 +70,16 @@ def main() -> None:
                      "radar_nonzero_mean": float(stats["radar_nonzero"].mean()),
                      "distance": realism_distance(distances), **distances})
         r = rows[-1]
-        print(f"{name:32s} distance {r['distance']:.3f}  nonzero {r['radar_nonzero_mean']:7.0f} "
-              f"(ratio {r['radar_nonzero_mean_ratio']:.2f})  range EMD {r['radar_range_emd_m']:.2f} m  "
+        r["radar_nonzero_p10_median_p90"] = np.percentile(stats["radar_nonzero"], [10, 50, 90]).tolist()
+        p10, p50, p90 = r["radar_nonzero_p10_median_p90"]
+        print(f"{name:32s} distance {r['distance']:.3f}  nonzero p10/50/90 {p10:5.0f}/{p50:5.0f}/{p90:5.0f} "
+              f"(mean ratio {r['radar_nonzero_mean_ratio']:.2f})  range EMD {r['radar_range_emd_m']:.2f} m  "
               f"hist TV {r['radar_histogram_total_variation']:.3f}  azimuth EMD {r['radar_azimuth_emd_deg']:.1f} deg",
               flush=True)
     best = min(rows, key=lambda r: r["distance"])
-    report = {"real": args.real, "real_radar_nonzero_mean": float(real_stats["radar_nonzero"].mean()),
+    real_nz = np.percentile(real_stats["radar_nonzero"], [10, 50, 90]).tolist()
+    print(f"real: nonzero p10/50/90 {real_nz[0]:.0f}/{real_nz[1]:.0f}/{real_nz[2]:.0f}")
+    report = {"real": args.real, "real_radar_nonzero_p10_median_p90": real_nz,
               "frames_per_candidate": args.trajectories * args.frames, "candidates": rows, "best": best["name"]}
     out.mkdir(parents=True, exist_ok=True)
     (out / "sweep.json").write_text(json.dumps(report, indent=1) + "\n")

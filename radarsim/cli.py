@@ -144,6 +144,9 @@ def generate_command(
     randomise: Annotated[list[str] | None, typer.Option(
         help="domain randomisation, NAME=LOW:HIGH drawn uniformly per trajectory, e.g. "
              "office.roughness_scale=0.5:2 (repeatable)", rich_help_panel="Realism")] = None,
+    realism_defaults: Annotated[bool, typer.Option(
+        help="start from the knob values tuned to real RadarHD captures (off: datasheet physics)",
+        rich_help_panel="Realism")] = True,
     seed: int = 0,
     workers: Annotated[int, typer.Option(min=1, help="local processes (one trajectory each)")] = 2,
     ray_address: Annotated[str | None, typer.Option(help="run on a Ray cluster: its address, or 'local'")] = None,
@@ -161,7 +164,8 @@ def generate_command(
                                 frames=frames, sensor_height_m=sensor_height, static=static,
                                 poses=[str(p) for p in poses] if poses else None, rays=rays, max_depth=max_depth,
                                 radar_cfg=str(cfg) if cfg else None, write_bin=write_bin, seed=seed,
-                                workers=workers, ray_address=ray_address, overrides=parse_knobs(knob or []),
+                                workers=workers, ray_address=ray_address, realism_defaults=realism_defaults,
+                                overrides=parse_knobs(knob or []),
                                 randomise=parse_knob_ranges(randomise or []))
         summary = generate(config)
     except ValidationError as exc:

@@ -32,6 +32,21 @@ RECEIVER_KNOBS = ("leakage_db", "leakage_length_m", "phase_noise_rad_rms", "chan
                   "channel_phase_rms_deg")
 
 
+#: Knob values that make synthetic radar frames look like real RadarHD captures (chosen by
+#: ``benchmarks/realism_sweep.py`` against the real training set, see docs/architecture.md):
+#: on by default, ``realism_defaults=False`` (``--no-realism-defaults``) gives the datasheet physics.
+#: Best of 30 candidates over four rounds (realism distance 2.24 → 1.27). The noise figure is an
+#: effective one: 10 dB above the AWR1843 datasheet's 15 dB, standing for the noise sources the
+#: model lacks (LO phase noise skirts, spurs, interference).
+REALISM_DEFAULTS: dict[str, float] = {
+    "office.roughness_scale": 3.0,
+    "office.diffuse_scale": 2.0,
+    "receiver.channel_phase_rms_deg": 60.0,
+    "receiver.channel_gain_rms_db": 3.0,
+    "radar.noise_figure_db": 25.0,
+}
+
+
 def _knob_groups() -> dict[str, set[str]]:
     from dataclasses import fields
 
@@ -61,6 +76,7 @@ class GenerateConfig(BaseModel):
 
     out: str
     preset: str = Field("office_default", description="office preset name or TOML (ignored with mesh)")
+    realism_defaults: bool = Field(True, description="start from REALISM_DEFAULTS (tuned to real captures)")
     overrides: dict[str, float] | None = Field(None, description="knobs replacing the defaults, by dotted name: "
                                                                 "office.diffuse_scale, receiver.leakage_db, "
                                                                 "radar.noise_figure_db …")
@@ -102,8 +118,9 @@ class GenerateConfig(BaseModel):
 
     def knobs(self, k: int) -> dict[str, dict[str, float]]:
         """The knob values of trajectory ``k`` grouped by ``office`` / ``receiver`` / ``radar``:
-        overrides, then this trajectory's draw of the randomised ones (seeded, so reruns agree)."""
-        values = dict(self.overrides or {})
+        realism defaults, overrides, then this trajectory's draw of the randomised ones (seeded, so
+        reruns agree)."""
+        values = {**(REALISM_DEFAULTS if self.realism_defaults else {}), **(self.overrides or {})}
         if self.randomise:
             rng = np.random.default_rng(_seed(self.seed, k, 6))
             for key in sorted(self.randomise):

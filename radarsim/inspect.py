@@ -89,6 +89,7 @@ def summarise_statistics(stats: dict) -> dict:
         "frames": stats["frames"],
         "radar_nonzero_mean": float(stats["radar_nonzero"].mean()),
         "radar_nonzero_median": float(np.median(stats["radar_nonzero"])),
+        "radar_nonzero_p10_p90": np.percentile(stats["radar_nonzero"], [10, 90]).tolist(),
         "lidar_nonzero_mean": float(stats["lidar_nonzero"].mean()),
         "lidar_nonzero_median": float(np.median(stats["lidar_nonzero"])),
         "radar_intensity_histogram": stats["radar_histogram"].mean(axis=0).round(4).tolist(),
@@ -112,11 +113,20 @@ def _wasserstein_1d(p: np.ndarray, q: np.ndarray, grid: np.ndarray) -> float:
     return float(np.sum(np.abs(np.cumsum(p) - np.cumsum(q))[:-1] * np.diff(grid)))
 
 
+def _sample_emd(a: np.ndarray, b: np.ndarray) -> float:
+    """Earth mover's distance between two samples' empirical distributions."""
+    from scipy.stats import wasserstein_distance
+
+    return float(wasserstein_distance(a, b))
+
+
 def compare_statistics(a: dict, b: dict) -> dict:
     """Distances between two datasets' statistics (``a`` − ``b``)."""
     rng_grid = np.linspace(0, 10.8, 256)
     return {
         "radar_nonzero_mean_ratio": float(a["radar_nonzero"].mean() / max(b["radar_nonzero"].mean(), 1e-12)),
+        # spread matters too: frames swamped by noise and frames with one dominant peak average out
+        "radar_nonzero_log10_emd": _sample_emd(np.log10(a["radar_nonzero"] + 1.0), np.log10(b["radar_nonzero"] + 1.0)),
         "lidar_nonzero_mean_ratio": float(a["lidar_nonzero"].mean() / max(b["lidar_nonzero"].mean(), 1e-12)),
         "radar_histogram_total_variation": float(0.5 * np.abs(a["radar_histogram"].mean(0)
                                                               - b["radar_histogram"].mean(0)).sum()),

@@ -17,15 +17,14 @@ import numpy as np
 from radarhd.data import RadarHDDataset
 
 #: weights of the realism distance (see ``realism_distance``)
-DISTANCE_TERMS = {"log_nonzero_ratio": 1.0, "radar_range_emd_m": 1.0, "radar_histogram_total_variation": 2.0}
+DISTANCE_TERMS = {"radar_nonzero_log10_emd": 2.0, "radar_range_emd_m": 1.0, "radar_histogram_total_variation": 2.0}
 
 
 def realism_distance(distances: dict) -> float:
-    """One number from ``compare_statistics`` (synthetic vs real): |ln(non-zero pixel ratio)| +
-    radar range-occupancy EMD [m] + 2 × intensity-histogram total variation. 0 = identical."""
-    return (DISTANCE_TERMS["log_nonzero_ratio"] * abs(math.log(max(distances["radar_nonzero_mean_ratio"], 1e-9)))
-            + DISTANCE_TERMS["radar_range_emd_m"] * distances["radar_range_emd_m"]
-            + DISTANCE_TERMS["radar_histogram_total_variation"] * distances["radar_histogram_total_variation"])
+    """One number from ``compare_statistics`` (synthetic vs real): 2 × EMD of the per-frame
+    log10(non-zero pixels) distributions (a factor 10 everywhere costs 2) + radar range-occupancy
+    EMD [m] + 2 × intensity-histogram total variation. 0 = identical."""
+    return sum(weight * distances[key] for key, weight in DISTANCE_TERMS.items())
 
 
 def _frames(dataset: RadarHDDataset, trajectories: list[str], every: int) -> np.ndarray:

@@ -105,7 +105,7 @@ def test_corner_reflector_scene(tmp_path):
     out = tmp_path / "cr"
     generate(GenerateConfig(out=str(out), mesh=str(tmp_path / "reflector.glb"),
                             materials=str(tmp_path / "materials.toml"), poses=[str(poses)], trajectories=1, frames=2,
-                            rays=200_000, workers=1), progress=False)
+                            rays=200_000, workers=1, realism_defaults=False), progress=False)  # datasheet physics
     ds = RadarHDDataset.open(out)
     radar = ds.radar("900", 0)
     row, col = np.unravel_index(np.argmax(radar), radar.shape)

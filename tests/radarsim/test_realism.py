@@ -45,9 +45,9 @@ def test_two_sample_test_separates_domains_and_not_one_domain(tmp_path):
 
 
 def test_realism_distance_is_zero_for_identical_statistics():
-    same = {"radar_nonzero_mean_ratio": 1.0, "radar_range_emd_m": 0.0, "radar_histogram_total_variation": 0.0}
+    same = {"radar_nonzero_log10_emd": 0.0, "radar_range_emd_m": 0.0, "radar_histogram_total_variation": 0.0}
     assert realism_distance(same) == 0.0
-    assert realism_distance({**same, "radar_nonzero_mean_ratio": math.e}) == pytest.approx(1.0)
+    assert realism_distance({**same, "radar_nonzero_log10_emd": 1.0}) == pytest.approx(2.0)
 
 
 def test_knobs_override_then_randomise_per_trajectory():
