@@ -35,3 +35,23 @@ def test_bad_cfg_exits_with_the_line(tmp_path):
 def test_config_prints_derived_values():
     result = runner.invoke(app, ["config"])
     assert result.exit_code == 0 and "4.216 cm" in result.output and "±4.44 m/s" in result.output
+
+
+def test_generate_knob_options_parse_and_fail_clearly():
+    from radarsim.cli import parse_knob_ranges, parse_knobs
+
+    assert parse_knobs(["office.clutter=1", "radar.noise_figure_db=20"]) == {"office.clutter": 1.0,
+                                                                             "radar.noise_figure_db": 20.0}
+    assert parse_knob_ranges(["office.roughness_scale=0.5:2"]) == {"office.roughness_scale": (0.5, 2.0)}
+    result = runner.invoke(app, ["generate", "--out", "unused", "--set", "office.clutter"])
+    assert result.exit_code != 0 and "NAME=VALUE" in result.output
+    result = runner.invoke(app, ["generate", "--out", "unused", "--set", "office.colour=1"])
+    assert result.exit_code == 2 and "unknown knob 'office.colour'" in result.output
+
+
+def test_inspect_two_sample_needs_a_second_dataset(tmp_path):
+    from tests.conftest import write_tiny_dataset
+
+    write_tiny_dataset(tmp_path / "a", {"1": 3})
+    result = runner.invoke(app, ["inspect", str(tmp_path / "a"), "--two-sample", "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2 and "--two-sample needs --against" in result.output
