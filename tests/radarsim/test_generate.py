@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from radarhd.data import HistorySamples, RadarHDDataset
-from radarsim.generate import GenerateConfig, generate, generate_trajectory, pending_trajectories
+from radarsim.generate import REALISM_DEFAULTS, GenerateConfig, generate, generate_trajectory, pending_trajectories
 from radarsim.office import OfficeConfig, generate_office, load_preset
 from radarsim.trajectory import GRID_M, Trajectory, WalkConfig, free_space, walk
 
@@ -33,6 +33,7 @@ def test_generation_is_deterministic_and_readable(tmp_path):
     assert x.shape == (3, 256, 64) and y.shape == (1, 256, 512)
     meta = json.loads((a / "meta" / "900" / "config.json").read_text())
     assert meta["generate"]["seed"] == 3 and meta["frames"] == 4
+    assert meta["knobs"]["radar"]["noise_figure_db"] == REALISM_DEFAULTS["radar.noise_figure_db"]  # what was used
     assert Trajectory.read_tum(a / "meta" / "900" / "poses.tum").positions_m.shape == (4, 3)
 
 
