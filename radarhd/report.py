@@ -76,19 +76,24 @@ def plot_cdfs(rows: list[tuple], path: Path, methods: list[str] | None = None) -
     for row in rows:
         columns.setdefault(row[2], []).append(row)
     methods = methods or list(columns)
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6), dpi=90)
+    palette = plt.get_cmap("tab10" if len(methods) <= 10 else "tab20")
+    colours = {m: palette(k % palette.N) for k, m in enumerate(methods)}
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6) if len(methods) <= 10 else (11, 4.6), dpi=90)
     for ax, col, title in ((axes[0], 3, "Chamfer distance"), (axes[1], 4, "Modified Hausdorff distance")):
         for method in methods:
             values = np.sort([r[col] for r in columns[method]])
             cdf = np.arange(1, len(values) + 1) / len(values)
             style = "--" if method.startswith("cfar_") else "-"
-            ax.plot(values, cdf, style, label=method, linewidth=1.4)
+            ax.plot(values, cdf, style, label=method, linewidth=1.4, color=colours[method])
         ax.set_xlabel(f"{title} [m]")
         ax.set_ylabel("CDF over frames")
         ax.set_xlim(0, 2.0)
         ax.set_ylim(0, 1)
         ax.grid(alpha=0.3)
-    axes[1].legend(fontsize=7, loc="lower right")
+    if len(methods) <= 10:
+        axes[1].legend(fontsize=7, loc="lower right")
+    else:  # a long legend goes beside the plots
+        axes[1].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
