@@ -37,3 +37,17 @@ def test_bad_input_exits_with_a_reason(tiny_dataset, tmp_path):
 def test_train_refuses_unknown_trajectories(tiny_dataset, tmp_path):
     result = runner.invoke(app, ["train", "--data", str(tiny_dataset), "--trajs", "99", "--out", str(tmp_path / "r")])
     assert result.exit_code == 2 and "--trajs: trajectories not in" in result.output
+
+
+def test_train_runs_both_stages_from_the_command_line(tiny_dataset, tmp_path):
+    from tests.conftest import write_tiny_dataset
+
+    write_tiny_dataset(tmp_path / "syn", {"900": 30}, seed=3)
+    out = tmp_path / "s2r"
+    result = runner.invoke(app, ["train", "--data", str(tiny_dataset), "--trajs", "7", "--model", "tiny",
+                                 "--history", "4", "--width", "4", "--head-width", "4", "--batch-size", "2",
+                                 "--max-samples", "2", "--pretrain-data", str(tmp_path / "syn"),
+                                 "--pretrain-samples", "2", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert json.loads((out / "pretrain" / "summary.json").read_text())["samples_seen"] == 2
+    assert json.loads((out / "config.json").read_text())["init_from"]["checkpoint"] == str(out / "pretrain" / "last.pt")
