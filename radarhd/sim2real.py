@@ -68,7 +68,8 @@ def _pct(fraction: float) -> str:
 
 
 def plan_arms(config: Sim2RealConfig) -> list[dict]:
-    """The arms in run order, each ``{name, kind, train: TrainConfig fields, ckpt, real_fraction}``."""
+    """The arms in run order, each ``{name, kind, fraction, real_share, real_trajectories, ckpt, runs}``
+    where ``runs`` are the TrainConfig fields of its training runs, in order."""
     real = RadarHDDataset.open(config.real_train)
     pool = {t: len(real.frames[t]) for t in real.trajectories if t not in config.val_trajectories}
     missing = sorted(set(config.val_trajectories) - set(real.trajectories))
@@ -78,31 +79,32 @@ def plan_arms(config: Sim2RealConfig) -> list[dict]:
     common = {"model": config.model, "lr": config.lr, "batch_size": config.batch_size, "seed": config.seed,
               "epochs": 10_000, "val_every": config.val_every}
     pre_samples = round(config.budget_samples * config.pretrain_share)
-    arms = []
-    for fraction in config.fractions:
-        trajs = fraction_trajectories(pool, fraction)
-        share = sum(pool[t] for t in trajs) / sum(pool.values())
-        arms.append({"name": f"real {_pct(fraction)}", "kind": "real", "fraction": fraction, "real_share": share,
-                     "real_trajectories": trajs, "ckpt": "best.pt", "runs": [{
-                         **common, "data": [config.real_train], "trajectories": trajs,
-                         "val_trajectories": config.val_trajectories, "max_samples": config.budget_samples,
-                         "out": str(out / f"real_{_pct(fraction)}")}]})
+    subsets = {f: fraction_trajectories(pool, f) for f in config.fractions}
+
+    def real_arm(fraction: float, name: str, folder: str, runs_before: list[dict]) -> dict:
+        """A run on real fraction ``fraction``, fine-tuning the last of ``runs_before`` if any, that
+        fills what those runs left of the budget."""
+        trajs = subsets[fraction]
+        run = {**common, "data": [config.real_train], "trajectories": trajs,
+               "val_trajectories": config.val_trajectories,
+               "max_samples": config.budget_samples - sum(r["max_samples"] for r in runs_before),
+               "out": str(out / folder)}
+        if runs_before:
+            run["init"] = str(Path(runs_before[-1]["out"]) / "last.pt")
+        return {"name": name, "kind": "sim2real" if runs_before else "real", "fraction": fraction,
+                "real_share": sum(pool[t] for t in trajs) / sum(pool.values()), "real_trajectories": trajs,
+                "ckpt": "best.pt", "runs": [*runs_before, run]}
+
+    arms = [real_arm(f, f"real {_pct(f)}", f"real_{_pct(f)}", []) for f in config.fractions]
     for name, path in config.synthetic.items():
         arms.append({"name": f"synthetic {name}", "kind": "synthetic", "fraction": 0.0, "real_share": 0.0,
                      "real_trajectories": [], "ckpt": "last.pt", "runs": [{
                          **common, "data": [path], "max_samples": config.budget_samples,
                          "out": str(out / f"synthetic_{name}")}]})
         pretrain = {**common, "data": [path], "max_samples": pre_samples, "out": str(out / f"pretrain_{name}")}
-        for fraction in config.fractions:
-            trajs = fraction_trajectories(pool, fraction)
-            arms.append({
-                "name": f"sim2real {name} {_pct(fraction)}", "kind": "sim2real", "synthetic": name,
-                "fraction": fraction, "real_share": sum(pool[t] for t in trajs) / sum(pool.values()),
-                "real_trajectories": trajs, "ckpt": "best.pt", "runs": [pretrain, {
-                    **common, "data": [config.real_train], "trajectories": trajs,
-                    "val_trajectories": config.val_trajectories, "max_samples": config.budget_samples - pre_samples,
-                    "init": str(out / f"pretrain_{name}" / "last.pt"),
-                    "out": str(out / f"sim2real_{name}_{_pct(fraction)}")}]})
+        for f in config.fractions:
+            arm = real_arm(f, f"sim2real {name} {_pct(f)}", f"sim2real_{name}_{_pct(f)}", [pretrain])
+            arms.append({**arm, "synthetic": name})
     return arms
 
 
@@ -171,9 +173,9 @@ def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
 
 
 def _arm_record(arm: dict, summary: dict) -> dict:
-    keep = ("name", "kind", "fraction", "real_share", "real_trajectories", "checkpoint", "samples",
+    keep = ("name", "kind", "synthetic", "fraction", "real_share", "real_trajectories", "checkpoint", "samples",
             "train_minutes", "samples_per_s")
-    return {**{k: arm.get(k) for k in keep}, "synthetic": arm.get("synthetic"),
+    return {**{k: arm.get(k) for k in keep},
             "chamfer_median_m": summary[arm["name"]]["chamfer_median_m"],
             "mhd_median_m": summary[arm["name"]]["mhd_median_m"]}
 
