@@ -222,7 +222,8 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
         model.load_state_dict(checkpoint["model"])
         optimizer.load_state_dict(checkpoint["optimizer"])
         state.update({k: checkpoint[k] for k in state})
-    init_from = None
+    saved = out / "config.json"
+    init_from = json.loads(saved.read_text()).get("init_from") if resume and saved.exists() else None
     if config.init and not resume:
         checkpoint = load_checkpoint(config.init)
         init_from = {"checkpoint": config.init, "samples_seen": checkpoint.get("samples_seen"),
