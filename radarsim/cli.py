@@ -17,16 +17,24 @@ def _fail(message: str) -> None:
 
 
 def _load_config(cfg: Path | None):
-    from radarsim.config import CfgError, RadarConfig
+    from radarsim.config import CfgError, CfgWarning, RadarConfig
 
     if cfg is None:
         return RadarConfig()
+    import warnings
+
     try:
-        return RadarConfig.from_ti_cfg(cfg)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", CfgWarning)
+            config = RadarConfig.from_ti_cfg(cfg)
     except CfgError as exc:
         _fail(str(exc))
+    for warning in caught:
+        typer.secho(f"radarsim: warning: {warning.message}", err=True, fg="yellow")
+    return config
 
 
+FRAMES_HELP = "frames per trajectory (one pose per radar frame: 20 Hz with RadarHD's profile)"
 CfgOpt = Annotated[Path | None, typer.Option("--cfg", help="TI mmWave SDK CLI .cfg (default: RadarHD's AWR1843 "
                                                              "profile)", exists=True, dir_okay=False)]
 
@@ -50,23 +58,42 @@ def bin_to_images_command(
     capture: Annotated[Path, typer.Argument(help="DCA1000 raw capture (adc_data.bin)", exists=True, dir_okay=False)],
     out: Annotated[Path, typer.Option(help="dataset folder; images go to OUT/radar/R_<traj>_<i>.png")],
     traj: Annotated[str, typer.Option(help="trajectory name used in the file names")] = "0",
-    cfg: CfgOpt = None,
+    cfg: Annotated[Path | None, typer.Option(
+        "--cfg", help="TI mmWave SDK CLI .cfg the capture was recorded with (default: the .cfg beside the capture, "
+                      "CAPTURE with .cfg for .bin, as radarsim generate --write-bin writes it; else RadarHD's "
+                      "AWR1843 profile)", exists=True, dir_okay=False)] = None,
 ) -> None:
     """Turn a real (or synthetic) DCA1000 capture into RadarHD radar images with the same DSP as the
-    simulator (first TDM loop of every frame, conventions §7)."""
+    simulator (first TDM loop of every frame, conventions §7). Range bins, chirp order and the
+    azimuth row (TX0 and TX2) come from the profile."""
     from radarhd.data import write_png
-    from radarsim.dca1000 import read_bin
-    from radarsim.dsp import frame_to_radarhd_image
+    from radarsim.dca1000 import read_capture, sidecar_cfg
+    from radarsim.dsp import check_radarhd_array, frame_to_radarhd_image
 
+    beside = sidecar_cfg(capture)
+    if cfg is None and beside.is_file():
+        cfg = beside
+        typer.echo(f"profile: {beside} (beside the capture)")
+    elif cfg is not None and beside.is_file() and beside.resolve() != cfg.resolve():
+        ours, theirs = _load_config(cfg), _load_config(beside)
+        layout = ("chirps_per_frame", "rx_channels", "adc_samples")
+        if any(getattr(ours, k) != getattr(theirs, k) for k in layout):
+            _fail(f"{cfg} ({ours.chirps_per_frame} chirps × {ours.rx_channels} RX × {ours.adc_samples} samples a "
+                  f"frame) disagrees with {beside} beside the capture ({theirs.chirps_per_frame} × "
+                  f"{theirs.rx_channels} × {theirs.adc_samples}); drop --cfg to use the one beside the capture")
     config = _load_config(cfg)
     try:
-        cube = read_bin(capture, config.chirps_per_frame, config.rx_channels, config.adc_samples)
+        check_radarhd_array(config)
+    except ValueError as exc:
+        _fail(f"{cfg}: {exc}")
+    try:
+        cube = read_capture(capture, config)
     except ValueError as exc:
         _fail(str(exc))
     from rich.progress import track
 
     for i, frame in enumerate(track(cube, description="frames")):
-        write_png(out / "radar" / f"R_{traj}_{i}.png", frame_to_radarhd_image(frame, config.tx_order))
+        write_png(out / "radar" / f"R_{traj}_{i}.png", frame_to_radarhd_image(frame, config))
     typer.echo(f"{len(cube)} radar images in {out / 'radar'}")
 
 
@@ -125,7 +152,7 @@ def generate_command(
     materials: Annotated[Path | None, typer.Option(help="TOML: \\[materials] mesh-name glob = radar material",
                                                    exists=True, rich_help_panel="World")] = None,
     trajectories: Annotated[int, typer.Option(min=1, rich_help_panel="Trajectories")] = 2,
-    frames: Annotated[int, typer.Option(min=1, help="frames per trajectory (20 Hz)",
+    frames: Annotated[int, typer.Option(min=1, help=FRAMES_HELP,
                                         rich_help_panel="Trajectories")] = 200,
     sensor_height: Annotated[float, typer.Option(help="sensor height [m]", rich_help_panel="Trajectories")] = 1.0,
     static: Annotated[bool, typer.Option(help="static viewpoints instead of walks",
@@ -155,7 +182,7 @@ def generate_command(
     radar, lidar and multipath-label images. Resumable: finished trajectories are skipped."""
     from pydantic import ValidationError
 
-    from radarsim.generate import GenerateConfig, generate
+    from radarsim.generate import GenerateConfig, TrajectoryError, generate
     from radarsim.scene import SceneError
 
     try:
@@ -172,6 +199,9 @@ def generate_command(
         _fail(f"invalid options: {exc}")
     except (SceneError, ValueError, ImportError) as exc:
         _fail(str(exc))
+    except TrajectoryError as exc:
+        typer.secho(f"radarsim: {exc}", err=True, fg="red")
+        raise typer.Exit(1) from None
     except KeyboardInterrupt:
         typer.secho("interrupted: finished trajectories are kept; rerun the same command to continue", err=True)
         raise typer.Exit(130) from None
@@ -196,7 +226,7 @@ def stress_command(
     values: Annotated[str | None, typer.Option(help="comma-separated values (default: a sensible sweep)")] = None,
     preset: Annotated[str, typer.Option(help="office preset")] = "office_default",
     trajectories: Annotated[int, typer.Option(min=1)] = 2,
-    frames: Annotated[int, typer.Option(min=1, help="frames per trajectory (20 Hz)")] = 100,
+    frames: Annotated[int, typer.Option(min=1, help=FRAMES_HELP)] = 100,
     rays: Annotated[int, typer.Option(min=1000)] = 100_000,
     seed: int = 0,
     workers: Annotated[int, typer.Option(min=1)] = 2,

@@ -4,6 +4,9 @@ export (``channelCfg``, ``profileCfg``, ``chirpCfg``, ``frameCfg``, ``adcCfg``).
 
 from __future__ import annotations
 
+import difflib
+import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +17,33 @@ from radarsim.constants import SPEED_OF_LIGHT_M_PER_S
 
 class CfgError(ValueError):
     """A malformed TI ``.cfg`` file; the message names the file and line."""
+
+
+class CfgWarning(UserWarning):
+    """A TI ``.cfg`` line that is read but does not change the ADC data (an unknown command)."""
+
+
+#: commands that decide the ADC data → number of values read
+_ADC_COMMANDS = {"channelCfg": 3, "profileCfg": 14, "chirpCfg": 8, "frameCfg": 5, "adcCfg": 2,
+                 "dfeDataOutputMode": 1, "bpmCfg": 4, "advFrameCfg": 1, "subFrameCfg": 1}
+#: TI mmWave SDK 3.x demo commands that only steer the on-chip processing, the UART output or
+#: monitoring: read and ignored, since the raw ADC data that the DCA1000 records do not change
+_OTHER_SDK_COMMANDS = frozenset((
+    "sensorStop", "sensorStart", "flushCfg", "adcbufCfg", "lowPower", "guiMonitor", "cfarCfg",
+    "multiObjBeamForming", "calibDcRangeSig", "clutterRemoval", "compRangeBiasAndRxChanPhase",
+    "measureRangeBiasAndRxChanPhase", "aoaFovCfg", "cfarFovCfg", "extendedMaxVelocity", "CQRxSatMonitor",
+    "CQSigImgMonitor", "analogMonitor", "lvdsStreamCfg", "calibData", "configDataPort", "queryDemoStatus",
+    "idlePowerCycle", "nearFieldCfg", "dataFmt", "antGeometry0", "antGeometry1",
+    "antPhaseRot", "fovCfg", "compressCfg", "mpdBoundaryBox", "staticBoundaryBox", "boundaryBox",
+    "sensorPosition", "gatingParam", "stateParam", "allocationParam", "maxAcceleration", "trackingCfg",
+    "presenceBoundaryBox", "clusterCfg", "heatmapGenCfg", "cfarProcCfg", "aoaProcCfg", "runtimeCalibCfg",
+    "factoryCalibCfg", "adcDataSource", "adcLogging", "lowPowerCfg", "testFmkCfg",
+))
+#: profileCfg / chirpCfg / frameCfg values that must be whole numbers (positions in the line)
+_WHOLE = {"channelCfg": (0, 1, 2), "adcCfg": (0, 1), "profileCfg": (0, 9, 11, 12), "chirpCfg": (0, 1, 2, 7),
+          "frameCfg": (0, 1, 2, 3, 6), "dfeDataOutputMode": (0,)}
+_NAMES = {("profileCfg", 9): "numAdcSamples", ("frameCfg", 2): "numLoops", ("frameCfg", 3): "numFrames",
+          ("chirpCfg", 7): "txEnable", ("channelCfg", 0): "rxChannelEn", ("channelCfg", 1): "txChannelEn"}
 
 
 class RadarConfig(BaseModel):
@@ -34,7 +64,9 @@ class RadarConfig(BaseModel):
     # TDM-MIMO frame
     tx_order: tuple[int, ...] = Field((0, 1, 2), min_length=1, description="TX of each chirp in a loop")
     loops_per_frame: int = Field(64, ge=1, description="repetitions of the TX sequence per frame")
-    frame_period_s: float = Field(0.05, gt=0, description="frame period [s] (20 Hz)")
+    frame_period_s: float = Field(0.05, gt=0, allow_inf_nan=False, description="frame period [s] (20 Hz)")
+    frames_per_capture: int = Field(0, ge=0, description="frames of one capture (frameCfg numFrames; 0 = until "
+                                                          "stopped)")
     rx_channels: int = Field(4, ge=1, le=4, description="enabled RX channels (RX0…)")
     # RF front end
     tx_power_dbm: float = Field(12.0, description="output power per TX [dBm]")
@@ -164,7 +196,7 @@ class RadarConfig(BaseModel):
         ]
         for i, tx in enumerate(self.tx_order):
             lines.append(f"chirpCfg {i} {i} 0 0 0 0 0 {1 << tx}")
-        lines.append(f"frameCfg 0 {len(self.tx_order) - 1} {self.loops_per_frame} 0 "
+        lines.append(f"frameCfg 0 {len(self.tx_order) - 1} {self.loops_per_frame} {self.frames_per_capture} "
                      f"{_num(self.frame_period_s * 1e3)} 1 0")
         return "\n".join(lines) + "\n"
 
@@ -174,32 +206,55 @@ class RadarConfig(BaseModel):
         defaults or ``overrides``."""
         path = Path(path)
         try:
-            text = path.read_text()
+            text = path.read_bytes().decode("utf-8")
         except OSError as exc:
             raise CfgError(f"{path}: cannot read ({exc})") from exc
+        except UnicodeDecodeError as exc:
+            line = path.read_bytes()[: exc.start].count(b"\n") + 1
+            raise CfgError(f"{path}:{line}: not a text file (byte 0x{exc.object[exc.start]:02x} is not UTF-8); a TI "
+                           f".cfg is plain text, one CLI command per line, as mmWave Studio or the SDK visualiser "
+                           f"writes it") from None
         return cls.parse_ti_cfg(text, source=str(path), **overrides)
 
     @classmethod
     def parse_ti_cfg(cls, text: str, source: str = "<cfg>", **overrides) -> RadarConfig:
         fields: dict = {}
         chirps: dict[int, int] = {}
-        frame: tuple[int, int, int, float] | None = None
+        frame: tuple[int, int, int, int, float] | None = None
         tx_enabled = None
-        expected = {"channelCfg": 3, "profileCfg": 14, "chirpCfg": 8, "frameCfg": 5, "adcCfg": 2}
         for number, raw in enumerate(text.splitlines(), start=1):
             line = raw.split("%", 1)[0].strip()
             if not line:
                 continue
             command, *args = line.split()
-            if command not in expected:
-                continue  # other CLI commands do not change the ADC data
             where = f"{source}:{number}: {command}"
-            if len(args) < expected[command]:
-                raise CfgError(f"{where} needs {expected[command]} values, got {len(args)}: {raw.strip()!r}")
+            if command not in _ADC_COMMANDS:
+                _unknown_command(command, where)
+                continue
+            if len(args) < _ADC_COMMANDS[command]:
+                raise CfgError(f"{where} needs {_ADC_COMMANDS[command]} values, got {len(args)}: {raw.strip()!r}")
             try:
                 values = [float(a) for a in args]
             except ValueError:
                 raise CfgError(f"{where}: non-numeric value in {raw.strip()!r}") from None
+            bad = [a for a, v in zip(args, values, strict=True) if not math.isfinite(v)]
+            if bad:
+                raise CfgError(f"{where}: non-finite value {bad[0]!r}; give a number")
+            for i in _WHOLE.get(command, ()):
+                if i < len(values) and values[i] != int(values[i]):
+                    name = _NAMES.get((command, i), f"value {i + 1}")
+                    raise CfgError(f"{where}: {name} must be a whole number, got {args[i]}")
+            if command == "dfeDataOutputMode":
+                if int(values[0]) != 1:
+                    raise CfgError(f"{where}: mode {int(values[0])} is not supported; only frame mode "
+                                   f"(dfeDataOutputMode 1) with chirpCfg / frameCfg is")
+                continue
+            if command in ("advFrameCfg", "subFrameCfg"):
+                raise CfgError(f"{where}: advanced frames are not supported; use frameCfg")
+            if command == "bpmCfg":
+                if int(values[1]) != 0:
+                    raise CfgError(f"{where}: BPM-MIMO is not supported (TDM-MIMO only); set bpmCfg's enable to 0")
+                continue
             if command == "channelCfg":
                 rx_mask, tx_enabled = int(values[0]), int(values[1])
                 if rx_mask not in (1, 3, 7, 15):
@@ -213,6 +268,8 @@ class RadarConfig(BaseModel):
                     raise CfgError(f"{where}: only complex ADC output (1 or 2) is supported")
                 fields["adc_bits"] = (12, 14, 16)[code]
             elif command == "profileCfg":
+                if int(values[0]) != 0 or "slope_hz_per_s" in fields:
+                    raise CfgError(f"{where}: only one chirp profile (profileCfg 0) is supported")
                 fields.update(start_frequency_hz=values[1] * 1e9, idle_time_s=values[2] * 1e-6,
                               adc_start_time_s=values[3] * 1e-6, ramp_end_time_s=values[4] * 1e-6,
                               slope_hz_per_s=values[7] * 1e12, tx_start_time_s=values[8] * 1e-6,
@@ -224,29 +281,43 @@ class RadarConfig(BaseModel):
                     fields[key] = table[int(value)]
             elif command == "chirpCfg":
                 start, end, mask = int(values[0]), int(values[1]), int(values[7])
+                if int(values[2]) != 0:
+                    raise CfgError(f"{where}: chirps must use profile 0 (the only profile supported)")
                 if mask not in (1, 2, 4):
                     raise CfgError(f"{where}: TX mask {mask} must enable exactly one TX (TDM-MIMO: 1, 2 or 4)")
                 for index in range(start, end + 1):
                     chirps[index] = mask.bit_length() - 1
             elif command == "frameCfg":
-                frame = (int(values[0]), int(values[1]), int(values[2]), values[4] * 1e-3)
+                frame = (int(values[0]), int(values[1]), int(values[2]), int(values[3]), values[4] * 1e-3)
         for command, present in (("profileCfg", "slope_hz_per_s" in fields), ("frameCfg", frame is not None)):
             if not present:
                 raise CfgError(f"{source}: no {command} line")
         assert frame is not None
-        first, last, loops, period = frame
+        first, last, loops, frames, period = frame
         missing = [i for i in range(first, last + 1) if i not in chirps]
         if missing:
             raise CfgError(f"{source}: frameCfg uses chirps {first}…{last} but chirpCfg defines none for {missing}")
         tx_order = tuple(chirps[i] for i in range(first, last + 1))
         if tx_enabled is not None and any(not (tx_enabled >> t) & 1 for t in tx_order):
             raise CfgError(f"{source}: chirpCfg uses a TX that channelCfg (mask {tx_enabled}) does not enable")
-        fields.update(tx_order=tx_order, loops_per_frame=loops, frame_period_s=period)
+        fields.update(tx_order=tx_order, loops_per_frame=loops, frame_period_s=period, frames_per_capture=frames)
         fields.update(overrides)
         try:
             return cls(**fields)
         except ValueError as exc:
             raise CfgError(f"{source}: {exc}") from exc
+
+
+def _unknown_command(command: str, where: str) -> None:
+    """Other SDK commands pass; a near miss of an ADC command is an error; the rest a warning."""
+    if command in _OTHER_SDK_COMMANDS:
+        return
+    close = [c for c in _ADC_COMMANDS if c.lower() == command.lower()] or difflib.get_close_matches(
+        command, list(_ADC_COMMANDS), n=1, cutoff=0.8)
+    if close:
+        raise CfgError(f"{where}: unknown command; did you mean {close[0]}? (commands are case-sensitive)")
+    warnings.warn(f"{where}: unknown command, ignored (it is not one of the mmWave SDK commands that shape the "
+                  f"ADC data: {', '.join(c for c in _ADC_COMMANDS)})", CfgWarning, stacklevel=3)
 
 
 _HPF1 = (175e3, 235e3, 350e3, 700e3)  #: profileCfg hpfCornerFreq1 codes → corner [Hz]

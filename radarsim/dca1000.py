@@ -28,13 +28,21 @@ def cube_to_words(cube: np.ndarray) -> np.ndarray:
     return words.reshape(-1)
 
 
-def words_to_cube(words: np.ndarray, chirps_per_frame: int, rx: int, samples: int) -> np.ndarray:
-    """int16 words → ``[frame, chirp, rx, sample]`` complex64."""
+def words_to_cube(words: np.ndarray, chirps_per_frame: int, rx: int, samples: int,
+                  frames: int | None = None) -> np.ndarray:
+    """int16 words → ``[frame, chirp, rx, sample]`` complex64; ``frames`` (when the profile says
+    how many, frameCfg's numFrames) must then match exactly."""
     words = np.asarray(words, dtype="<i2")
     per_frame = chirps_per_frame * rx * samples * 2
+    if len(words) == 0:
+        raise ValueError("the capture is empty")
     if len(words) % 4 or len(words) % per_frame:
         raise ValueError(f"{len(words)} int16 words are not whole frames of {chirps_per_frame} chirps × {rx} RX × "
-                         f"{samples} samples")
+                         f"{samples} samples ({per_frame} words a frame; {len(words) / per_frame:.2f} frames)")
+    if frames and len(words) // per_frame != frames:
+        raise ValueError(f"{len(words) // per_frame} frames of {chirps_per_frame} chirps, but the profile's frameCfg "
+                         f"says {frames} frames of {chirps_per_frame} chirps "
+                         f"({len(words) * chirps_per_frame // per_frame / frames:g} chirps a frame would fit)")
     groups = words.reshape(-1, 4).astype(np.float32)
     flat = np.empty(groups.shape[0] * 2, dtype=np.complex64)
     flat[0::2] = groups[:, 0] + 1j * groups[:, 2]
@@ -50,7 +58,8 @@ def write_bin(path: str | Path, cube: np.ndarray, append: bool = False) -> None:
         f.write(cube_to_words(cube).tobytes())
 
 
-def read_bin(path: str | Path, chirps_per_frame: int, rx: int = 4, samples: int = 512) -> np.ndarray:
+def read_bin(path: str | Path, chirps_per_frame: int, rx: int = 4, samples: int = 512,
+             frames: int | None = None) -> np.ndarray:
     """Read a DCA1000 ``.bin`` → ``[frame, chirp, rx, sample]`` complex64 ADC codes."""
     path = Path(path)
     try:
@@ -58,6 +67,18 @@ def read_bin(path: str | Path, chirps_per_frame: int, rx: int = 4, samples: int 
     except OSError as exc:
         raise ValueError(f"{path}: cannot read ({exc})") from exc
     try:
-        return words_to_cube(words, chirps_per_frame, rx, samples)
+        return words_to_cube(words, chirps_per_frame, rx, samples, frames)
     except ValueError as exc:
         raise ValueError(f"{path}: {exc}; check the chirps per frame, RX and samples of the capture") from exc
+
+
+def read_capture(path: str | Path, config) -> np.ndarray:
+    """Read a DCA1000 ``.bin`` recorded with the profile ``config`` (a ``RadarConfig``): its
+    chirps per frame, RX, samples and, when frameCfg gives one, frame count."""
+    return read_bin(path, config.chirps_per_frame, config.rx_channels, config.adc_samples,
+                    config.frames_per_capture or None)
+
+
+def sidecar_cfg(capture: str | Path) -> Path:
+    """The profile written beside a capture: ``<name>.bin`` → ``<name>.cfg``."""
+    return Path(capture).with_suffix(".cfg")

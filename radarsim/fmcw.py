@@ -183,6 +183,7 @@ class Synthesizer:
         out = np.zeros((len(idx), c.rx_channels, c.adc_samples), dtype=np.complex128)
         if len(paths) == 0 or len(idx) == 0:
             return out
+        _check_finite(paths, frame_start_s)
         voltages = self.path_voltages(paths)
         starts = frame_start_s + c.chirp_start_times_s()[idx]
         tx = c.chirp_tx()[idx]
@@ -268,6 +269,18 @@ class Synthesizer:
         """ADC cube ``[frame, chirp, rx, sample]`` complex64 from one path list per frame."""
         period = self.config.frame_period_s
         return np.stack([self.frame(p, chirps, first_frame_start_s + k * period) for k, p in enumerate(frames)])
+
+
+def _check_finite(paths: Paths, frame_start_s: float) -> None:
+    """Non-finite inputs would crash finufft (a segfault, not an exception): refuse them here."""
+    for name in ("length_m", "amplitude", "departure", "arrival", "length_rate_m_per_s"):
+        values = getattr(paths, name)
+        if not np.all(np.isfinite(values)):
+            bad = int(np.count_nonzero(~np.isfinite(values)))
+            raise ValueError(f"{bad} non-finite value(s) in the paths' {name} (NaN or inf): check the radar pose "
+                             f"(position, velocity, rotation) and the scene that produced them")
+    if not np.isfinite(frame_start_s):
+        raise ValueError(f"frame start time {frame_start_s} is not finite: check the pose file's timestamps")
 
 
 def if_highpass_response(frequency_hz: np.ndarray, *corners_hz: float) -> np.ndarray:

@@ -20,7 +20,7 @@ import multiprocessing as mp
 import os
 import shutil
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -85,7 +85,7 @@ class GenerateConfig(BaseModel):
     mesh: str | None = Field(None, description="user mesh or Mitsuba XML scene instead of a procedural office")
     materials: str | None = Field(None, description="TOML mapping mesh names to radar materials")
     trajectories: int = Field(2, ge=1)
-    frames: int = Field(200, ge=1, description="frames per trajectory (20 Hz)")
+    frames: int = Field(200, ge=1, description="frames per trajectory (one per radar frame period)")
     first_name: int = Field(900, ge=0, description="trajectory names count up from here")
     seed: int = 0
     rays: int = Field(100_000, ge=1000)
@@ -137,6 +137,24 @@ def _seed(*parts: int) -> int:
     return int(np.random.SeedSequence([p & 0xFFFFFFFF for p in parts]).generate_state(1)[0])
 
 
+def office_seed(config: GenerateConfig, k: int) -> int | None:
+    """The seed of trajectory ``k``'s procedural office: preset seed + 1000 · seed + k (None for a mesh)."""
+    if config.mesh:
+        return None
+    from radarsim.office import load_preset
+
+    return load_preset(config.preset).seed + config.seed * 1000 + k
+
+
+def radar_config(config: GenerateConfig, k: int):
+    """The radar profile of trajectory ``k``: the ``.cfg`` (or RadarHD's), then its ``radar.*`` knobs."""
+    from radarsim.config import RadarConfig
+
+    radar = RadarConfig.from_ti_cfg(config.radar_cfg) if config.radar_cfg else RadarConfig()
+    knobs = config.knobs(k)["radar"]
+    return RadarConfig.model_validate({**radar.model_dump(), **knobs}) if knobs else radar
+
+
 def build_world(config: GenerateConfig, k: int):
     """(scene, obstacles for walking, floor extent, description) of trajectory ``k``."""
     from radarsim.office import generate_office, load_preset
@@ -155,35 +173,49 @@ def build_world(config: GenerateConfig, k: int):
     from dataclasses import replace
 
     office_config = replace(load_preset(config.preset), **config.knobs(k)["office"])
-    office = generate_office(replace(office_config, seed=office_config.seed + config.seed * 1000 + k))
+    office = generate_office(replace(office_config, seed=office_seed(config, k)))
     return office.scene(), office.obstacles_2d(), (office.config.width_m, office.config.depth_m), np.zeros(3)
 
 
-def trajectory_for(config: GenerateConfig, k: int, obstacles, extent, origin):
-    from radarsim.trajectory import Trajectory, WalkConfig, static_trajectory, walk
+def read_poses(config: GenerateConfig, k: int):
+    """Trajectory ``k``'s TUM pose file, checked (finite, increasing times, unit quaternions) and
+    cut to ``frames``; a shorter file is an error, not a shorter trajectory."""
+    from radarsim.trajectory import Trajectory
+
+    if len(config.poses) != config.trajectories:
+        raise ValueError(f"--poses gives {len(config.poses)} files for {config.trajectories} trajectories; give one "
+                         f"pose file per trajectory (or --trajectories {len(config.poses)})")
+    trajectory = Trajectory.read_tum(config.poses[k])
+    if len(trajectory) < config.frames:
+        raise ValueError(f"{config.poses[k]}: {len(trajectory)} poses for {config.frames} frames; pass --frames "
+                         f"{len(trajectory)} or a longer pose file")
+    return Trajectory(trajectory.times_s[: config.frames], trajectory.positions_m[: config.frames],
+                      trajectory.yaw_rad[: config.frames])
+
+
+def trajectory_for(config: GenerateConfig, k: int, obstacles, extent, origin, frame_period_s: float = 0.05):
+    """Trajectory ``k``: its pose file, or a seeded walk (or static viewpoint) with one pose per
+    radar frame (``frame_period_s``, the profile's frame period)."""
+    from radarsim.trajectory import WalkConfig, static_trajectory, walk
 
     if config.poses:
-        if len(config.poses) != config.trajectories:
-            raise ValueError(f"--poses gives {len(config.poses)} files for {config.trajectories} trajectories")
-        trajectory = Trajectory.read_tum(config.poses[k])
-        return Trajectory(trajectory.times_s[: config.frames], trajectory.positions_m[: config.frames],
-                          trajectory.yaw_rad[: config.frames])
-    walk_config = WalkConfig(duration_s=config.frames / 20.0, sensor_height_m=config.sensor_height_m,
-                             seed=_seed(config.seed, k, 1))
+        return read_poses(config, k)
+    walk_config = WalkConfig(duration_s=config.frames * frame_period_s, rate_hz=1.0 / frame_period_s,
+                             sensor_height_m=config.sensor_height_m, seed=_seed(config.seed, k, 1))
     trajectory = walk(obstacles, extent, walk_config)
     trajectory.positions_m[:, :2] += origin[:2]
     trajectory.positions_m[:, 2] += origin[2]
     if config.static:
         rng = np.random.default_rng(_seed(config.seed, k, 2))
         i = rng.integers(len(trajectory))
-        return static_trajectory(trajectory.positions_m[i], np.degrees(trajectory.yaw_rad[i]), config.frames)
+        return static_trajectory(trajectory.positions_m[i], np.degrees(trajectory.yaw_rad[i]), config.frames,
+                                 rate_hz=1.0 / frame_period_s)
     return trajectory
 
 
 def generate_trajectory(config_json: str, k: int, progress=None) -> dict:
     """Generate trajectory ``k`` of the dataset into place; returns its stage timings [s]."""
     from radarhd.data import write_png
-    from radarsim.config import RadarConfig
     from radarsim.dca1000 import write_bin
     from radarsim.dsp import radarhd_radar_image, range_azimuth_heatmap
     from radarsim.fmcw import ReceiverOptions, Synthesizer
@@ -202,12 +234,10 @@ def generate_trajectory(config_json: str, k: int, progress=None) -> dict:
     clock = time.perf_counter
 
     t0 = clock()
+    radar = radar_config(config, k)
     scene, obstacles, extent, origin = build_world(config, k)
-    trajectory = trajectory_for(config, k, obstacles, extent, origin)
+    trajectory = trajectory_for(config, k, obstacles, extent, origin, radar.frame_period_s)
     knobs = config.knobs(k)
-    radar = RadarConfig.from_ti_cfg(config.radar_cfg) if config.radar_cfg else RadarConfig()
-    if knobs["radar"]:
-        radar = RadarConfig.model_validate({**radar.model_dump(), **knobs["radar"]})
     threads = 1 if config.workers > 1 else (os.cpu_count() or 1)
     synth = Synthesizer(radar, options=ReceiverOptions(seed=_seed(config.seed, k, 3), threads=threads,
                                                        **knobs["receiver"]))
@@ -230,9 +260,9 @@ def generate_trajectory(config_json: str, k: int, progress=None) -> dict:
         lidar = lidar_image(points)
         timings["lidar"] += clock() - t
         t = clock()
-        heatmap = range_azimuth_heatmap(codes, radar.tx_order)
-        radar_image = radarhd_radar_image(heatmap)
-        label = multipath_label_image(heatmap, share_from_signals(single, multi, radar.tx_order))
+        heatmap = range_azimuth_heatmap(codes, radar)
+        radar_image = radarhd_radar_image(heatmap, radar)
+        label = multipath_label_image(heatmap, share_from_signals(single, multi, radar), radar)
         timings["dsp"] += clock() - t
         t = clock()
         write_png(stage / "radar" / f"R_{name}_{i}.png", radar_image)
@@ -244,15 +274,26 @@ def generate_trajectory(config_json: str, k: int, progress=None) -> dict:
         if progress is not None:
             progress.put(1)
     trajectory.write_tum(stage / "meta" / "poses.tum")
+    capture = capture_profile(radar, len(trajectory))
+    if config.write_bin:
+        (stage / "raw.cfg").write_text(capture.to_ti_cfg())
     resolved = {"generate": json.loads(config_json), "trajectory": name, "index": k, "radar": radar.model_dump(),
-                "seeds": {"office": k, "walk": _seed(config.seed, k, 1), "receiver": _seed(config.seed, k, 3),
-                          "lidar": _seed(config.seed, k, 4), "tracer": f"seed_sequence({config.seed}, {k}, 5, frame)"},
+                "seeds": {"office": office_seed(config, k), "walk": _seed(config.seed, k, 1),
+                          "receiver": _seed(config.seed, k, 3), "lidar": _seed(config.seed, k, 4),
+                          "tracer": f"seed_sequence({config.seed}, {k}, 5, frame)"},
                 "knobs": knobs, "frames": len(trajectory), "scene_triangles": scene.n_faces,
-                "materials": scene.material_names(), "dca1000_chirps_per_frame": len(radar.tx_order)}
+                "materials": scene.material_names(), "dca1000_chirps_per_frame": capture.chirps_per_frame,
+                "dca1000_cfg": f"raw/{name}.cfg" if config.write_bin else None}
     (stage / "meta" / "config.json").write_text(json.dumps(resolved, indent=1, default=str) + "\n")
     (stage / "meta" / "timings.json").write_text(json.dumps(timings, indent=1) + "\n")
     _publish(stage, out, name, config.write_bin)
     return {"trajectory": name, "frames": len(trajectory), **timings}
+
+
+def capture_profile(radar, frames: int):
+    """The profile of a ``--write-bin`` capture: the radar's, one TDM loop per frame (the chirps
+    the images are made from), ``frames`` frames; written beside the ``.bin`` as ``<traj>.cfg``."""
+    return radar.model_copy(update={"loops_per_frame": 1, "frames_per_capture": frames})
 
 
 def _publish(stage: Path, out: Path, name: str, with_bin: bool) -> None:
@@ -267,6 +308,7 @@ def _publish(stage: Path, out: Path, name: str, with_bin: bool) -> None:
     (stage / "meta").replace(meta)
     if with_bin:
         (out / "raw").mkdir(exist_ok=True)
+        (stage / "raw.cfg").replace(out / "raw" / f"{name}.cfg")
         (stage / "raw.bin").replace(out / "raw" / f"{name}.bin")
     (meta / "done.json").write_text(json.dumps({"finished": time.time()}) + "\n")
     shutil.rmtree(stage, ignore_errors=True)
@@ -284,11 +326,61 @@ def pending_trajectories(config: GenerateConfig) -> list[int]:
     return [k for k, name in enumerate(config.trajectory_names()) if not (out / "meta" / name / "done.json").exists()]
 
 
+#: settings that do not change the data: a rerun may differ in these (``trajectories`` may grow)
+RUN_SETTINGS = frozenset({"out", "workers", "ray_address", "trajectories"})
+
+
+def check_inputs(config: GenerateConfig) -> None:
+    """Everything that can be checked before any work: the radar profile of every trajectory, its
+    array, and every pose file (an error names the file; no worker is started)."""
+    from radarsim.dsp import check_radarhd_array
+
+    for k in range(config.trajectories):
+        radar = radar_config(config, k)
+        try:
+            check_radarhd_array(radar)
+        except ValueError as exc:
+            raise ValueError(f"{config.radar_cfg or 'radar profile'}: {exc}") from None
+        if config.poses:
+            read_poses(config, k)
+
+
+def check_existing(config: GenerateConfig) -> None:
+    """Refuse to add to a dataset made with other settings (its generate.json would then lie)."""
+    path = Path(config.out) / "generate.json"
+    if not path.is_file():
+        return
+    try:
+        before = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{path}: unreadable ({exc}); remove it if the folder holds no finished trajectory") from None
+    now = json.loads(config.model_dump_json())
+    differ = sorted(k for k in set(before) | set(now) if k not in RUN_SETTINGS and before.get(k) != now.get(k))
+    first = before.get("first_name", config.first_name)
+    done = [str(first + k) for k in range(before.get("trajectories", 0))
+            if (Path(config.out) / "meta" / str(first + k) / "done.json").exists()]
+    if differ and done:
+        changes = ", ".join(f"{key} {before.get(key)!r} → {now.get(key)!r}" for key in differ)
+        raise ValueError(f"{config.out} already holds {len(done)} trajectories generated with other settings "
+                         f"({changes}); rerun with the same settings to finish it, or choose another --out")
+
+
 def generate(config: GenerateConfig, progress: bool = True) -> dict:
-    """Generate (or finish) a dataset; returns throughput and per-stage timings."""
+    """Generate (or finish) a dataset; returns throughput and per-stage timings.
+
+    Raises ``ValueError`` before any work when an input is bad or the folder holds trajectories
+    made with other settings. A trajectory that fails does not stop the others; the error names
+    it after they finish (finished ones are kept)."""
     out = Path(config.out)
+    check_existing(config)
+    check_inputs(config)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "generate.json").write_text(config.model_dump_json(indent=1) + "\n")
+    previous = out / "generate.json"
+    recorded = config
+    if previous.is_file():  # a rerun with more (or fewer) trajectories keeps the largest count on record
+        before = json.loads(previous.read_text()).get("trajectories", 0)
+        recorded = config.model_copy(update={"trajectories": max(before, config.trajectories)})
+    (out / "generate.json").write_text(recorded.model_dump_json(indent=1) + "\n")
     todo = pending_trajectories(config)
     for k in todo:
         _remove_partial(out, config.trajectory_names()[k])
@@ -303,6 +395,7 @@ def generate(config: GenerateConfig, progress: bool = True) -> dict:
         task = bar.add_task("frames", total=total_frames)
         bar.start()
     payload = config.model_dump_json()
+    failures: dict[str, str] = {}
     try:
         if not todo:
             results = []
@@ -310,30 +403,13 @@ def generate(config: GenerateConfig, progress: bool = True) -> dict:
             results = _run_ray(config, payload, todo, lambda n: bar and bar.update(task, advance=n))
         elif config.workers == 1 or len(todo) == 1:
             queue = _LocalQueue(lambda n: bar and bar.update(task, advance=n))
-            results = [generate_trajectory(payload, k, queue) for k in todo]
+            for k in todo:
+                try:
+                    results.append(generate_trajectory(payload, k, queue))
+                except (ValueError, RuntimeError, OSError) as exc:  # reported; the other trajectories go on
+                    failures[config.trajectory_names()[k]] = f"{type(exc).__name__}: {exc}"
         else:
-            ctx = mp.get_context("spawn")  # Dr.Jit / LLVM state must not be forked
-            with ctx.Manager() as manager:
-                queue = manager.Queue()
-                with ProcessPoolExecutor(min(config.workers, len(todo)), mp_context=ctx) as pool:
-                    futures = [pool.submit(generate_trajectory, payload, k, queue) for k in todo]
-                    remaining = set(futures)
-                    while remaining:
-                        while not queue.empty():
-                            queue.get()
-                            if bar:
-                                bar.update(task, advance=1)
-                        done = [f for f in remaining if f.done()]
-                        for f in done:
-                            results.append(f.result())
-                            remaining.discard(f)
-                        time.sleep(0.2)
-                    for future in as_completed(futures):
-                        future.result()  # re-raises a worker's error
-                    while not queue.empty():
-                        queue.get()
-                        if bar:
-                            bar.update(task, advance=1)
+            results, failures = _run_processes(config, payload, todo, lambda n: bar and bar.update(task, advance=n))
     finally:
         if bar:
             bar.stop()
@@ -347,7 +423,94 @@ def generate(config: GenerateConfig, progress: bool = True) -> dict:
                "workers": config.workers if not config.ray_address else "ray"}
     if results:
         (out / "throughput.json").write_text(json.dumps(summary, indent=1) + "\n")
+    if failures:
+        raise TrajectoryError(failures, len(results))
     return summary
+
+
+class TrajectoryError(RuntimeError):
+    """Some trajectories failed (the others finished and were kept)."""
+
+    def __init__(self, failures: dict[str, str], finished: int):
+        self.failures = failures
+        lines = "; ".join(f"trajectory {name}: {error}" for name, error in failures.items())
+        super().__init__(f"{len(failures)} trajectories failed ({finished} finished and kept): {lines}. Rerun the same "
+                         f"command to retry them")
+
+
+_PROGRESS = None  #: the progress queue of a worker process (set by _worker_init)
+
+
+def _worker_init(queue, parent_pid: int) -> None:
+    """In each worker: remember the progress queue, and exit as soon as the parent is gone (a
+    killed ``radarsim generate`` must not leave its workers running)."""
+    import threading
+
+    global _PROGRESS
+    _PROGRESS = queue
+
+    def watch() -> None:
+        while True:
+            if os.getppid() != parent_pid:
+                os._exit(1)
+            time.sleep(0.5)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
+def _worker_trajectory(payload: str, k: int) -> dict:
+    return generate_trajectory(payload, k, _PROGRESS)
+
+
+def _run_processes(config: GenerateConfig, payload: str, todo: list[int], advance, job=None
+                   ) -> tuple[list[dict], dict[str, str]]:
+    """Trajectories on local processes (spawned: Dr.Jit / LLVM state must not be forked). A
+    trajectory that raises is reported and the others go on. A worker that dies (a crash in a
+    native library) breaks the pool: the trajectories it took down are retried one per process,
+    so only the one that crashes is lost. ``job(payload, k)`` runs one trajectory (default: generate it)."""
+    job = job or _worker_trajectory
+    results, failures, broken = _pool_pass(config, payload, todo, advance, config.workers, job)
+    for k in broken:
+        retried, failed, again = _pool_pass(config, payload, [k], advance, 1, job)
+        results += retried
+        failures.update(failed)
+        if again:
+            failures[config.trajectory_names()[k]] = "its worker process died (a crash in a native library, killed, " \
+                                                     "or out of memory)"
+    return results, failures
+
+
+def _pool_pass(config: GenerateConfig, payload: str, todo: list[int], advance, workers: int, job
+               ) -> tuple[list[dict], dict[str, str], list[int]]:
+    from concurrent.futures.process import BrokenProcessPool
+
+    ctx = mp.get_context("spawn")
+    queue = ctx.SimpleQueue()
+    results: list[dict] = []
+    failures: dict[str, str] = {}
+    broken: list[int] = []
+
+    def drain() -> None:
+        while not queue.empty():
+            advance(queue.get())
+
+    with ProcessPoolExecutor(min(workers, len(todo)), mp_context=ctx, initializer=_worker_init,
+                             initargs=(queue, os.getpid())) as pool:
+        futures = {pool.submit(job, payload, k): k for k in todo}
+        remaining = set(futures)
+        while remaining:
+            drain()
+            for future in [f for f in remaining if f.done()]:
+                remaining.discard(future)
+                try:
+                    results.append(future.result())
+                except BrokenProcessPool:
+                    broken.append(futures[future])
+                except Exception as exc:  # noqa: BLE001 - reported per trajectory, the others go on
+                    failures[config.trajectory_names()[futures[future]]] = f"{type(exc).__name__}: {exc}"
+            time.sleep(0.2)
+        drain()
+    return results, failures, sorted(broken)
 
 
 class _LocalQueue:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from radarhd.geometry import RADAR_AZIMUTH_BINS, points_to_polar_image
+from radarsim.config import AWR1843_RADARHD, RadarConfig
 from radarsim.dsp import radarhd_kept_bins, range_azimuth_heatmap
 from radarsim.fmcw import Paths, Synthesizer
 
@@ -27,23 +28,23 @@ def split_signals(synth: Synthesizer, paths: Paths, frame_start_s: float = 0.0) 
                  for mask in (paths.bounces <= 1, paths.bounces > 1))
 
 
-def share_from_signals(single: np.ndarray, multi: np.ndarray, tx_order: tuple[int, ...]) -> np.ndarray:
-    """``[64 azimuth, 512 range]`` share of multi-bounce energy in [0, 1] (0 where no energy)."""
-    p_single = range_azimuth_heatmap(single, tx_order) ** 2
-    p_multi = range_azimuth_heatmap(multi, tx_order) ** 2
+def share_from_signals(single: np.ndarray, multi: np.ndarray, config: RadarConfig = AWR1843_RADARHD) -> np.ndarray:
+    """``[64 azimuth, adc_samples range]`` share of multi-bounce energy in [0, 1] (0 where no energy)."""
+    p_single = range_azimuth_heatmap(single, config) ** 2
+    p_multi = range_azimuth_heatmap(multi, config) ** 2
     total = p_single + p_multi
     return np.divide(p_multi, total, out=np.zeros_like(total), where=total > 0)
 
 
 def multipath_share_heatmap(synth: Synthesizer, paths: Paths, frame_start_s: float = 0.0) -> np.ndarray:
-    """``[64 azimuth, 512 range]`` share of multi-bounce energy of a frame's paths."""
-    return share_from_signals(*split_signals(synth, paths, frame_start_s), synth.config.tx_order)
+    """``[64 azimuth, adc_samples range]`` share of multi-bounce energy of a frame's paths."""
+    return share_from_signals(*split_signals(synth, paths, frame_start_s), synth.config)
 
 
-def multipath_label_image(heatmap: np.ndarray, share: np.ndarray) -> np.ndarray:
+def multipath_label_image(heatmap: np.ndarray, share: np.ndarray, config: RadarConfig = AWR1843_RADARHD) -> np.ndarray:
     """RadarHD-shaped ``[256, 64]`` uint8 label: share × 255 at the pixels the radar image of
-    ``heatmap`` fills (0 elsewhere)."""
-    k, n, x, y = radarhd_kept_bins(heatmap)
+    ``heatmap`` (made with ``config``) fills (0 elsewhere)."""
+    k, n, x, y = radarhd_kept_bins(heatmap, config)
     if len(k) == 0:
         return np.zeros((256, RADAR_AZIMUTH_BINS), dtype=np.uint8)
     return points_to_polar_image(x, y, share[k, n], RADAR_AZIMUTH_BINS)

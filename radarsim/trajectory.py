@@ -13,6 +13,8 @@ import numpy as np
 from scipy import ndimage
 
 GRID_M = 0.1  #: free-space map resolution [m]
+#: a TUM quaternion may deviate this much from unit norm (6-digit files) before it is refused
+QUATERNION_NORM_TOL = 1e-3
 
 
 @dataclass(frozen=True)
@@ -67,7 +69,24 @@ class Trajectory:
             raise ValueError(f"{path}: not a TUM trajectory (t x y z qx qy qz qw per line): {exc}") from exc
         if rows.shape[1] != 8:
             raise ValueError(f"{path}: TUM lines need 8 values (t x y z qx qy qz qw), got {rows.shape[1]}")
-        qx, qy, qz, qw = rows[:, 4], rows[:, 5], rows[:, 6], rows[:, 7]
+        bad = np.nonzero(~np.isfinite(rows).all(axis=1))[0]
+        if len(bad):
+            raise ValueError(f"{path}: pose {bad[0] + 1} has a NaN or infinite value ({rows[bad[0]].tolist()}); "
+                             f"every line needs finite t x y z qx qy qz qw")
+        if len(rows) == 0:
+            raise ValueError(f"{path}: no poses (t x y z qx qy qz qw per line)")
+        steps = np.diff(rows[:, 0])
+        if np.any(steps <= 0):
+            i = int(np.argmax(steps <= 0)) + 1
+            raise ValueError(f"{path}: timestamps must increase; pose {i + 1} (t = {rows[i, 0]:.6f} s) does not come "
+                             f"after pose {i} (t = {rows[i - 1, 0]:.6f} s); sort the file or drop repeated poses "
+                             f"(velocities and Doppler come from the time differences)")
+        norm = np.linalg.norm(rows[:, 4:8], axis=1)
+        if np.any(np.abs(norm - 1) > QUATERNION_NORM_TOL):
+            i = int(np.argmax(np.abs(norm - 1) > QUATERNION_NORM_TOL))
+            raise ValueError(f"{path}: pose {i + 1} has a quaternion of norm {norm[i]:.4g}, not a rotation; give unit "
+                             f"quaternions (qx qy qz qw, |q| = 1)")
+        qx, qy, qz, qw = (rows[:, 4:8] / norm[:, None]).T
         yaw = np.arctan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy**2 + qz**2))
         return cls(rows[:, 0], rows[:, 1:4], yaw)
 

@@ -108,3 +108,36 @@ def test_cosine_pattern():
     gain = cosine_pattern(peak_gain_dbi=10.0, azimuth_exponent=2.0, elevation_exponent=1.0)
     directions = np.array([[1, 0, 0], [np.cos(np.pi / 3), np.sin(np.pi / 3), 0], [-1, 0, 0]], dtype=float)
     assert np.allclose(gain(directions), [10.0, 10.0 * 0.25, 0.0])
+
+
+@pytest.mark.parametrize("bad, message", [
+    ("channelcfg 15 7 0\n", r"<cfg>:\d+: channelcfg: unknown command; did you mean channelCfg\?"),
+    ("profileCfg 0 77 10 6 63.14 0 0 63.343 1 512.5 9121 0 0 30\n", r"numAdcSamples must be a whole number, got 512.5"),
+    ("frameCfg 0 2 64 0 inf 1 0\n", r"<cfg>:\d+: frameCfg: non-finite value 'inf'"),
+    ("dfeDataOutputMode 3\n", r"only frame mode"),
+    ("bpmCfg -1 1 0 1\n", r"BPM-MIMO is not supported"),
+])
+def test_cfg_typos_and_impossible_values_name_the_line(bad, message):
+    """Each of these was silently ignored, truncated or accepted before."""
+    with pytest.raises(CfgError, match=message):
+        RadarConfig.parse_ti_cfg(TI_CFG + bad)
+
+
+def test_unknown_cfg_command_is_a_warning_naming_the_line():
+    from radarsim.config import CfgWarning
+
+    with pytest.warns(CfgWarning, match=r"<cfg>:\d+: fancyNewCmd: unknown command, ignored"):
+        config = RadarConfig.parse_ti_cfg(TI_CFG + "fancyNewCmd 1 2\n")
+    _assert_same(config, RadarConfig())
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the SDK's own processing commands pass silently
+        RadarConfig.parse_ti_cfg(TI_CFG + "guiMonitor -1 1 1 0 0 0 1\ncfarCfg -1 0 2 8 4 3 0 15 1\nsensorStart\n")
+
+
+def test_non_utf8_cfg_names_the_file_and_line(tmp_path):
+    path = tmp_path / "capture.cfg"
+    path.write_bytes(TI_CFG.encode() + b"\xff\xfe binary\n")
+    with pytest.raises(CfgError, match=r"capture.cfg:\d+: not a text file \(byte 0xff is not UTF-8\)"):
+        RadarConfig.from_ti_cfg(path)

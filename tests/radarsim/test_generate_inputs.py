@@ -1,0 +1,186 @@
+"""Bad inputs to ``radarsim generate`` and what a capture must hold: pose files, reruns with
+other settings, crashing or killed workers, the DCA1000 capture and its profile, seeds on record."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from radarsim.cli import app
+from radarsim.config import RadarConfig
+from radarsim.fmcw import Synthesizer, point_target_paths
+from radarsim.generate import GenerateConfig, _run_processes, generate, office_seed
+from radarsim.trajectory import Trajectory, static_trajectory
+from tests.radarsim.test_capture import PROFILE_2D
+
+SMALL = dict(preset="single_room", frames=4, rays=20_000, max_depth=2, workers=1)
+runner = CliRunner()
+
+
+def _poses(path: Path, n: int = 4, rate_hz: float = 20.0) -> Path:
+    static_trajectory([2.0, 2.0, 1.0], 0.0, n, rate_hz).write_tum(path)
+    return path
+
+
+def _edit_line(path: Path, line: int, column: int, value: str) -> None:
+    rows = [r for r in path.read_text().splitlines() if not r.startswith("#")]
+    fields = rows[line].split()
+    fields[column] = value
+    rows[line] = " ".join(fields)
+    path.write_text("\n".join(rows) + "\n")
+
+
+@pytest.mark.parametrize("line, column, value, message", [
+    (2, 1, "nan", r"pose 3 has a NaN or infinite value"),
+    (2, 0, "0.0", r"timestamps must increase; pose 3 \(t = 0.000000 s\) does not come after pose 2"),
+    (1, 0, "0.0", r"timestamps must increase; pose 2"),
+    (0, 7, "0", r"pose 1 has a quaternion of norm 0, not a rotation"),
+])
+def test_bad_pose_files_name_the_pose(tmp_path, line, column, value, message):
+    path = _poses(tmp_path / "walk.tum")
+    _edit_line(path, line, column, value)
+    with pytest.raises(ValueError, match=message):
+        Trajectory.read_tum(path)
+
+
+def test_bad_pose_file_stops_generate_before_any_work(tmp_path):
+    """NaN in one of two pose files: the command refuses up front (it crashed finufft with SIGSEGV
+    and took the healthy trajectory down), no trajectory is started."""
+    good, bad = _poses(tmp_path / "good.tum"), _poses(tmp_path / "bad.tum")
+    _edit_line(bad, 1, 2, "nan")
+    out = tmp_path / "ds"
+    result = runner.invoke(app, ["generate", "--out", str(out), "--preset", "single_room", "--trajectories", "2",
+                                 "--frames", "4", "--rays", "20000", "--poses", str(good), "--poses", str(bad)])
+    assert result.exit_code == 2 and "bad.tum: pose 2 has a NaN or infinite value" in result.output
+    assert not (out / "meta").exists()
+
+
+def test_a_short_pose_file_is_an_error_not_a_short_trajectory(tmp_path):
+    path = _poses(tmp_path / "walk.tum", n=3)
+    with pytest.raises(ValueError, match=r"walk.tum: 3 poses for 4 frames; pass --frames 3"):
+        generate(GenerateConfig(out=str(tmp_path / "ds"), trajectories=1, poses=[str(path)], **SMALL), progress=False)
+
+
+def test_non_finite_paths_raise_instead_of_crashing_finufft():
+    config = RadarConfig()
+    paths = point_target_paths([[4.0, 0.0, 0.0], [np.nan, 1.0, 0.0]], 1.0, config.wavelength_m)
+    with pytest.raises(ValueError, match="non-finite value"):
+        Synthesizer(config).signal(paths)
+
+
+def _job(payload: str, k: int) -> dict:
+    """A stand-in trajectory job: 900 crashes its process, 902 raises, 901 and 903 finish."""
+    if k == 0:
+        time.sleep(0.5)
+        os.kill(os.getpid(), signal.SIGSEGV)
+    if k == 2:
+        raise ValueError("bad scene")
+    time.sleep(1.0)
+    return {"trajectory": str(900 + k), "frames": 1}
+
+
+def test_a_crashing_worker_costs_only_its_own_trajectory(tmp_path):
+    config = GenerateConfig(out=str(tmp_path), trajectories=4, workers=2)
+    results, failures = _run_processes(config, config.model_dump_json(), [0, 1, 2, 3], lambda n: None, job=_job)
+    assert sorted(r["trajectory"] for r in results) == ["901", "903"]
+    assert set(failures) == {"900", "902"}
+    assert "worker process died" in failures["900"] and failures["902"] == "ValueError: bad scene"
+
+
+def test_rerun_with_other_settings_is_refused(tmp_path):
+    out = tmp_path / "ds"
+    generate(GenerateConfig(out=str(out), trajectories=1, seed=1, **SMALL), progress=False)
+    with pytest.raises(ValueError, match=r"already holds 1 trajectories generated with other settings \(frames 4 → 5, "
+                                         r"seed 1 → 2\)"):
+        generate(GenerateConfig(out=str(out), trajectories=1, seed=2, **{**SMALL, "frames": 5}), progress=False)
+    assert json.loads((out / "generate.json").read_text())["seed"] == 1  # the record still tells the truth
+    summary = generate(GenerateConfig(out=str(out), trajectories=1, seed=1, **{**SMALL, "workers": 2}), progress=False)
+    assert summary["trajectories_skipped"] == 1  # other run settings (workers) are fine
+
+
+def test_seeds_and_frame_rate_on_record(tmp_path):
+    """meta records the office seed actually used; walks have one pose per frame period of the profile."""
+    cfg = tmp_path / "profile_2d.cfg"
+    cfg.write_text(PROFILE_2D)  # 100 ms frames
+    out = tmp_path / "ds"
+    config = GenerateConfig(out=str(out), trajectories=2, seed=3, radar_cfg=str(cfg), **{**SMALL, "frames": 3})
+    generate(config, progress=False)
+    from radarsim.office import load_preset
+
+    for k, name in enumerate(("900", "901")):
+        meta = json.loads((out / "meta" / name / "config.json").read_text())
+        assert meta["seeds"]["office"] == load_preset("single_room").seed + 3000 + k == office_seed(config, k)
+        times = Trajectory.read_tum(out / "meta" / name / "poses.tum").times_s
+        assert np.allclose(np.diff(times), 0.1, atol=1e-6)
+
+
+@pytest.mark.parametrize("profile", ["radarhd", "profile_2d"])
+def test_written_capture_reproduces_the_radar_pngs_byte_for_byte(tmp_path, profile):
+    """--write-bin writes the capture and its profile (<traj>.cfg, one TDM loop a frame, the frame
+    count); bin2images picks the profile up and writes the same PNG files."""
+    extra = {}
+    if profile == "profile_2d":
+        (tmp_path / "p.cfg").write_text(PROFILE_2D)
+        extra["radar_cfg"] = str(tmp_path / "p.cfg")
+    out = tmp_path / "ds"
+    generate(GenerateConfig(out=str(out), trajectories=1, write_bin=True, **SMALL, **extra), progress=False)
+    capture = RadarConfig.from_ti_cfg(out / "raw" / "900.cfg")
+    assert capture.frames_per_capture == 4 and capture.loops_per_frame == 1
+    meta = json.loads((out / "meta" / "900" / "config.json").read_text())
+    assert meta["dca1000_chirps_per_frame"] == capture.chirps_per_frame and meta["dca1000_cfg"] == "raw/900.cfg"
+    result = runner.invoke(app, ["bin2images", str(out / "raw" / "900.bin"), "--out", str(tmp_path / "back"),
+                                 "--traj", "900"])
+    assert result.exit_code == 0, result.output
+    for i in range(4):
+        assert (tmp_path / "back" / "radar" / f"R_900_{i}.png").read_bytes() == \
+            (out / "radar" / f"R_900_{i}.png").read_bytes()
+    # the default (64-loop) profile on this capture disagrees with the profile beside it
+    (tmp_path / "default.cfg").write_text(RadarConfig().to_ti_cfg())
+    result = runner.invoke(app, ["bin2images", str(out / "raw" / "900.bin"), "--out", str(tmp_path / "x"),
+                                 "--cfg", str(tmp_path / "default.cfg")])
+    assert result.exit_code == 2 and "disagrees with" in result.output and "900.cfg beside the capture" in result.output
+
+
+def _children(pid: int) -> list[int]:
+    path = Path(f"/proc/{pid}/task/{pid}/children")
+    return [int(c) for c in path.read_text().split()] if path.exists() else []
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+    return state not in ("Z", "X")
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux /proc")
+def test_killed_generate_takes_its_workers_with_it(tmp_path):
+    command = [sys.executable, "-m", "radarsim.cli", "generate", "--out", str(tmp_path / "ds"), "--preset",
+               "single_room", "--trajectories", "2", "--frames", "400", "--rays", "20000", "--workers", "2"]
+    parent = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    workers: list[int] = []
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and len(workers) < 2:
+            workers = [c for c in _children(parent.pid) if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text()]
+            time.sleep(0.2)
+        assert len(workers) >= 2, "the workers did not start"
+        parent.send_signal(signal.SIGKILL)
+        parent.wait()
+        deadline = time.monotonic() + 15
+        while time.monotonic() < deadline and any(_alive(w) for w in workers):
+            time.sleep(0.2)
+        assert not any(_alive(w) for w in workers)
+    finally:
+        parent.kill()
+        for w in workers:
+            if _alive(w):
+                os.kill(w, signal.SIGKILL)
