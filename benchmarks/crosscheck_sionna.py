@@ -3,10 +3,14 @@
 A box room (concrete) with a metal plate; the radar is monostatic (TX = RX). Depth-1 and depth-2
 specular paths: Sionna's image-method lengths against the power-weighted length of each cluster
 of our tracer's contributions (materials made mirror-smooth, 0.05° lobes, so a cluster sits on
-its specular point). Sionna runs in its own virtual environment, never as a test dependency:
+its specular point). First, the office export (``radarsim office --export office.xml``) of two
+procedural offices (carpet and floorboard floors: every material the generator uses) is loaded
+by Sionna RT at 77 GHz, and the ε' and σ it sees are compared with ``radarsim.materials``.
+Sionna runs in its own virtual environment, never as a test dependency:
 
     python3 -m venv runs/sionna-venv && runs/sionna-venv/bin/pip install sionna-rt==2.2.0
     .venv/bin/python benchmarks/crosscheck_sionna.py --sionna-python runs/sionna-venv/bin/python
+    .venv/bin/python benchmarks/crosscheck_sionna.py --office-only   # the export check alone
 """
 
 from __future__ import annotations
@@ -51,6 +55,70 @@ for k in np.nonzero(valid)[0]:
     out.append({"length_m": float(tau[k] * 299792458.0), "depth": depth})
 print(json.dumps({"version": rt.__version__ if hasattr(rt, "__version__") else "?", "paths": out}))
 """
+
+#: two seeds of the office_floor preset: one with a carpet floor, one with floorboards
+OFFICE_SEEDS = (0, 1)
+#: Sionna keeps ε' and σ in float32; radarsim's are float64
+MATERIAL_REL_TOL = 1e-6
+
+SIONNA_OFFICE_SCRIPT = r"""
+import json, sys
+import mitsuba as mi
+mi.set_variant("llvm_ad_mono_polarized")
+import sionna.rt as rt
+out = []
+for xml in sys.argv[1:]:
+    scene = rt.load_scene(xml, merge_shapes=False)
+    scene.frequency = 77e9  # ITU materials evaluate Sionna's own table here (an error outside its rows)
+    materials = {}
+    for name, m in sorted(scene.radio_materials.items()):
+        materials[name] = {"sionna_class": type(m).__name__, "itu_type": getattr(m, "itu_type", None),
+                           "relative_permittivity": float(m.relative_permittivity[0]),
+                           "conductivity_s_per_m": float(m.conductivity[0]),
+                           "objects": sum(o.radio_material is m for o in scene.objects.values())}
+    out.append({"xml": xml, "objects": len(scene.objects), "materials": materials})
+print(json.dumps({"version": rt.__version__, "scenes": out}))
+"""
+
+
+def check_office_export(sionna_python: Path, folder: Path) -> dict:
+    """Export offices as ``radarsim office --export`` does, load them in Sionna RT at 77 GHz and
+    compare each material's ε' and σ [S/m] with radarsim's library (relative differences)."""
+    from radarsim.materials import default_library
+    from radarsim.office import EXPORT_FREQUENCY_HZ, generate_office, load_preset
+    from radarsim.scene import OWN_RADIO_MATERIAL_PREFIX
+
+    xmls = []
+    for seed in OFFICE_SEEDS:
+        office = generate_office(replace(load_preset("office_floor"), seed=seed))
+        xmls.append(str(office.export(folder / f"office_floor_seed{seed}.xml")))
+    proc = subprocess.run([str(sionna_python), "-c", SIONNA_OFFICE_SCRIPT, *xmls], capture_output=True, text=True)
+    if proc.returncode:
+        sys.exit(f"Sionna RT could not load the office export:\n{proc.stderr[-3000:]}")
+    loaded = json.loads(proc.stdout.strip().splitlines()[-1])
+    library = default_library(EXPORT_FREQUENCY_HZ)
+    materials: dict[str, dict] = {}
+    for scene in loaded["scenes"]:
+        for name, seen in scene["materials"].items():
+            ours = library[name.removeprefix(OWN_RADIO_MATERIAL_PREFIX)]  # Sionna's name: the id less "mat-"
+            objects = materials[name]["objects"] if name in materials else 0
+            materials[name] = dict(seen, objects=objects + seen["objects"],
+                                   permittivity_rel_diff=abs(seen["relative_permittivity"]
+                                                             / ours.relative_permittivity - 1),
+                                   conductivity_rel_diff=abs(seen["conductivity_s_per_m"]
+                                                             / ours.conductivity_s_per_m - 1))
+    print(f"Sionna RT {loaded['version']} loaded {len(xmls)} office exports "
+          f"({', '.join(str(s['objects']) for s in loaded['scenes'])} objects) at 77 GHz:")
+    print(f"{'Sionna material':<20} {'type':<33} {'eps_r':>6} {'sigma [S/m]':>11} {'objects':>7} {'rel. diff':>9}")
+    for name, m in sorted(materials.items()):
+        kind = f"itu-radio-material {m['itu_type']}" if m["itu_type"] else "radio-material"
+        diff = max(m["permittivity_rel_diff"], m["conductivity_rel_diff"])
+        print(f"{name:<20} {kind:<33} {m['relative_permittivity']:>6.3f} {m['conductivity_s_per_m']:>11.4g} "
+              f"{m['objects']:>7} {diff:>9.1e}")
+    worst = max(max(m["permittivity_rel_diff"], m["conductivity_rel_diff"]) for m in materials.values())
+    if worst > MATERIAL_REL_TOL:
+        sys.exit(f"Sionna's ε' or σ differs from radarsim's by {worst:.1e} (tolerance {MATERIAL_REL_TOL:.0e})")
+    return {"sionna": loaded["version"], "xml": xmls, "materials": materials, "max_rel_difference": worst}
 
 
 def write_scene(folder: Path) -> Path:
@@ -114,9 +182,15 @@ def main() -> None:
     parser.add_argument("--sionna-python", type=Path, default=ROOT / "runs" / "sionna-venv" / "bin" / "python")
     parser.add_argument("--rays", type=int, default=2_000_000)
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "bench" / "sionna_crosscheck.json")
+    parser.add_argument("--office-only", action="store_true", help="only load the office export in Sionna")
     args = parser.parse_args()
     if not args.sionna_python.exists():
         sys.exit(f"{args.sionna_python} not found; create it as the module docstring says")
+    office_export = check_office_export(args.sionna_python, ROOT / "runs" / "sionna_check" / "office")
+    if args.office_only:
+        write_result({"benchmark": "sionna_crosscheck", "environment": environment(), "office_export": office_export},
+                     args.out)
+        return
     xml = write_scene(ROOT / "runs" / "sionna_check")
     proc = subprocess.run([str(args.sionna_python), "-c", SIONNA_SCRIPT, str(xml), json.dumps(list(RADAR))],
                           capture_output=True, text=True)
@@ -141,7 +215,7 @@ def main() -> None:
     matched = [abs(r["difference_mm"]) for r in rows if r["difference_mm"] is not None]
     result = {"benchmark": "sionna_crosscheck", "environment": environment(), "sionna": sionna.get("version"),
               "radar_m": RADAR, "rays": args.rays, "rows": rows, "unmatched_ours": len(ours) - len(matched),
-              "max_abs_difference_mm": max(matched) if matched else None}
+              "max_abs_difference_mm": max(matched) if matched else None, "office_export": office_export}
     print(f"max |difference| {result['max_abs_difference_mm']} mm over {len(matched)} Sionna paths")
     write_result(result, args.out)
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from radarsim.materials import default_library
-from radarsim.scene import Scene, box_mesh, build_scene
+from radarsim.scene import OWN_RADIO_MATERIAL_PREFIX, Scene, box_mesh, build_scene
 
 
 def _presets_dir() -> Path:
@@ -27,6 +27,14 @@ def _presets_dir() -> Path:
 
 
 PRESETS_DIR = _presets_dir()
+
+
+#: frequency whose material values the XML export writes [Hz]
+EXPORT_FREQUENCY_HZ = 77e9
+#: ITU-R P.2040-3 types that Sionna RT 2.2 evaluates from the same rows as
+#: ``radarsim.materials.ITU_P2040`` both where ``load_scene`` sets them up (3.5 GHz) and at 77 GHz.
+#: Its floorboard row starts at 50 GHz (loading fails), brick, plywood and marble end at 40–60 GHz.
+SIONNA_ITU_TYPES = frozenset({"concrete", "plasterboard", "wood", "glass", "ceiling_board", "chipboard", "metal"})
 
 
 @dataclass(frozen=True)
@@ -93,24 +101,31 @@ class Office:
 
     def export(self, path: str | Path) -> Path:
         """Write the office keeping its material names: ``.glb``/``.gltf``/``.obj`` (one node and
-        material per box), or ``.xml`` (a Mitsuba / Sionna RT scene with one PLY per material, BSDF
-        ids ``mat-itu_<material>``)."""
+        material per box), or ``.xml`` (a Sionna RT 2.2 / Mitsuba scene with one PLY per material;
+        see ``_export_xml``)."""
         import trimesh
 
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         if path.suffix.lower() == ".xml":
             return self._export_xml(path)
+        colours = _display_colours({material for *_, material in self.boxes})
         scene = trimesh.Scene()
         for name, lo, hi, material in self.boxes:
             mesh = trimesh.creation.box(extents=hi - lo)
             mesh.apply_translation((lo + hi) / 2)
-            mesh.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(name=material))
+            pbr = trimesh.visual.material.PBRMaterial(name=material, baseColorFactor=colours[material])
+            mesh.visual = trimesh.visual.TextureVisuals(material=pbr)
             scene.add_geometry(mesh, node_name=name, geom_name=name)
         scene.export(path)
         return path
 
     def _export_xml(self, path: Path) -> Path:
+        """Sionna RT 2.2 scene (also read by ``radarsim.scene.load_scene``). Materials that Sionna
+        evaluates itself (``SIONNA_ITU_TYPES``) are ``itu-radio-material`` (id ``mat-itu_<material>``,
+        the same ITU-R P.2040-3 row as ours); the others (fabric, carpet, floorboard) are
+        ``radio-material`` (id ``mat-radarsim_<material>``) with this library's ε' and σ at 77 GHz, fixed
+        whatever Sionna's frequency, and an XML comment says so."""
         import trimesh
 
         folder = path.parent / f"{path.stem}_meshes"
@@ -120,17 +135,41 @@ class Office:
             mesh = trimesh.creation.box(extents=hi - lo)
             mesh.apply_translation((lo + hi) / 2)
             by_material.setdefault(material, []).append(mesh)
+        library = default_library(EXPORT_FREQUENCY_HZ)
+        custom = [m for m in sorted(by_material) if m not in SIONNA_ITU_TYPES]
         lines = ['<scene version="2.1.0">']
+        if custom:
+            lines.append(f"  <!-- radarsim: {', '.join(custom)}: no ITU-R P.2040 type that Sionna RT 2.2 loads "
+                         f"and evaluates at {EXPORT_FREQUENCY_HZ / 1e9:g} GHz, so written as radio-material with "
+                         "radarsim's relative permittivity and conductivity [S/m] at that frequency "
+                         "(radarsim/materials.py), fixed whatever the scene frequency. -->")
+        bsdf_ids = {}
         for material in sorted(by_material):
-            lines.append(f'  <bsdf type="itu-radio-material" id="mat-itu_{material}">'
-                         f'<string name="type" value="{material}"/></bsdf>')
+            if material in SIONNA_ITU_TYPES:
+                bsdf_ids[material] = f"mat-itu_{material}"
+                lines.append(f'  <bsdf type="itu-radio-material" id="{bsdf_ids[material]}">'
+                             f'<string name="type" value="{material}"/></bsdf>')
+            else:
+                m = library[material]
+                bsdf_ids[material] = f"mat-{OWN_RADIO_MATERIAL_PREFIX}{material}"
+                lines.append(f'  <bsdf type="radio-material" id="{bsdf_ids[material]}">'
+                             f'<float name="relative_permittivity" value="{m.relative_permittivity!r}"/>'
+                             f'<float name="conductivity" value="{m.conductivity_s_per_m!r}"/></bsdf>')
         for material, meshes in sorted(by_material.items()):
             trimesh.util.concatenate(meshes).export(folder / f"{material}.ply")
-            lines.append(f'  <shape type="ply" id="mesh-{material}"><string name="filename" '
-                         f'value="{folder.name}/{material}.ply"/><ref id="mat-itu_{material}" name="bsdf"/></shape>')
+            # Sionna names objects and materials from one namespace (ids less "mesh-" / "mat-")
+            lines.append(f'  <shape type="ply" id="mesh-{material}_boxes"><string name="filename" '
+                         f'value="{folder.name}/{material}.ply"/><ref id="{bsdf_ids[material]}" name="bsdf"/></shape>')
         lines.append("</scene>")
         path.write_text("\n".join(lines) + "\n")
         return path
+
+
+def _display_colours(materials: set[str]) -> dict[str, list[int]]:
+    """A distinct RGBA colour per material name. trimesh's OBJ writer merges materials whose
+    properties are equal whatever their names, which wrote every box with the first one's name."""
+    return {name: [40 + (97 * k) % 180, 40 + (53 * k) % 180, 40 + (29 * k) % 180, 255]  # 29k mod 180: distinct
+            for k, name in enumerate(sorted(materials))}
 
 
 def generate_office(config: OfficeConfig = OfficeConfig()) -> Office:

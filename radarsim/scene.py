@@ -104,15 +104,21 @@ def read_material_map(path: str | Path | None) -> dict[str, str]:
     return {k: v for k, v in data.get("materials", {}).items() if isinstance(v, str)}
 
 
+#: BSDF id prefix (after ``mat-``) of the radio materials radarsim writes with its own ε' and σ
+#: (``mat-radarsim_carpet``): Sionna RT refuses a custom material named like an ITU type.
+OWN_RADIO_MATERIAL_PREFIX = "radarsim_"
+
+
 def resolve_material(name: str, own_material: str | None, mapping: dict[str, str],
                      library: dict[str, RadarMaterial]) -> str | None:
     """The radar material of a mesh: the first matching glob of the map, else its own material
-    name when the library knows it (``mat-`` prefixes, as Sionna writes them, stripped)."""
+    name when the library knows it (``mat-`` prefixes, as Sionna writes them, and radarsim's
+    ``radarsim_`` prefix stripped)."""
     for pattern, material in mapping.items():
         if fnmatch.fnmatchcase(name, pattern):
             return material
     if own_material:
-        own = own_material.removeprefix("mat-")
+        own = own_material.removeprefix("mat-").removeprefix(OWN_RADIO_MATERIAL_PREFIX)
         if own in library:
             return own
     return None
@@ -144,11 +150,21 @@ def load_scene(path: str | Path, materials_toml: str | Path | None = None, frequ
     return build_scene(meshes, library)
 
 
+#: trimesh OBJ options: every ``o`` object and ``g`` group (and, within one, every ``usemtl``) its
+#: own mesh, named by trimesh ``object``, ``group`` or ``object_group``, plus ``_<usemtl>`` when the
+#: MTL file defines several materials (a glob such as ``"wall*"`` maps them all). trimesh's default
+#: merges them into one mesh named after the first object, so the map could give only one material.
+OBJ_SPLIT_OPTIONS = {"split_objects": True, "split_groups": True, "group_material": True}
+
+
 def _read_trimesh(path: Path) -> list[tuple[str, np.ndarray, np.ndarray, str | None]]:
+    """Nodes of a trimesh-readable file (OBJ objects and groups kept apart) with their world
+    transform and own material name."""
     import trimesh
 
+    options = OBJ_SPLIT_OPTIONS if path.suffix.lower() == ".obj" else {}
     try:
-        loaded = trimesh.load(path, force="scene", process=False)
+        loaded = trimesh.load(path, force="scene", process=False, **options)
     except Exception as exc:  # noqa: BLE001 - trimesh raises many types for bad files
         raise SceneError(f"{path}: trimesh cannot read it ({exc})") from exc
     groups = []

@@ -87,3 +87,46 @@ def test_itu_materials_and_toml_overrides(tmp_path):
     toml.write_text('[materials.panel]\nroughnes = 1.0\n')
     with pytest.raises(ValueError, match=r"unknown keys \['roughnes'\]"):
         load_library(toml)
+
+
+# A unit tetrahedron's corners; the wall gets two faces, the desk one.
+_OBJ_VERTICES = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n"
+
+
+def _obj_file(tmp_path, directive: str, *, desk_name: str = "desk"):
+    path = tmp_path / "office.obj"
+    path.write_text(f"{_OBJ_VERTICES}{directive} wall\nf 1 2 3\nf 1 3 4\n{directive} {desk_name}\nf 1 2 4\n")
+    return path
+
+
+def _map(tmp_path, text: str):
+    toml = tmp_path / "materials.toml"
+    toml.write_text("[materials]\n" + text)
+    return toml
+
+
+@pytest.mark.parametrize("directive", ["o", "g"])
+def test_obj_objects_and_groups_keep_their_own_materials(tmp_path, directive):
+    path = _obj_file(tmp_path, directive)
+    scene = load_scene(path, _map(tmp_path, '"wall" = "concrete"\n"desk" = "wood"\n'))
+    assert sorted(scene.mesh_names) == ["desk", "wall"]
+    assert scene.n_faces == 3
+    by_mesh = {name: {scene.materials[i].name for i in scene.face_material[scene.face_mesh == k]}
+               for k, name in enumerate(scene.mesh_names)}
+    assert by_mesh == {"wall": {"concrete"}, "desk": {"wood"}}
+    # the desk is the face (1, 2, 4): its vertices span x and z, not y
+    desk = scene.vertices_m[scene.faces[scene.face_mesh == scene.mesh_names.index("desk")]].reshape(-1, 3)
+    assert desk[:, 1].max() == 0.0 and desk[:, 0].max() == 1.0 and desk[:, 2].max() == 1.0
+
+
+@pytest.mark.parametrize("directive", ["o", "g"])
+def test_obj_unmapped_object_is_named(tmp_path, directive):
+    path = _obj_file(tmp_path, directive, desk_name="desk_7")
+    with pytest.raises(SceneError, match=r"no radar material for 1 mesh\(es\): desk_7; map them"):
+        load_scene(path, _map(tmp_path, '"wall" = "concrete"\n'))
+
+
+def test_obj_object_mapped_to_an_unknown_material_is_named(tmp_path):
+    path = _obj_file(tmp_path, "o")
+    with pytest.raises(SceneError, match="mesh 'desk': unknown radar material 'oak'"):
+        load_scene(path, _map(tmp_path, '"wall" = "concrete"\n"desk" = "oak"\n'))
