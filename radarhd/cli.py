@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -25,6 +26,34 @@ _OUT = "Outputs"
 def _fail(message: str) -> None:
     typer.secho(f"radarhd: {message}", err=True, fg="red")
     raise typer.Exit(2)
+
+
+def _warn(message: str) -> None:
+    typer.secho(f"radarhd: warning: {message}", err=True, fg="yellow")
+
+
+def _check_writable(path: Path, option: str, folder: bool = False) -> None:
+    """Fail before any work when ``path`` (a file, or a ``folder``) cannot be written."""
+    if folder and path.exists() and not path.is_dir():
+        _fail(f"{option} {path}: is a file; give a folder")
+    if not folder and path.is_dir():
+        _fail(f"{option} {path}: is a folder; give a file name, e.g. {path / 'report.json'}")
+    ancestor = path if folder else path.parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        _fail(f"{option} {path}: cannot be created, {ancestor} is a file; choose another path")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        _fail(f"{option} {path}: {ancestor} is not writable; choose another path")
+
+
+def _report_paths(out_json: Path | None, csv_path: Path | None, plot: Path | None) -> list[Path]:
+    """The summary JSON, per-frame CSV and CDF plot (the last two beside the JSON by default)."""
+    if out_json:
+        base = out_json.with_suffix("")
+        csv_path = csv_path or base.with_name(base.name + "_frames.csv")
+        plot = plot or base.with_name(base.name + "_cdf.png")
+    return [p for p in (out_json, csv_path, plot) if p]
 
 
 def _load_model(ckpt: Path | None):
@@ -70,41 +99,59 @@ def _progress(total: int, description: str):
 
 def run_evaluation(data: list[Path], preds: list[str], thresholds: list[float], every: int, start: int,
                    out_json: Path | None, workers: int, window=None, trajs: list[str] | None = None,
-                   title: str = "RadarHD metric", plot: Path | None = None, csv_path: Path | None = None) -> dict:
+                   title: str = "RadarHD metric", plot: Path | None = None, csv_path: Path | None = None,
+                   epoch: int | None = None, out_option: str = "--json") -> dict:
     """Shared body of ``eval``, ``cfar`` and ``demo``: score, report, return the JSON report."""
     from radarhd.cfar import CfarWindow
     from radarhd.data import DatasetError, Predictions, RadarHDDataset
-    from radarhd.evaluate import EvalPlan, evaluate, select_frames
+    from radarhd.evaluate import EvalPlan, evaluate, prediction_coverage, select_frames
     from radarhd.report import cfar_comparison, plot_cdfs, print_table, summarise_rows, write_json, write_rows_csv
 
+    outputs = _report_paths(out_json, csv_path, plot)
+    for path in outputs:
+        _check_writable(path, out_option)
     try:
         dataset = RadarHDDataset.open(data, trajectories=trajs)
         predictions = {}
         for spec in preds:
             name, _, path = spec.rpartition("=")
             path_obj = Path(path)
-            predictions[name or path_obj.name.removesuffix(".tar.gz")] = Predictions.open(path_obj)
+            predictions[name or path_obj.name.removesuffix(".tar.gz")] = Predictions.open(path_obj, epoch)
+        selected = select_frames(dataset, start=start, every=every)
         frames = select_frames(dataset, list(predictions.values()), start=start, every=every)
     except DatasetError as exc:
         _fail(str(exc))
+    coverage = prediction_coverage(selected, predictions)
+    for cov in coverage:
+        if not cov.complete:
+            _warn(f"predictions {cov.name!r} ({predictions[cov.name].root}) cover {cov.covered} of the "
+                  f"{cov.selected} selected frames (frames >= {start}, every {every}); covered per trajectory "
+                  f"where incomplete: {cov.gaps()}")
     if not frames:
         _fail("no frame is covered by the dataset and every prediction set "
               f"(frames >= {start}, every {every}); check --data and --pred")
+    if len(frames) < len(selected):
+        _warn(f"scoring only the {len(frames)} of {len(selected)} selected frames that every prediction set covers")
     plan = EvalPlan(dataset, frames, predictions, thresholds, window or CfarWindow())
     if not plan.method_names:
         _fail("nothing to evaluate: give --pred and/or CFAR --thresholds")
     bar, task = _progress(len(frames), "evaluating frames")
     started = time.perf_counter()
-    with bar:
-        rows = evaluate(plan, workers=workers, progress=lambda n: bar.update(task, advance=n))
+    try:
+        with bar:
+            rows = evaluate(plan, workers=workers, progress=lambda n: bar.update(task, advance=n))
+    except DatasetError as exc:
+        _fail(str(exc))
     summary = summarise_rows(rows)
     comparison = cfar_comparison(summary)
     print_table(summary, comparison, title=title)
     report = {
         "data": [str(p) for p in data],
         "predictions": {name: str(p.root) for name, p in predictions.items()},
-        "frames": {"start": start, "every": every, "count": len(frames),
+        "prediction_epochs": {name: p.epoch for name, p in predictions.items()},
+        "frames": {"start": start, "every": every, "count": len(frames), "selected": len(selected),
                    "trajectories": sorted({t for t, _ in frames})},
+        "prediction_coverage": {c.name: {"covered": c.covered, "selected": c.selected} for c in coverage},
         "cfar_window": vars(plan.cfar_window) if thresholds else None,
         "methods": summary,
         "cfar_comparison": comparison,
@@ -112,16 +159,13 @@ def run_evaluation(data: list[Path], preds: list[str], thresholds: list[float], 
     }
     if out_json:
         write_json(report, out_json)
-        base = out_json.with_suffix("")
-        csv_path = csv_path or base.with_name(base.name + "_frames.csv")
-        plot = plot or base.with_name(base.name + "_cdf.png")
+        csv_path, plot = outputs[1], outputs[2]
     if csv_path:
         write_rows_csv(rows, csv_path)
     if plot:
         plot_cdfs(rows, plot)
-    written = [str(p) for p in (out_json, csv_path, plot) if p]
-    if written:
-        typer.echo("wrote " + ", ".join(written))
+    if outputs:
+        typer.echo("wrote " + ", ".join(map(str, outputs)))
     return report
 
 
@@ -148,12 +192,15 @@ def eval_command(
     start: StartOpt = 40,
     trajs: TrajOpt = None,
     out_json: JsonOpt = None,
+    epoch: Annotated[int | None, typer.Option(min=0, help="score the predictions of this epoch (needed when a "
+                                                          "--pred folder holds several)")] = None,
     workers: WorkersOpt = 2,
 ) -> None:
     """Score predictions (and optionally CFAR) with the published metric: polar → Cartesian,
-    threshold, Chamfer and modified Hausdorff distance [m]; medians over frames."""
+    threshold, Chamfer and modified Hausdorff distance [m]; medians over frames. Frames that a
+    prediction set lacks are reported and left out of every method's score."""
     run_evaluation(data, pred, _parse_thresholds(thresholds), every, start, out_json, workers,
-                   trajs=_parse_list(trajs))
+                   trajs=_parse_list(trajs), epoch=epoch)
 
 
 @app.command("cfar")
@@ -188,23 +235,28 @@ def cfar_command(
     values = _parse_thresholds(thresholds)
     if not values:
         _fail("--thresholds: give at least one threshold")
+    if write_images:
+        _check_writable(write_images, "--write-images", folder=True)
     run_evaluation(data, [], values, every, start, out_json, workers, window=window,
                    trajs=_parse_list(trajs), title="CFAR (cell averaging)")
     if write_images:
         from radarhd.cfar import cfar_radar_image, detections_to_lidar_image
-        from radarhd.data import RadarHDDataset, prediction_filename, write_png
+        from radarhd.data import DatasetError, RadarHDDataset, prediction_filename, write_png
         from radarhd.evaluate import select_frames
 
         dataset = RadarHDDataset.open(data, trajectories=_parse_list(trajs))
         frames = select_frames(dataset, start=start, every=every)
         bar, task = _progress(len(frames), "writing CFAR images")
-        with bar:
-            for traj, frame in frames:
-                images = detections_to_lidar_image(cfar_radar_image(dataset.radar(traj, frame), values, window))
-                for threshold, image in zip(values, images, strict=True):
-                    write_png(write_images / f"{threshold:g}dB" / prediction_filename(int(threshold), traj, frame),
-                              image)
-                bar.update(task, advance=1)
+        try:
+            with bar:
+                for traj, frame in frames:
+                    images = detections_to_lidar_image(cfar_radar_image(dataset.radar(traj, frame), values, window))
+                    for threshold, image in zip(values, images, strict=True):
+                        write_png(write_images / f"{threshold:g}dB" / prediction_filename(int(threshold), traj,
+                                                                                          frame), image)
+                    bar.update(task, advance=1)
+        except DatasetError as exc:
+            _fail(str(exc))
 
 
 @app.command("train")
@@ -279,9 +331,11 @@ def train_command(
         _fail(f"invalid training options: {exc}")
     except (DatasetError, FileExistsError, FileNotFoundError, ValueError, RuntimeError) as exc:
         _fail(str(exc))
-    except KeyboardInterrupt:
-        typer.secho(f"interrupted: progress saved in {out / 'last.pt'}; continue with --resume", err=True)
-        raise typer.Exit(130) from None
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (radarhd.train.TrainingInterrupted)
+        signum = getattr(exc, "signum", signal.SIGINT)
+        typer.secho(f"interrupted ({signal.Signals(signum).name}): progress saved in {out / 'last.pt'}; "
+                    "continue with --resume", err=True)
+        raise typer.Exit(128 + signum) from None
     if int(os.environ.get("RANK", "0")) == 0:  # one summary under torchrun
         typer.echo(json.dumps(summary, indent=1))
 
@@ -295,15 +349,19 @@ def predict_command(
     trajs: TrajOpt = None,
     batch_size: Annotated[int, typer.Option(min=1)] = 8,
     device: Annotated[str, typer.Option(help="cpu, cuda, auto")] = "auto",
-    overwrite: Annotated[bool, typer.Option(help="replace existing PNGs (default: skip them)")] = False,
+    overwrite: Annotated[bool, typer.Option(help="replace the folder's predictions: rewrite existing PNGs and "
+                                                 "delete those this run does not write (default: resume a run "
+                                                 "of the same checkpoint, refuse another's)")] = False,
 ) -> None:
-    """Write predictions as PNG in the original naming (sigmoid × 255, 256 × 512)."""
+    """Write predictions as PNG in the original naming (sigmoid × 255, 256 × 512). Takes a
+    checkpoint of radarhd train or the original's <epoch>.pt_gen; OUT/predict.json records which."""
     import torch
 
-    from radarhd.data import DatasetError, RadarHDDataset, sample_frames
-    from radarhd.predict import predict_dataset
+    from radarhd.data import DatasetError, RadarHDDataset, prediction_filename, sample_frames
+    from radarhd.predict import PredictionSource, StalePredictionsError, predict_dataset, prepare_output
     from radarhd.train import load_checkpoint, model_from_checkpoint
 
+    _check_writable(out, "--out", folder=True)
     try:
         checkpoint = load_checkpoint(ckpt)
         model = model_from_checkpoint(checkpoint)
@@ -312,12 +370,26 @@ def predict_command(
         _fail(str(exc))
     if device == "auto":
         device = "cuda" if torch.cuda.is_available() else "cpu"
-    total = len(sample_frames(dataset, _parse_list(trajs), model.config.history, every))
-    bar, task = _progress(total, "predicting")
-    with bar:
-        paths = predict_dataset(model, dataset, out, epoch=int(checkpoint["epoch"]), trajectories=_parse_list(trajs),
-                                every=every, batch_size=batch_size, device=device, overwrite=overwrite,
-                                progress=lambda n: bar.update(task, advance=n))
+    epoch = int(checkpoint["epoch"])
+    keys = sample_frames(dataset, _parse_list(trajs), model.config.history, every)
+    source = PredictionSource.of(ckpt, epoch, data=[str(p) for p in data], every=every, trajectories=trajs)
+    try:
+        prepared = prepare_output(out, source, [out / prediction_filename(epoch, t, f) for t, f in keys], overwrite)
+    except StalePredictionsError as exc:
+        _fail(str(exc))
+    if prepared.removed:
+        typer.echo(f"--overwrite: removed {len(prepared.removed)} earlier predictions from {out} "
+                   "that this run does not rewrite")
+    if prepared.kept:
+        typer.echo(f"resuming: {prepared.kept} predictions of this checkpoint already in {out} are kept")
+    bar, task = _progress(len(keys), "predicting")
+    try:
+        with bar:
+            paths = predict_dataset(model, dataset, out, epoch=epoch, frames=keys, batch_size=batch_size,
+                                    device=device, overwrite=overwrite,
+                                    progress=lambda n: bar.update(task, advance=n))
+    except DatasetError as exc:
+        _fail(str(exc))
     typer.echo(f"{len(paths)} predictions in {out}")
 
 
@@ -485,12 +557,13 @@ def demo_command(
     if test is None or preds is None:
         _fail("the real RadarHD data (shared/data/radarhd_dataset5) was not found; set RADARHD_SHARED "
               "to the folder that holds data/")
+    _check_writable(out, "--out", folder=True)
     typer.echo(f"real test set: {test}\noriginal predictions: {preds}")
     run_evaluation([test], [f"original={preds}"], [], 1, 40, out / "original_all_frames.json", workers,
-                   title="Original RadarHD model, all frames >= 40")
+                   title="Original RadarHD model, all frames >= 40", out_option="--out")
     run_evaluation([test], [f"original={preds}"], _parse_thresholds("1..8"), every, 40,
                    out / f"original_vs_cfar_every{every}.json", workers,
-                   title=f"Original model vs CFAR, every {every}th frame >= 40")
+                   title=f"Original model vs CFAR, every {every}th frame >= 40", out_option="--out")
 
 
 def main() -> None:

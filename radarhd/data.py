@@ -9,11 +9,15 @@ Accepted layouts, for real and synthetic data alike:
 - per-trajectory tars (``<root>/<traj>.tar.gz``, or one ``.tar.gz`` file) holding ``radar/`` and
   ``lidar/`` the same way, read in place without extracting;
 - predictions ``<epoch>_<traj>_<frame>_pred.png`` in a folder, in a tar, or in a folder of tars.
+
+Symlinked folders are followed (as the original's ``glob``); a tar cut short is an error, not a
+shorter trajectory; PNGs are decoded by the rule of ``decode_png``.
 """
 
 from __future__ import annotations
 
 import io
+import os
 import re
 import tarfile
 from collections.abc import Iterable, Sequence
@@ -56,18 +60,49 @@ class _Entry:
 
 
 def decode_png(entry: _Entry, shape: tuple[int, int]) -> np.ndarray:
-    """Decode an 8-bit grayscale PNG of the given shape ``(rows, cols)`` → uint8 array."""
+    """Decode a grayscale PNG of the given shape ``(rows, cols)`` → uint8 array.
+
+    8-bit grayscale is read as it is. Two other encodings of a grayscale image are converted by a
+    fixed rule: a palette PNG whose palette is gray (R = G = B, as PNG optimisers write) becomes
+    those gray levels; a 16-bit PNG keeps its high byte (``v >> 8``, exact for an 8-bit image
+    scaled by 256 or 257), unless no value exceeds 255 (8-bit values stored in 16 bits: kept).
+    Colour, alpha and 1-bit PNGs are refused.
+    """
     try:
         with Image.open(io.BytesIO(entry.read())) as image:
-            if image.mode not in ("L", "P", "I", "I;16"):
-                raise DatasetError(f"{entry.name}: expected an 8-bit grayscale PNG, got mode {image.mode}")
-            array = np.asarray(image)
+            array = _grayscale_levels(image, entry.name)
     except (UnidentifiedImageError, OSError, SyntaxError) as exc:
         raise DatasetError(f"{entry.name}: not a readable PNG ({exc}); re-extract or regenerate it") from exc
     if array.shape != shape:
         raise DatasetError(f"{entry.name}: image is {array.shape[0]}×{array.shape[1]} (rows×cols), "
                            f"expected {shape[0]}×{shape[1]}")
-    return array.astype(np.uint8, copy=False)
+    return array
+
+
+_SAVE_AS_GRAY = "save it as 8-bit grayscale (Pillow mode 'L')"
+
+
+def _grayscale_levels(image: Image.Image, name: str) -> np.ndarray:
+    """The 8-bit gray levels of an open PNG (rule in ``decode_png``)."""
+    if image.mode == "L":
+        return np.asarray(image)
+    if image.mode == "P":
+        palette = np.zeros((256, 3), np.uint8)
+        rgb = np.asarray(image.getpalette("RGB") or [], dtype=np.uint8).reshape(-1, 3)[:256]
+        palette[:len(rgb)] = rgb
+        indices = np.asarray(image)
+        used = palette[np.unique(indices)]
+        if not (np.all(used[:, 0] == used[:, 1]) and np.all(used[:, 1] == used[:, 2])):
+            raise DatasetError(f"{name}: a palette PNG with colours, not gray levels; {_SAVE_AS_GRAY}")
+        return palette[indices, 0]
+    if image.mode == "I" or image.mode.startswith("I;16"):  # a 16-bit grayscale PNG
+        values = np.asarray(image)
+        if values.size and (values.min() < 0 or values.max() > 65535):
+            raise DatasetError(f"{name}: values outside 0…65535 in a mode {image.mode} image; {_SAVE_AS_GRAY}")
+        if values.size and values.max() > 255:
+            values = values >> 8
+        return values.astype(np.uint8)
+    raise DatasetError(f"{name}: expected an 8-bit grayscale PNG, got mode {image.mode}; {_SAVE_AS_GRAY}")
 
 
 def _is_tar(path: Path) -> bool:
@@ -77,13 +112,44 @@ def _is_tar(path: Path) -> bool:
 def _iter_tar(path: Path) -> Iterable[tuple[str, _Entry]]:
     try:
         with tarfile.open(path) as archive:
+            last = None
             for member in archive:
+                last = member.name
                 if member.isfile() and member.name.endswith(".png"):
                     stream = archive.extractfile(member)
                     assert stream is not None
                     yield member.name, _Entry(f"{path}:{member.name}", data=stream.read())
+            if not _ends_with_end_marker(archive):
+                where = f"after {last}" if last else "before its first member"
+                raise DatasetError(f"{path}: truncated tar: it stops {where} without the end-of-archive "
+                                   "marker, so later frames are lost; re-download or re-create it")
     except (tarfile.TarError, EOFError, OSError) as exc:
         raise DatasetError(f"{path}: corrupt or unreadable tar ({exc})") from exc
+
+
+def _ends_with_end_marker(archive: tarfile.TarFile) -> bool:
+    """Whether iteration stopped at a zero block (the end-of-archive marker); ``tarfile`` stops
+    silently, without it, at a file cut on a member boundary or inside a header."""
+    archive.fileobj.seek(archive.offset)
+    block = archive.fileobj.read(tarfile.BLOCKSIZE)
+    return len(block) == tarfile.BLOCKSIZE and not block.strip(b"\0")
+
+
+def _walk_files(root: Path) -> Iterable[Path]:
+    """Files under ``root``, following symlinked folders (as the original's ``glob`` does; each
+    real folder once), skipping hidden names: hidden folders hold unfinished work (e.g.
+    radarsim's .staging)."""
+    seen: set[str] = set()
+    for folder, subfolders, files in os.walk(root, followlinks=True):
+        real = os.path.realpath(folder)
+        if real in seen:
+            subfolders[:] = []
+            continue
+        seen.add(real)
+        subfolders[:] = sorted(d for d in subfolders if not d.startswith("."))
+        for name in sorted(files):
+            if not name.startswith("."):
+                yield Path(folder) / name
 
 
 def _iter_entries(root: Path) -> Iterable[tuple[str, _Entry]]:
@@ -95,9 +161,7 @@ def _iter_entries(root: Path) -> Iterable[tuple[str, _Entry]]:
         return
     if not root.is_dir():
         raise DatasetError(f"{root}: neither a folder nor a .tar.gz")
-    for path in sorted(root.rglob("*")):
-        if any(part.startswith(".") for part in path.relative_to(root).parts):
-            continue  # hidden folders hold unfinished work (e.g. radarsim's .staging)
+    for path in _walk_files(root):
         if _is_tar(path):
             yield from _iter_tar(path)
         elif path.is_file() and path.suffix == ".png":
@@ -299,8 +363,9 @@ class Predictions:
             raise DatasetError(f"{root}: no <epoch>_<traj>_<frame>_pred.png predictions found")
         if epoch is None:
             if len(by_epoch) > 1:
-                raise DatasetError(f"{root}: predictions of several epochs ({sorted(by_epoch)}); "
-                                   "choose one with --epoch")
+                raise DatasetError(f"{root}: predictions of several epochs "
+                                   f"({', '.join(map(str, sorted(by_epoch)))}); choose one "
+                                   "(radarhd eval --epoch N) or keep one epoch per folder")
             epoch = next(iter(by_epoch))
         if epoch not in by_epoch:
             raise DatasetError(f"{root}: no predictions of epoch {epoch} (found {sorted(by_epoch)})")
@@ -326,9 +391,19 @@ def prediction_filename(epoch: int, traj: str, frame: int) -> str:
     return f"{epoch:03d}_{traj}_{frame}_pred.png"
 
 
+def parse_prediction_filename(name: str) -> tuple[int, str, int] | None:
+    """``(epoch, traj, frame)`` of a prediction file name, None for any other name."""
+    match = _PRED_RE.match(name)
+    return (int(match["epoch"]), match["traj"], int(match["frame"])) if match else None
+
+
 def write_png(path: Path, image: np.ndarray) -> None:
     """Write an 8-bit grayscale PNG atomically (a partial file never carries the final name)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".part")
-    Image.fromarray(np.ascontiguousarray(image, dtype=np.uint8)).save(tmp, format="PNG")
-    tmp.replace(path)
+    try:
+        Image.fromarray(np.ascontiguousarray(image, dtype=np.uint8)).save(tmp, format="PNG")
+        tmp.replace(path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise

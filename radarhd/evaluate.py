@@ -49,6 +49,45 @@ def select_frames(dataset: RadarHDDataset, predictions: Sequence[Predictions] = 
     return frames
 
 
+@dataclass(frozen=True)
+class Coverage:
+    """How many of the selected frames one prediction set holds."""
+
+    name: str
+    by_trajectory: dict[str, tuple[int, int]]  #: trajectory → (frames covered, frames selected)
+
+    @property
+    def covered(self) -> int:
+        return sum(c for c, _ in self.by_trajectory.values())
+
+    @property
+    def selected(self) -> int:
+        return sum(n for _, n in self.by_trajectory.values())
+
+    @property
+    def complete(self) -> bool:
+        return self.covered == self.selected
+
+    def gaps(self, limit: int = 8) -> str:
+        """``"7: 4 of 5, 12: 0 of 3"``, the trajectories not fully covered (at most ``limit``)."""
+        short = [f"{t}: {c} of {n}" for t, (c, n) in self.by_trajectory.items() if c < n]
+        more = f" and {len(short) - limit} more trajectories" if len(short) > limit else ""
+        return ", ".join(short[:limit]) + more
+
+
+def prediction_coverage(frames: Sequence[tuple[str, int]], predictions: dict[str, Predictions]) -> list[Coverage]:
+    """Coverage of ``frames`` (the selection before intersecting with the predictions) by each set."""
+    out = []
+    for name, preds in predictions.items():
+        by_traj: dict[str, list[int]] = {}
+        for traj, frame in frames:
+            counts = by_traj.setdefault(traj, [0, 0])
+            counts[0] += (traj, frame) in preds
+            counts[1] += 1
+        out.append(Coverage(name, {t: (c, n) for t, (c, n) in by_traj.items()}))
+    return out
+
+
 # One evaluation plan per process; set before the pool forks so workers share it for free.
 _PLAN: EvalPlan | None = None
 
@@ -97,10 +136,14 @@ def evaluate(plan: EvalPlan, workers: int | None = None,
                     progress(len(frames))
         else:
             with ProcessPoolExecutor(workers, mp_context=mp.get_context("fork")) as pool:
-                for frames, result in zip(chunks, pool.map(_evaluate_frames, chunks), strict=True):
-                    rows.extend(result)
-                    if progress:
-                        progress(len(frames))
+                try:
+                    for frames, result in zip(chunks, pool.map(_evaluate_frames, chunks), strict=True):
+                        rows.extend(result)
+                        if progress:
+                            progress(len(frames))
+                except BaseException:  # a bad file (or Ctrl-C) stops the remaining chunks at once
+                    pool.shutdown(cancel_futures=True)
+                    raise
     finally:
         _PLAN = None
     return rows

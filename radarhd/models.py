@@ -1,9 +1,12 @@
 """The RadarHD asymmetric U-Net (``UNet1``) and a family of cheaper variants from the same code.
 
 With the default ``UNetConfig`` the network is the published one exactly (41 × 256 × 64 →
-1 × 256 × 512, 17,511,617 parameters), with the original module names so that the published
-``state_dict`` loads. The variants change the width, the history length and the cost of the
-three width-upsampling blocks ("head") that dominate the FLOPs at 256 × 512.
+1 × 256 × 512, 17,511,617 parameters), with the original module names except the output layer:
+the original wraps it (``outc.conv.weight`` / ``outc.conv.bias``), here it is ``outc`` itself, so
+the published ``state_dict`` loads through ``radarhd.train.load_checkpoint``, which renames those
+two keys (``radarhd predict --ckpt 120.pt_gen``). The variants change the width, the history
+length and the cost of the three width-upsampling blocks ("head") that dominate the FLOPs at
+256 × 512.
 
 The network returns **logits**; apply ``torch.sigmoid`` for the original's output (the loss
 uses the numerically stable logits form of the same BCE).

@@ -1,16 +1,95 @@
 """Predictions of a checkpoint on a dataset, written as PNG in the original naming
-(``<epoch:03d>_<traj>_<frame>_pred.png``, 256 × 512, ``uint8(sigmoid × 255)``)."""
+(``<epoch:03d>_<traj>_<frame>_pred.png``, 256 × 512, ``uint8(sigmoid × 255)``).
+
+An output folder records the checkpoint that made its predictions in ``predict.json``, so that a
+rerun with the same checkpoint resumes and one with another checkpoint never mixes in stale files.
+"""
 
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from radarhd.data import HistorySamples, RadarHDDataset, prediction_filename, write_png
+from radarhd.data import HistorySamples, RadarHDDataset, parse_prediction_filename, prediction_filename, write_png
 from radarhd.models import RadarHDUNet
+
+MANIFEST = "predict.json"  #: in every prediction folder: the checkpoint (path, sha256, epoch) and run
+
+
+class StalePredictionsError(ValueError):
+    """The output folder holds predictions of another (or an unknown) checkpoint."""
+
+
+@dataclass(frozen=True)
+class PredictionSource:
+    """The checkpoint a prediction folder's files come from; ``sha256`` identifies it."""
+
+    checkpoint: str
+    sha256: str
+    epoch: int
+    run: dict = field(default_factory=dict, compare=False)  #: data, every, trajectories (provenance)
+
+    @classmethod
+    def of(cls, checkpoint: Path, epoch: int, **run) -> PredictionSource:
+        with checkpoint.open("rb") as f:
+            digest = hashlib.file_digest(f, "sha256").hexdigest()
+        return cls(str(checkpoint), digest, epoch, run)
+
+
+@dataclass(frozen=True)
+class PreparedOutput:
+    """What ``prepare_output`` found and did."""
+
+    removed: list[Path]  #: earlier predictions deleted (``overwrite``)
+    kept: int  #: predictions of this checkpoint already there (skipped unless ``overwrite``)
+
+
+def prepare_output(out: Path, source: PredictionSource, planned: Sequence[Path],
+                   overwrite: bool = False) -> PreparedOutput:
+    """Make ``out`` ready for the predictions ``planned`` of ``source`` and record it in ``predict.json``.
+
+    Without ``overwrite``: predictions of the same checkpoint stay (the run resumes); predictions
+    of another checkpoint, or of one not recorded, raise ``StalePredictionsError``. With
+    ``overwrite``: every prediction this run does not rewrite is deleted, so the folder then holds
+    this run's predictions only.
+    """
+    existing = sorted(p for p in out.iterdir() if parse_prediction_filename(p.name)) if out.is_dir() else []
+    previous = _read_manifest(out / MANIFEST)
+    same = previous is not None and previous.get("sha256") == source.sha256
+    removed: list[Path] = []
+    if overwrite:
+        keep = set(planned)
+        removed = [p for p in existing if p not in keep]
+        for path in removed:
+            path.unlink()
+    elif existing and not same:
+        epochs = sorted({parse_prediction_filename(p.name)[0] for p in existing})
+        origin = (f"another checkpoint ({previous.get('checkpoint')}, epoch {previous.get('epoch')})"
+                  if previous else f"an unrecorded checkpoint (no {MANIFEST})")
+        raise StalePredictionsError(
+            f"{out}: already holds {len(existing)} predictions (epoch {', '.join(map(str, epochs))}) from "
+            f"{origin}; pass --overwrite to replace them (the folder then holds only this run's "
+            "predictions) or choose another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = out / (MANIFEST + ".part")
+    tmp.write_text(json.dumps(asdict(source), indent=1, default=str) + "\n")
+    tmp.replace(out / MANIFEST)
+    kept = 0 if overwrite else len(set(existing) & set(planned))
+    return PreparedOutput(removed=removed, kept=kept)
+
+
+def _read_manifest(path: Path) -> dict | None:
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return record if isinstance(record, dict) else None
 
 
 def probabilities_to_image(probabilities: np.ndarray) -> np.ndarray:

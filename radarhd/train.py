@@ -2,9 +2,10 @@
 point), or resumed; CPU, one CUDA GPU with mixed precision, or several through ``torchrun``.
 
 Output folder: ``config.json`` (the resolved config and seed), ``loss.csv``, ``last.pt``
-(every epoch, on budget exhaustion and on Ctrl-C), ``best.pt`` (lowest validation loss) and
-``summary.json``. Checkpoints hold only tensors and plain Python values, so
-``torch.load(path, weights_only=True)`` reads them.
+(every epoch, on budget exhaustion and on Ctrl-C or SIGTERM), ``best.pt`` (lowest validation
+loss) and ``summary.json``. Checkpoints hold only tensors and plain Python values, so
+``torch.load(path, weights_only=True)`` reads them; ``load_checkpoint`` also reads the original
+code's ``<epoch>.pt_gen``.
 """
 
 from __future__ import annotations
@@ -13,7 +14,11 @@ import csv
 import json
 import math
 import os
+import signal
+import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -136,20 +141,86 @@ def save_checkpoint(path: Path, model: RadarHDUNet, optimizer: torch.optim.Optim
     tmp.replace(path)
 
 
+#: the original's ``OutConv`` wrapper names the output layer ``outc.conv`` (conventions §9)
+ORIGINAL_KEY_RENAMES = {"outc.conv.weight": "outc.weight", "outc.conv.bias": "outc.bias"}
+
+
 def load_checkpoint(path: str | Path) -> dict:
+    """A checkpoint of ``radarhd train`` (``last.pt`` / ``best.pt``) or of the original code
+    (``<epoch>.pt_gen``, converted by ``from_original_checkpoint``), in this project's layout, with
+    ``"path"`` added for error messages."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: checkpoint not found")
     try:
-        return torch.load(path, map_location="cpu", weights_only=True)
+        checkpoint = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # noqa: BLE001 - any unpickling failure means a bad file
         raise ValueError(f"{path}: not a readable radarhd checkpoint ({exc})") from exc
+    if isinstance(checkpoint, dict) and "model" not in checkpoint and "state_dict" in checkpoint:
+        return from_original_checkpoint(checkpoint["state_dict"], path)
+    if not isinstance(checkpoint, dict):
+        raise ValueError(f"{path}: not a radarhd checkpoint (a {type(checkpoint).__name__}, not a dict); "
+                         "give a last.pt / best.pt of radarhd train or an original <epoch>.pt_gen")
+    missing = sorted({"model", "model_config"} - set(checkpoint))
+    if missing:
+        raise ValueError(f"{path}: not a radarhd checkpoint (no {', '.join(missing)}); give a last.pt / best.pt "
+                         "of radarhd train or an original <epoch>.pt_gen")
+    return checkpoint | {"path": str(path)}
+
+
+def from_original_checkpoint(state_dict: dict, path: Path) -> dict:
+    """The original's ``{'state_dict': ..., 'optimizer_state_dict': ...}`` (conventions §9) as a
+    checkpoint of this project: UNet1 with the history and width its first convolution implies,
+    the output layer's keys renamed, the epoch from the file name (``120.pt_gen`` → 120, else 0)."""
+    weights = {ORIGINAL_KEY_RENAMES.get(k, k): v for k, v in state_dict.items()}
+    first = weights.get("inc.double_conv.0.weight")
+    if not isinstance(first, torch.Tensor) or first.dim() != 4:
+        raise ValueError(f"{path}: a 'state_dict' without inc.double_conv.0.weight is not a RadarHD UNet1")
+    try:
+        config = UNetConfig(history=first.shape[1] - 1, width=first.shape[0])
+    except ValueError as exc:
+        raise ValueError(f"{path}: not a RadarHD UNet1 ({exc})") from exc
+    stem = path.name.split(".", 1)[0]
+    return {"model": weights, "model_config": config.to_dict(), "epoch": int(stem) if stem.isdigit() else 0,
+            "path": str(path), "source_format": "original RadarHD <epoch>.pt_gen"}
 
 
 def model_from_checkpoint(checkpoint: dict) -> RadarHDUNet:
     model = build_model(UNetConfig(**checkpoint["model_config"]))
-    model.load_state_dict(checkpoint["model"])
+    try:
+        model.load_state_dict(checkpoint["model"])
+    except RuntimeError as exc:
+        detail = str(exc).splitlines()[1:2] or [str(exc)]
+        raise ValueError(f"{checkpoint.get('path', 'checkpoint')}: its weights do not fit the model "
+                         f"{checkpoint['model_config']} ({detail[0].strip()}); is it a RadarHD U-Net "
+                         "checkpoint?") from exc
     return model
+
+
+class TrainingInterrupted(KeyboardInterrupt):
+    """SIGTERM during training: raised like Ctrl-C's ``KeyboardInterrupt`` so ``last.pt`` is saved."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+@contextmanager
+def _sigterm_interrupts() -> Iterator[None]:
+    """Turn SIGTERM (``kill``, schedulers, ``timeout``) into ``TrainingInterrupted`` while inside."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, _frame) -> None:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a second SIGTERM must not cut the save short
+        raise TrainingInterrupted(signum)
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _epoch_batches(n: int, batch_size: int, seed: int, epoch: int, dist: Distributed) -> list[np.ndarray]:
@@ -221,6 +292,8 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
         checkpoint = load_checkpoint(last)
         model.load_state_dict(checkpoint["model"])
         optimizer.load_state_dict(checkpoint["optimizer"])
+        for group in optimizer.param_groups:  # this run's options win, as config.json records them
+            group["lr"], group["weight_decay"] = config.lr, config.weight_decay
         state.update({k: checkpoint[k] for k in state})
     saved = out / "config.json"
     init_from = json.loads(saved.read_text()).get("init_from") if resume and saved.exists() else None
@@ -275,66 +348,68 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
 
     bar = _progress_bar(progress and dist.main)
     task = bar.add_task("training", total=total, completed=state["samples_seen"]) if bar else None
-    try:
-        if bar:
-            bar.start()
-        while state["epoch"] < config.epochs and stop_reason == "epochs":
-            batches = _epoch_batches(len(train_samples), config.batch_size, config.seed, state["epoch"], dist)
-            loader = torch.utils.data.DataLoader(
-                train_samples, batch_sampler=batches[state["batch_in_epoch"]:], num_workers=config.workers,
-                multiprocessing_context="fork" if config.workers else None)
-            net.train()
-            running, running_n = 0.0, 0
-            for x, y in loader:
-                x, y = x.to(device, non_blocking=True), y.to(device, non_blocking=True)
-                with torch.autocast(device.type, dtype=amp_dtype, enabled=use_amp):
-                    logits = net(x)
-                loss = radarhd_loss(logits, y, config.bce_weight, config.dice_weight)
-                optimizer.zero_grad(set_to_none=True)
-                scaler.scale(loss).backward()
-                scaler.step(optimizer)
-                scaler.update()
-                batch = len(x) * dist.world
-                state["samples_seen"] += batch
-                state["step"] += 1
-                state["batch_in_epoch"] += 1
-                running += float(loss.detach()) * len(x)
-                running_n += len(x)
-                if bar:
-                    bar.update(task, advance=batch,
-                               description=f"epoch {state['epoch'] + 1} loss {float(loss.detach()):.4f}")
-                if log and state["step"] % 10 == 0:
+    with _sigterm_interrupts():
+        try:
+            if bar:
+                bar.start()
+            while state["epoch"] < config.epochs and stop_reason == "epochs":
+                batches = _epoch_batches(len(train_samples), config.batch_size, config.seed, state["epoch"], dist)
+                loader = torch.utils.data.DataLoader(
+                    train_samples, batch_sampler=batches[state["batch_in_epoch"]:], num_workers=config.workers,
+                    multiprocessing_context="fork" if config.workers else None)
+                net.train()
+                running, running_n = 0.0, 0
+                for x, y in loader:
+                    x, y = x.to(device, non_blocking=True), y.to(device, non_blocking=True)
+                    with torch.autocast(device.type, dtype=amp_dtype, enabled=use_amp):
+                        logits = net(x)
+                    loss = radarhd_loss(logits, y, config.bce_weight, config.dice_weight)
+                    optimizer.zero_grad(set_to_none=True)
+                    scaler.scale(loss).backward()
+                    scaler.step(optimizer)
+                    scaler.update()
+                    batch = len(x) * dist.world
+                    state["samples_seen"] += batch
+                    state["step"] += 1
+                    state["batch_in_epoch"] += 1
+                    running += float(loss.detach()) * len(x)
+                    running_n += len(x)
+                    if bar:
+                        bar.update(task, advance=batch,
+                                   description=f"epoch {state['epoch'] + 1} loss {float(loss.detach()):.4f}")
+                    if log and state["step"] % 10 == 0:
+                        log.writerow([state["step"], state["epoch"], state["samples_seen"],
+                                      f"{running / running_n:.6f}", "", f"{elapsed():.1f}"])
+                        log_file.flush()
+                    if state["samples_seen"] >= budget_samples:
+                        stop_reason = "max_samples"
+                        break
+                    if elapsed() >= budget_s:
+                        stop_reason = "max_minutes"
+                        break
+                if stop_reason == "epochs":
+                    state["epoch"] += 1
+                    state["batch_in_epoch"] = 0
+                val_loss = (evaluate_loss(model, val_samples, device, config, use_amp, amp_dtype)
+                            if val_samples else None)
+                if log:
                     log.writerow([state["step"], state["epoch"], state["samples_seen"],
-                                  f"{running / running_n:.6f}", "", f"{elapsed():.1f}"])
+                                  f"{running / max(running_n, 1):.6f}",
+                                  "" if val_loss is None else f"{val_loss:.6f}", f"{elapsed():.1f}"])
                     log_file.flush()
-                if state["samples_seen"] >= budget_samples:
-                    stop_reason = "max_samples"
-                    break
-                if elapsed() >= budget_s:
-                    stop_reason = "max_minutes"
-                    break
-            if stop_reason == "epochs":
-                state["epoch"] += 1
-                state["batch_in_epoch"] = 0
-            val_loss = evaluate_loss(model, val_samples, device, config, use_amp, amp_dtype) if val_samples else None
-            if log:
-                log.writerow([state["step"], state["epoch"], state["samples_seen"],
-                              f"{running / max(running_n, 1):.6f}",
-                              "" if val_loss is None else f"{val_loss:.6f}", f"{elapsed():.1f}"])
-                log_file.flush()
+                checkpoint_now(last)
+                if val_loss is not None and val_loss < state["best_val_loss"]:
+                    state["best_val_loss"] = val_loss
+                    checkpoint_now(out / "best.pt")
+        except KeyboardInterrupt:
             checkpoint_now(last)
-            if val_loss is not None and val_loss < state["best_val_loss"]:
-                state["best_val_loss"] = val_loss
-                checkpoint_now(out / "best.pt")
-    except KeyboardInterrupt:
-        checkpoint_now(last)
-        stop_reason = "interrupted"
-        raise
-    finally:
-        if bar:
-            bar.stop()
-        if log_file:
-            log_file.close()
+            stop_reason = "interrupted"
+            raise
+        finally:
+            if bar:
+                bar.stop()
+            if log_file:
+                log_file.close()
     run_time = time.perf_counter() - run_started_time
     summary = {
         "stop_reason": stop_reason,
