@@ -8,6 +8,7 @@ Without real data the evaluation uses a held-out synthetic trajectory instead.
 from __future__ import annotations
 
 import json
+import shutil
 import time
 from pathlib import Path
 
@@ -70,6 +71,7 @@ def run_demo(out: Path, frames: int = 120, minutes: float = 2.0, rays: int = 100
     model = model_from_checkpoint(ckpt)
     dataset = RadarHDDataset.open(eval_data, trajectories=eval_trajs)
     pred_dir = out / "pred"
+    shutil.rmtree(pred_dir, ignore_errors=True)  # the demo owns it: no prediction of an earlier run stays
     predict_dataset(model, dataset, pred_dir, epoch=int(ckpt["epoch"]), every=every)
     preds = [f"synthetic_then_real={pred_dir}" if have_real else f"synthetic={pred_dir}"]
     original = original_predictions()
