@@ -20,8 +20,8 @@ from common import ROOT, environment, peak_rss_mib, time_repeated, write_result 
 
 
 def random_paths(n: int, seed: int = 0):
-    from radarsim.config import RadarConfig
-    from radarsim.fmcw import point_target_paths
+    from radarsim.propagation.paths import point_target_paths
+    from radarsim.radar.config import RadarConfig
 
     rng = np.random.default_rng(seed)
     positions = rng.uniform([0.5, -8, -1.5], [12, 8, 1.5], (n, 3))
@@ -37,7 +37,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "bench" / "fmcw.json")
     args = parser.parse_args()
 
-    from radarsim.fmcw import ReceiverOptions, Synthesizer
+    from radarsim.radar.synthesis import ReceiverOptions, Synthesizer
 
     synth = Synthesizer(options=ReceiverOptions(thermal_noise=False, quantize=False, leakage_db=None))
     loop_chirps = len(synth.config.tx_order)

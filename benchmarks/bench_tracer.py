@@ -21,8 +21,8 @@ from common import ROOT, environment, peak_rss_mib, time_repeated, write_result 
 
 def benchmark_room():
     """A furnished box room of about 4k triangles (until the procedural offices exist)."""
-    from radarsim.materials import default_library
-    from radarsim.scene import box_mesh, build_scene, sphere_mesh
+    from radarsim.scene.materials import default_library
+    from radarsim.scene.meshes import box_mesh, build_scene, sphere_mesh
 
     rng = np.random.default_rng(0)
     groups = [("room", *box_mesh([5.0, 0.0, 1.5], [10.0, 8.0, 3.0]), "concrete")]
@@ -47,7 +47,7 @@ def main() -> None:
     args = parser.parse_args()
 
     from radarsim.backend import mitsuba
-    from radarsim.tracing import RadarPose, TracerSettings, trace
+    from radarsim.propagation.tracing import RadarPose, TracerSettings, trace
 
     mi = mitsuba()
     import drjit as dr

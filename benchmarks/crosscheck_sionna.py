@@ -5,7 +5,7 @@ specular paths: Sionna's image-method lengths against the power-weighted length 
 of our tracer's contributions (materials made mirror-smooth, 0.05° lobes, so a cluster sits on
 its specular point). First, the office export (``radarsim office --export office.xml``) of two
 procedural offices (carpet and floorboard floors: every material the generator uses) is loaded
-by Sionna RT at 77 GHz, and the ε' and σ it sees are compared with ``radarsim.materials``.
+by Sionna RT at 77 GHz, and the ε' and σ it sees are compared with ``radarsim.scene.materials``.
 Sionna runs in its own virtual environment, never as a test dependency:
 
     python3 -m venv runs/sionna-venv && runs/sionna-venv/bin/pip install sionna-rt==2.2.0
@@ -84,9 +84,9 @@ print(json.dumps({"version": rt.__version__, "scenes": out}))
 def check_office_export(sionna_python: Path, folder: Path) -> dict:
     """Export offices as ``radarsim office --export`` does, load them in Sionna RT at 77 GHz and
     compare each material's ε' and σ [S/m] with radarsim's library (relative differences)."""
-    from radarsim.materials import default_library
-    from radarsim.office import EXPORT_FREQUENCY_HZ, generate_office, load_preset
-    from radarsim.scene import OWN_RADIO_MATERIAL_PREFIX
+    from radarsim.scene.materials import default_library
+    from radarsim.scene.meshes import OWN_RADIO_MATERIAL_PREFIX
+    from radarsim.scene.office import EXPORT_FREQUENCY_HZ, generate_office, load_preset
 
     xmls = []
     for seed in OFFICE_SEEDS:
@@ -125,7 +125,7 @@ def write_scene(folder: Path) -> Path:
     """The scene as Mitsuba XML with Sionna's ITU material names, meshes as PLY."""
     import trimesh
 
-    from radarsim.scene import quad_mesh
+    from radarsim.scene.meshes import quad_mesh
 
     folder.mkdir(parents=True, exist_ok=True)
     (lo, hi) = (np.array(ROOM[0]), np.array(ROOM[1]))
@@ -150,8 +150,8 @@ def write_scene(folder: Path) -> Path:
 
 def our_specular_lengths(xml: Path, rays: int) -> list[dict]:
     """Clusters (by depth and length) of our tracer's contributions with mirror-smooth materials."""
-    from radarsim.scene import load_scene
-    from radarsim.tracing import RadarPose, TracerSettings, trace
+    from radarsim.propagation.tracing import RadarPose, TracerSettings, trace
+    from radarsim.scene.meshes import load_scene
 
     scene = load_scene(xml)
     scene.materials = [replace(m, roughness_deg=0.05, diffuse_fraction=0.0) for m in scene.materials]

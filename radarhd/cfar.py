@@ -1,7 +1,7 @@
 """Two-dimensional cell-averaging CFAR (conventions doc, section 5), NumPy only.
 
 The same functions run on RadarHD radar images (real ``dataset_5`` or simulated) and on
-range–azimuth power heatmaps computed from raw I/Q by ``radarsim.dsp``: the detector takes
+range–azimuth power heatmaps computed from raw I/Q by ``radarsim.radar.dsp``: the detector takes
 power in dB over ``[range, azimuth]``, whatever produced it.
 """
 

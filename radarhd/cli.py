@@ -414,7 +414,7 @@ def odometry_command(
     from rich.table import Table
 
     from radarhd.data import DatasetError, RadarHDDataset
-    from radarhd.odometry import run_odometry
+    from radarhd.experiments.odometry import run_odometry
     from radarhd.report import write_json
 
     try:
@@ -462,7 +462,7 @@ def stress_eval_command(
     from rich.console import Console
     from rich.table import Table
 
-    from radarhd.ghosts import METRICS, evaluate_sweep, plot_sweep
+    from radarhd.experiments.ghosts import METRICS, evaluate_sweep, plot_sweep
     from radarhd.report import write_json
 
     model = _load_model(ckpt)
@@ -514,7 +514,7 @@ def sim2real_command(
     from pydantic import ValidationError
 
     from radarhd.data import DatasetError
-    from radarhd.sim2real import Sim2RealConfig, run_sim2real
+    from radarhd.experiments.sim2real import Sim2RealConfig, run_sim2real
 
     try:
         named = {}

@@ -17,7 +17,7 @@ def _fail(message: str) -> None:
 
 
 def _load_config(cfg: Path | None):
-    from radarsim.config import CfgError, CfgWarning, RadarConfig
+    from radarsim.radar.config import CfgError, CfgWarning, RadarConfig
 
     if cfg is None:
         return RadarConfig()
@@ -67,8 +67,8 @@ def bin_to_images_command(
     simulator (first TDM loop of every frame, conventions §7). Range bins, chirp order and the
     azimuth row (TX0 and TX2) come from the profile."""
     from radarhd.data import write_png
-    from radarsim.dca1000 import read_capture, sidecar_cfg
-    from radarsim.dsp import check_radarhd_array, frame_to_radarhd_image
+    from radarsim.radar.dca1000 import read_capture, sidecar_cfg
+    from radarsim.radar.dsp import check_radarhd_array, frame_to_radarhd_image
 
     beside = sidecar_cfg(capture)
     if cfg is None and beside.is_file():
@@ -105,7 +105,7 @@ def orientation_command(
     """Do radar and lidar images agree better as stored or with the radar mirrored in azimuth?
     (Pearson correlation with the lidar max-pooled to the radar's 64 columns.)"""
     from radarhd.data import DatasetError, RadarHDDataset
-    from radarsim.inspect import orientation_check
+    from radarsim.analysis.statistics import orientation_check
 
     try:
         check = orientation_check(RadarHDDataset.open(data), every=every)
@@ -182,8 +182,8 @@ def generate_command(
     radar, lidar and multipath-label images. Resumable: finished trajectories are skipped."""
     from pydantic import ValidationError
 
-    from radarsim.generate import GenerateConfig, TrajectoryError, generate
-    from radarsim.scene import SceneError
+    from radarsim.dataset.generate import GenerateConfig, TrajectoryError, generate
+    from radarsim.scene.meshes import SceneError
 
     try:
         config = GenerateConfig(out=str(out), preset=preset, mesh=str(mesh) if mesh else None,
@@ -233,8 +233,8 @@ def stress_command(
 ) -> None:
     """Matched datasets over one swept parameter (same offices, same walks, same seeds), with
     multipath labels: how a model's output changes with specularity and multipath."""
-    from radarsim.generate import GenerateConfig
-    from radarsim.stress import run_stress
+    from radarsim.dataset.generate import GenerateConfig
+    from radarsim.dataset.stress import run_stress
 
     try:
         parsed = [float(v) for v in values.split(",")] if values else None
@@ -265,7 +265,7 @@ def inspect_command(
     import json
 
     from radarhd.data import DatasetError, RadarHDDataset
-    from radarsim.inspect import compare_statistics, frame_statistics, side_by_side, summarise_statistics
+    from radarsim.analysis.statistics import compare_statistics, frame_statistics, side_by_side, summarise_statistics
 
     try:
         datasets = {dataset.name: RadarHDDataset.open(dataset)}
@@ -277,7 +277,7 @@ def inspect_command(
     report = {name: summarise_statistics(s) for name, s in stats.items()}
     names = list(stats)
     if against:
-        from radarsim.realism import realism_distance, two_sample_test
+        from radarsim.analysis.realism import realism_distance, two_sample_test
 
         report["distances"] = compare_statistics(stats[names[0]], stats[names[1]])
         report["distances"]["realism_distance"] = realism_distance(report["distances"])
@@ -322,7 +322,7 @@ def office_command(
     """Generate a procedural office and export it with its radar material names."""
     from dataclasses import replace
 
-    from radarsim.office import generate_office, load_preset
+    from radarsim.scene.office import generate_office, load_preset
 
     try:
         config = load_preset(preset)
@@ -347,7 +347,7 @@ def demo_command(
 ) -> None:
     """The end-to-end demo: simulate → pretrain → fine-tune on real pairs → evaluate against CFAR and the
     original model, in minutes on 2 cores."""
-    from radarsim.demo import run_demo
+    from radarhd.experiments.demo import run_demo
 
     run_demo(out, frames=frames, minutes=minutes, rays=rays, workers=workers, real_root=real)
 

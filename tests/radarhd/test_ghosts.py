@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from radarhd.ghosts import ghost_metrics
+from radarhd.experiments.ghosts import ghost_metrics
 
 
 def test_ghost_metrics_on_a_hand_made_frame():

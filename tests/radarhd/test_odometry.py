@@ -6,8 +6,8 @@ import pytest
 pytest.importorskip("kiss_icp")
 pytest.importorskip("evo")
 
+from radarhd.experiments.odometry import accumulate_map, image_to_cloud, kiss_icp_poses, map_error_m, trajectory_errors  # noqa: E402
 from radarhd.geometry import points_to_polar_image  # noqa: E402
-from radarhd.odometry import accumulate_map, image_to_cloud, kiss_icp_poses, map_error_m, trajectory_errors  # noqa: E402
 
 ATE_TOL_M = 1e-6
 

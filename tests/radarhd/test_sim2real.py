@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from radarhd.sim2real import Sim2RealConfig, fraction_trajectories, run_sim2real
+from radarhd.experiments.sim2real import Sim2RealConfig, fraction_trajectories, run_sim2real
 from radarhd.train import TrainConfig, load_checkpoint, train
 from tests.conftest import write_tiny_dataset
 

@@ -7,12 +7,13 @@ import pytest
 from PIL import Image
 from typer.testing import CliRunner
 
-from radarsim.antenna import awr1843boost, isotropic_pattern
 from radarsim.cli import app
-from radarsim.config import RadarConfig
-from radarsim.dca1000 import read_capture, write_bin
-from radarsim.dsp import check_radarhd_array, frame_to_radarhd_image, range_axis_m, range_fft
-from radarsim.fmcw import ReceiverOptions, Synthesizer, point_target_paths
+from radarsim.propagation.paths import point_target_paths
+from radarsim.radar.antenna import awr1843boost, isotropic_pattern
+from radarsim.radar.config import RadarConfig
+from radarsim.radar.dca1000 import read_capture, write_bin
+from radarsim.radar.dsp import check_radarhd_array, frame_to_radarhd_image, range_axis_m, range_fft
+from radarsim.radar.synthesis import ReceiverOptions, Synthesizer
 
 runner = CliRunner()
 PIXEL_TOL = 1  # rows / columns

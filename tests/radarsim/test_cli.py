@@ -2,12 +2,13 @@ import numpy as np
 from PIL import Image
 from typer.testing import CliRunner
 
-from radarsim.antenna import awr1843boost, isotropic_pattern
 from radarsim.cli import app
-from radarsim.config import RadarConfig
-from radarsim.dca1000 import write_bin
-from radarsim.dsp import frame_to_radarhd_image
-from radarsim.fmcw import ReceiverOptions, Synthesizer, point_target_paths
+from radarsim.propagation.paths import point_target_paths
+from radarsim.radar.antenna import awr1843boost, isotropic_pattern
+from radarsim.radar.config import RadarConfig
+from radarsim.radar.dca1000 import write_bin
+from radarsim.radar.dsp import frame_to_radarhd_image
+from radarsim.radar.synthesis import ReceiverOptions, Synthesizer
 
 runner = CliRunner()
 

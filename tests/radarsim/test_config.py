@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from radarsim.antenna import awr1843boost, cosine_pattern
-from radarsim.config import CfgError, RadarConfig
+from radarsim.radar.antenna import awr1843boost, cosine_pattern
+from radarsim.radar.config import CfgError, RadarConfig
 
 # conventions doc §6, derived values
 TABLE = {
@@ -124,7 +124,7 @@ def test_cfg_typos_and_impossible_values_name_the_line(bad, message):
 
 
 def test_unknown_cfg_command_is_a_warning_naming_the_line():
-    from radarsim.config import CfgWarning
+    from radarsim.radar.config import CfgWarning
 
     with pytest.warns(CfgWarning, match=r"<cfg>:\d+: fancyNewCmd: unknown command, ignored"):
         config = RadarConfig.parse_ti_cfg(TI_CFG + "fancyNewCmd 1 2\n")

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from radarsim.dca1000 import cube_to_words, read_bin, write_bin
+from radarsim.radar.dca1000 import cube_to_words, read_bin, write_bin
 
 
 def test_write_read_is_bit_exact(tmp_path, np_rng):

@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 
-from radarsim.antenna import awr1843boost, isotropic_pattern
-from radarsim.config import RadarConfig
 from radarsim.constants import BOLTZMANN_J_PER_K, REFERENCE_TEMPERATURE_K
-from radarsim.dsp import (
+from radarsim.propagation.paths import Paths, point_target_paths
+from radarsim.radar.antenna import awr1843boost, isotropic_pattern
+from radarsim.radar.config import RadarConfig
+from radarsim.radar.dsp import (
     doppler_velocities_m_per_s,
     frame_to_radarhd_image,
     heatmap_cfar_points,  # noqa: I001
@@ -15,7 +16,7 @@ from radarsim.dsp import (
     range_fft,
     split_tdm,
 )
-from radarsim.fmcw import Paths, ReceiverOptions, Synthesizer, beat_signal_exact, point_target_paths
+from radarsim.radar.synthesis import ReceiverOptions, Synthesizer, beat_signal_exact
 
 CONFIG = RadarConfig()
 PIXEL_TOL = 1  # rows / columns

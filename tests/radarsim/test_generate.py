@@ -8,9 +8,15 @@ import numpy as np
 import pytest
 
 from radarhd.data import HistorySamples, RadarHDDataset
-from radarsim.generate import REALISM_DEFAULTS, GenerateConfig, generate, generate_trajectory, pending_trajectories
-from radarsim.office import OfficeConfig, generate_office, load_preset
-from radarsim.trajectory import GRID_M, Trajectory, WalkConfig, free_space, walk
+from radarsim.dataset.generate import (
+    REALISM_DEFAULTS,
+    GenerateConfig,
+    generate,
+    generate_trajectory,
+    pending_trajectories,
+)
+from radarsim.scene.office import OfficeConfig, generate_office, load_preset
+from radarsim.scene.trajectory import GRID_M, Trajectory, WalkConfig, free_space, walk
 
 SMALL = dict(preset="single_room", frames=4, rays=20_000, max_depth=2, workers=1)
 
@@ -91,7 +97,7 @@ def test_corner_reflector_scene(tmp_path):
     that range row and azimuth column, and the lidar sees it at the same azimuth."""
     import trimesh
 
-    from radarsim.scene import trihedral_mesh
+    from radarsim.scene.meshes import trihedral_mesh
 
     azimuth = np.radians(20.0)
     apex = np.array([4.0 * np.cos(azimuth), 4.0 * np.sin(azimuth), 1.0])
@@ -131,7 +137,7 @@ def test_office_presets_and_knobs():
 
 @pytest.mark.parametrize("suffix", [".glb", ".xml"])
 def test_office_export_keeps_material_names(tmp_path, suffix):
-    from radarsim.scene import load_scene
+    from radarsim.scene.meshes import load_scene
 
     office = generate_office(load_preset("single_room"))
     path = office.export(tmp_path / f"office{suffix}")
@@ -145,8 +151,8 @@ def test_raw_capture_matches_the_radar_images(tmp_path):
     """--write-bin: the DCA1000 capture holds the ADC codes the radar images were made from."""
     from PIL import Image
 
-    from radarsim.dca1000 import read_bin
-    from radarsim.dsp import frame_to_radarhd_image
+    from radarsim.radar.dca1000 import read_bin
+    from radarsim.radar.dsp import frame_to_radarhd_image
 
     out = tmp_path / "b"
     generate(GenerateConfig(out=str(out), trajectories=1, write_bin=True, **SMALL), progress=False)

@@ -14,10 +14,11 @@ import pytest
 from typer.testing import CliRunner
 
 from radarsim.cli import app
-from radarsim.config import RadarConfig
-from radarsim.fmcw import Synthesizer, point_target_paths
-from radarsim.generate import GenerateConfig, _run_processes, generate, office_seed
-from radarsim.trajectory import Trajectory, static_trajectory
+from radarsim.dataset.generate import GenerateConfig, _run_processes, generate, office_seed
+from radarsim.propagation.paths import point_target_paths
+from radarsim.radar.config import RadarConfig
+from radarsim.radar.synthesis import Synthesizer
+from radarsim.scene.trajectory import Trajectory, static_trajectory
 from tests.radarsim.test_capture import PROFILE_2D
 
 SMALL = dict(preset="single_room", frames=4, rays=20_000, max_depth=2, workers=1)
@@ -112,7 +113,7 @@ def test_seeds_and_frame_rate_on_record(tmp_path):
     out = tmp_path / "ds"
     config = GenerateConfig(out=str(out), trajectories=2, seed=3, radar_cfg=str(cfg), **{**SMALL, "frames": 3})
     generate(config, progress=False)
-    from radarsim.office import load_preset
+    from radarsim.scene.office import load_preset
 
     for k, name in enumerate(("900", "901")):
         meta = json.loads((out / "meta" / name / "config.json").read_text())

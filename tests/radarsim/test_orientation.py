@@ -5,11 +5,12 @@ import pytest
 
 from radarhd.data import RadarHDDataset
 from radarhd.geometry import points_to_polar_image
-from radarsim.antenna import awr1843boost, isotropic_pattern
-from radarsim.config import RadarConfig
-from radarsim.dsp import frame_to_radarhd_image
-from radarsim.fmcw import ReceiverOptions, Synthesizer, point_target_paths
-from radarsim.inspect import orientation_check
+from radarsim.analysis.statistics import orientation_check
+from radarsim.propagation.paths import point_target_paths
+from radarsim.radar.antenna import awr1843boost, isotropic_pattern
+from radarsim.radar.config import RadarConfig
+from radarsim.radar.dsp import frame_to_radarhd_image
+from radarsim.radar.synthesis import ReceiverOptions, Synthesizer
 
 
 @pytest.mark.shared

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from radarhd.data import RadarHDDataset, write_png
-from radarsim.generate import GenerateConfig
-from radarsim.realism import realism_distance, two_sample_test, wilson_interval
+from radarsim.analysis.realism import realism_distance, two_sample_test, wilson_interval
+from radarsim.dataset.generate import GenerateConfig
 
 
 def _radar_dataset(root, trajectories, frames, row_of_blob, seed):

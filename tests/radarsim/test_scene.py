@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from radarsim.materials import default_library, itu_material, load_library
-from radarsim.scene import SceneError, box_mesh, build_scene, load_scene
+from radarsim.scene.materials import default_library, itu_material, load_library
+from radarsim.scene.meshes import SceneError, box_mesh, build_scene, load_scene
 
 
 def _two_box_scene() -> trimesh.Scene:

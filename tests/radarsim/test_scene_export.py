@@ -7,9 +7,9 @@ from dataclasses import replace
 
 import pytest
 
-from radarsim.materials import default_library
-from radarsim.office import generate_office, load_preset
-from radarsim.scene import load_scene
+from radarsim.scene.materials import default_library
+from radarsim.scene.meshes import load_scene
+from radarsim.scene.office import generate_office, load_preset
 
 #: Sionna RT 2.2.0 ``ITU_MATERIALS_PROPERTIES`` (radio_materials/itu.py): frequency rows [GHz]
 SIONNA_ITU_ROWS_GHZ = {

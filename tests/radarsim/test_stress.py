@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from radarhd.data import RadarHDDataset
-from radarsim.generate import GenerateConfig, build_world
-from radarsim.stress import run_stress
-from radarsim.trajectory import Trajectory
+from radarsim.dataset.generate import GenerateConfig, build_world
+from radarsim.dataset.stress import run_stress
+from radarsim.scene.trajectory import Trajectory
 
 SMALL = dict(preset="office_default", trajectories=1, frames=2, rays=20_000, max_depth=2, workers=1)
 

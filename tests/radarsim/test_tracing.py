@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from radarsim.materials import RadarMaterial, default_library
-from radarsim.scene import box_mesh, build_scene, quad_mesh, sphere_mesh, trihedral_mesh
-from radarsim.tracing import RadarPose, TracerSettings, first_hits, trace
+from radarsim.propagation.tracing import RadarPose, TracerSettings, first_hits, trace
+from radarsim.scene.materials import RadarMaterial, default_library
+from radarsim.scene.meshes import box_mesh, build_scene, quad_mesh, sphere_mesh, trihedral_mesh
 
 WAVELENGTH_M = 299_792_458.0 / 77e9
 DB_TOL = 1.0  # Monte-Carlo noise at these ray counts
@@ -131,10 +131,10 @@ def ghost_scene():
 
 
 def test_wall_target_ghost_appears_at_its_predicted_length_and_is_labelled():
-    from radarsim.config import RadarConfig
-    from radarsim.dsp import range_azimuth_heatmap
-    from radarsim.fmcw import ReceiverOptions, Synthesizer
-    from radarsim.labels import multipath_label_image, multipath_share_heatmap
+    from radarsim.radar.config import RadarConfig
+    from radarsim.radar.dsp import range_azimuth_heatmap
+    from radarsim.radar.labels import multipath_label_image, multipath_share_heatmap
+    from radarsim.radar.synthesis import ReceiverOptions, Synthesizer
 
     scene = ghost_scene()
     traced = trace(scene, ORIGIN, WAVELENGTH_M, TracerSettings(rays=400_000, max_depth=2, azimuth_fov_deg=40,
@@ -161,7 +161,7 @@ def test_wall_target_ghost_appears_at_its_predicted_length_and_is_labelled():
 
 
 def test_lidar_measures_a_box_room_within_its_noise():
-    from radarsim.lidar import LidarConfig, scan
+    from radarsim.propagation.lidar import LidarConfig, scan
 
     size = np.array([8.0, 6.0, 3.0])
     vertices, faces = box_mesh(size / 2, size)
@@ -181,7 +181,7 @@ def test_lidar_measures_a_box_room_within_its_noise():
 
 
 def test_lidar_sees_through_glass_and_radar_image_of_the_scan():
-    from radarsim.lidar import LidarConfig, lidar_image, scan
+    from radarsim.propagation.lidar import LidarConfig, lidar_image, scan
 
     glass = quad_mesh([3.0, -4.0, -1.0], [0.0, 8.0, 0.0], [0.0, 0.0, 2.0])
     behind = quad_mesh([6.0, -4.0, -1.0], [0.0, 8.0, 0.0], [0.0, 0.0, 2.0])

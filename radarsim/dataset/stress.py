@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from radarsim.generate import GenerateConfig, generate
+from radarsim.dataset.generate import GenerateConfig, generate
 
 #: swept parameter → how it enters the generator
 PARAMETERS = {

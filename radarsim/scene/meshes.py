@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from radarsim.materials import RadarMaterial, load_library
+from radarsim.scene.materials import RadarMaterial, load_library
 
 
 class SceneError(ValueError):

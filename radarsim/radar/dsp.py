@@ -13,7 +13,7 @@ import numpy as np
 
 from radarhd.cfar import CfarWindow, ca_cfar
 from radarhd.geometry import MAX_RANGE_M, RADAR_AZIMUTH_BINS, points_to_polar_image
-from radarsim.config import AWR1843_RADARHD, RadarConfig
+from radarsim.radar.config import AWR1843_RADARHD, RadarConfig
 
 #: end of the range axis of RadarHD's 512-point range FFT for its own profile (the code's ``MAX_RANGE``) [m]
 RADARHD_FFT_MAX_RANGE_M = 21.59

@@ -11,9 +11,10 @@ from __future__ import annotations
 import numpy as np
 
 from radarhd.geometry import RADAR_AZIMUTH_BINS, points_to_polar_image
-from radarsim.config import AWR1843_RADARHD, RadarConfig
-from radarsim.dsp import radarhd_kept_bins, range_azimuth_heatmap
-from radarsim.fmcw import Paths, Synthesizer
+from radarsim.propagation.paths import Paths
+from radarsim.radar.config import AWR1843_RADARHD, RadarConfig
+from radarsim.radar.dsp import radarhd_kept_bins, range_azimuth_heatmap
+from radarsim.radar.synthesis import Synthesizer
 
 
 def subset(paths: Paths, mask: np.ndarray) -> Paths:

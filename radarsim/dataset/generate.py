@@ -50,8 +50,8 @@ REALISM_DEFAULTS: dict[str, float] = {
 def _knob_groups() -> dict[str, set[str]]:
     from dataclasses import fields
 
-    from radarsim.config import RadarConfig
-    from radarsim.office import OfficeConfig
+    from radarsim.radar.config import RadarConfig
+    from radarsim.scene.office import OfficeConfig
 
     return {"office": {f.name for f in fields(OfficeConfig)} - {"seed"}, "receiver": set(RECEIVER_KNOBS),
             "radar": set(RadarConfig.model_fields)}
@@ -141,14 +141,14 @@ def office_seed(config: GenerateConfig, k: int) -> int | None:
     """The seed of trajectory ``k``'s procedural office: preset seed + 1000 · seed + k (None for a mesh)."""
     if config.mesh:
         return None
-    from radarsim.office import load_preset
+    from radarsim.scene.office import load_preset
 
     return load_preset(config.preset).seed + config.seed * 1000 + k
 
 
 def radar_config(config: GenerateConfig, k: int):
     """The radar profile of trajectory ``k``: the ``.cfg`` (or RadarHD's), then its ``radar.*`` knobs."""
-    from radarsim.config import RadarConfig
+    from radarsim.radar.config import RadarConfig
 
     radar = RadarConfig.from_ti_cfg(config.radar_cfg) if config.radar_cfg else RadarConfig()
     knobs = config.knobs(k)["radar"]
@@ -157,8 +157,8 @@ def radar_config(config: GenerateConfig, k: int):
 
 def build_world(config: GenerateConfig, k: int):
     """(scene, obstacles for walking, floor extent, description) of trajectory ``k``."""
-    from radarsim.office import generate_office, load_preset
-    from radarsim.scene import load_scene
+    from radarsim.scene.meshes import load_scene
+    from radarsim.scene.office import generate_office, load_preset
 
     if config.mesh:
         scene = load_scene(config.mesh, config.materials)
@@ -180,7 +180,7 @@ def build_world(config: GenerateConfig, k: int):
 def read_poses(config: GenerateConfig, k: int):
     """Trajectory ``k``'s TUM pose file, checked (finite, increasing times, unit quaternions) and
     cut to ``frames``; a shorter file is an error, not a shorter trajectory."""
-    from radarsim.trajectory import Trajectory
+    from radarsim.scene.trajectory import Trajectory
 
     if len(config.poses) != config.trajectories:
         raise ValueError(f"--poses gives {len(config.poses)} files for {config.trajectories} trajectories; give one "
@@ -196,7 +196,7 @@ def read_poses(config: GenerateConfig, k: int):
 def trajectory_for(config: GenerateConfig, k: int, obstacles, extent, origin, frame_period_s: float = 0.05):
     """Trajectory ``k``: its pose file, or a seeded walk (or static viewpoint) with one pose per
     radar frame (``frame_period_s``, the profile's frame period)."""
-    from radarsim.trajectory import WalkConfig, static_trajectory, walk
+    from radarsim.scene.trajectory import WalkConfig, static_trajectory, walk
 
     if config.poses:
         return read_poses(config, k)
@@ -216,12 +216,12 @@ def trajectory_for(config: GenerateConfig, k: int, obstacles, extent, origin, fr
 def generate_trajectory(config_json: str, k: int, progress=None) -> dict:
     """Generate trajectory ``k`` of the dataset into place; returns its stage timings [s]."""
     from radarhd.data import write_png
-    from radarsim.dca1000 import write_bin
-    from radarsim.dsp import radarhd_radar_image, range_azimuth_heatmap
-    from radarsim.fmcw import ReceiverOptions, Synthesizer
-    from radarsim.labels import multipath_label_image, share_from_signals, split_signals
-    from radarsim.lidar import LidarConfig, lidar_image, scan
-    from radarsim.tracing import RadarPose, TracerSettings, trace
+    from radarsim.propagation.lidar import LidarConfig, lidar_image, scan
+    from radarsim.propagation.tracing import RadarPose, TracerSettings, trace
+    from radarsim.radar.dca1000 import write_bin
+    from radarsim.radar.dsp import radarhd_radar_image, range_azimuth_heatmap
+    from radarsim.radar.labels import multipath_label_image, share_from_signals, split_signals
+    from radarsim.radar.synthesis import ReceiverOptions, Synthesizer
 
     config = GenerateConfig.model_validate_json(config_json)
     name = config.trajectory_names()[k]
@@ -333,7 +333,7 @@ RUN_SETTINGS = frozenset({"out", "workers", "ray_address", "trajectories"})
 def check_inputs(config: GenerateConfig) -> None:
     """Everything that can be checked before any work: the radar profile of every trajectory, its
     array, and every pose file (an error names the file; no worker is started)."""
-    from radarsim.dsp import check_radarhd_array
+    from radarsim.radar.dsp import check_radarhd_array
 
     for k in range(config.trajectories):
         radar = radar_config(config, k)

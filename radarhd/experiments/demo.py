@@ -22,7 +22,7 @@ def run_demo(out: Path, frames: int = 120, minutes: float = 2.0, rays: int = 100
     from radarhd.paths import original_predictions, real_split
     from radarhd.predict import predict_dataset
     from radarhd.train import TrainConfig, load_checkpoint, model_from_checkpoint, train
-    from radarsim.generate import GenerateConfig, generate
+    from radarsim.dataset.generate import GenerateConfig, generate
 
     console = Console()
     out.mkdir(parents=True, exist_ok=True)

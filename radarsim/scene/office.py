@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from radarsim.materials import default_library
-from radarsim.scene import OWN_RADIO_MATERIAL_PREFIX, Scene, box_mesh, build_scene
+from radarsim.scene.materials import default_library
+from radarsim.scene.meshes import OWN_RADIO_MATERIAL_PREFIX, Scene, box_mesh, build_scene
 
 
 def _presets_dir() -> Path:
@@ -32,7 +32,7 @@ PRESETS_DIR = _presets_dir()
 #: frequency whose material values the XML export writes [Hz]
 EXPORT_FREQUENCY_HZ = 77e9
 #: ITU-R P.2040-3 types that Sionna RT 2.2 evaluates from the same rows as
-#: ``radarsim.materials.ITU_P2040`` both where ``load_scene`` sets them up (3.5 GHz) and at 77 GHz.
+#: ``radarsim.scene.materials.ITU_P2040`` both where ``load_scene`` sets them up (3.5 GHz) and at 77 GHz.
 #: Its floorboard row starts at 50 GHz (loading fails), brick, plywood and marble end at 40–60 GHz.
 SIONNA_ITU_TYPES = frozenset({"concrete", "plasterboard", "wood", "glass", "ceiling_board", "chipboard", "metal"})
 
@@ -121,7 +121,7 @@ class Office:
         return path
 
     def _export_xml(self, path: Path) -> Path:
-        """Sionna RT 2.2 scene (also read by ``radarsim.scene.load_scene``). Materials that Sionna
+        """Sionna RT 2.2 scene (also read by ``radarsim.scene.meshes.load_scene``). Materials that Sionna
         evaluates itself (``SIONNA_ITU_TYPES``) are ``itu-radio-material`` (id ``mat-itu_<material>``,
         the same ITU-R P.2040-3 row as ours); the others (fabric, carpet, floorboard) are
         ``radio-material`` (id ``mat-radarsim_<material>``) with this library's ε' and σ at 77 GHz, fixed

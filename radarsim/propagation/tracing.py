@@ -1,5 +1,5 @@
 """Radar ray tracer on Mitsuba 3 / Dr.Jit (wavefront style, seeded): propagation paths for
-``radarsim.fmcw``.
+``radarsim.radar.synthesis``.
 
 Rays leave the radar over its field of view (uniform in azimuth and in sin(elevation), so each
 carries the solid angle dΩ = Ω_fov / n; the element pattern is applied by the FMCW synthesis from
@@ -26,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from radarsim.fmcw import Paths
-from radarsim.scene import Scene
+from radarsim.propagation.paths import Paths
+from radarsim.scene.meshes import Scene
 
 _FRESNEL_TABLE = 256  # cos θ samples of each material's Fresnel table
 _OFFSET_M = 1e-4  # ray origin offset along the normal [m]

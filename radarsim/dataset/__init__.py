@@ -1,0 +1,2 @@
+"""Datasets: the per-frame pipeline, the writer (staging, resume), local and Ray runners, stress
+sweeps."""
