@@ -24,7 +24,8 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "bench" / "generate.json")
     args = parser.parse_args()
 
-    from radarsim.dataset.generate import GenerateConfig, generate
+    from radarsim.dataset.config import GenerateConfig
+    from radarsim.dataset.generate import generate
 
     folder = Path(tempfile.mkdtemp(prefix="radarsim_bench_"))
     try:

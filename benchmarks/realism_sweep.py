@@ -1,7 +1,7 @@
 """Realism sweep: small matched synthetic datasets (same offices, walks and seeds) for candidate
 simulator settings, each scored against real radar images with ``radarsim inspect``'s statistics
 (``radarsim.analysis.realism.realism_distance``; 0 = identical). The winner set the simulator's defaults
-(``radarsim.dataset.generate.REALISM_DEFAULTS``). Candidates are relative to the datasheet physics
+(``radarsim.dataset.knobs.REALISM_DEFAULTS``). Candidates are relative to the datasheet physics
 (``realism_defaults=False``); the shipped defaults are scored as one more candidate.
 
     .venv/bin/python benchmarks/realism_sweep.py --out runs/realism_sweep
@@ -21,7 +21,9 @@ import numpy as np
 from radarhd.data import RadarHDDataset
 from radarsim.analysis.realism import realism_distance
 from radarsim.analysis.statistics import compare_statistics, frame_statistics
-from radarsim.dataset.generate import REALISM_DEFAULTS, GenerateConfig, generate
+from radarsim.dataset.config import GenerateConfig
+from radarsim.dataset.generate import generate
+from radarsim.dataset.knobs import REALISM_DEFAULTS
 
 #: the candidates tried for the shipped defaults (overrides relative to the code's defaults)
 CANDIDATES: dict[str, dict[str, float]] = {

@@ -5,7 +5,8 @@ NumPy only (no torch import): a ``HistorySamples`` object is a map-style dataset
 
 Accepted layouts, for real and synthetic data alike:
 
-- the published folder layout: ``<root>/radar/R_<traj>_<i>.png`` and ``<root>/lidar/L_<traj>_<i>.png``;
+- the published folder layout (names in ``radarhd.layout``): ``<root>/radar/R_<traj>_<i>.png`` and
+  ``<root>/lidar/L_<traj>_<i>.png``;
 - per-trajectory tars (``<root>/<traj>.tar.gz``, or one ``.tar.gz`` file) holding ``radar/`` and
   ``lidar/`` the same way, read in place without extracting;
 - predictions ``<epoch>_<traj>_<frame>_pred.png`` in a folder, in a tar, or in a folder of tars.
@@ -18,7 +19,6 @@ from __future__ import annotations
 
 import io
 import os
-import re
 import tarfile
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -28,12 +28,12 @@ import numpy as np
 from PIL import Image, UnidentifiedImageError
 
 from radarhd.geometry import LIDAR_SHAPE, RADAR_SHAPE
+from radarhd.layout import FRAME_PATTERNS, LIDAR_DIR, PREDICTION_PATTERN, RADAR_DIR, lidar_name, radar_name
+from radarhd.layout import parse_prediction_filename as parse_prediction_filename  # re-exported: the readers' API
+from radarhd.layout import prediction_filename as prediction_filename
 
 DEFAULT_HISTORY = 40  #: previous radar frames stacked with the current one (41 channels)
 
-_RADAR_RE = re.compile(r"^R_(?P<traj>.+)_(?P<frame>\d+)\.png$")
-_LIDAR_RE = re.compile(r"^L_(?P<traj>.+)_(?P<frame>\d+)\.png$")
-_PRED_RE = re.compile(r"^(?P<epoch>\d+)_(?P<traj>.+)_(?P<frame>\d+)_pred\.png$")
 _TAR_SUFFIXES = (".tar.gz", ".tgz", ".tar")
 
 
@@ -168,11 +168,6 @@ def _iter_entries(root: Path) -> Iterable[tuple[str, _Entry]]:
             yield str(path.relative_to(root)), _Entry(str(path), path=path)
 
 
-def frame_sort_key(frame: int | str) -> int:
-    """Frames sort numerically (``R_117_100`` after ``R_117_99``)."""
-    return int(frame)
-
-
 @dataclass
 class RadarHDDataset:
     """Radar–lidar frame pairs of one or more trajectories.
@@ -200,7 +195,8 @@ class RadarHDDataset:
             found = 0
             for name, entry in _iter_entries(root):
                 base = name.rsplit("/", 1)[-1]
-                for pattern, table in ((_RADAR_RE, dataset._radar), (_LIDAR_RE, dataset._lidar)):
+                for pattern, table in ((FRAME_PATTERNS[RADAR_DIR], dataset._radar),
+                                       (FRAME_PATTERNS[LIDAR_DIR], dataset._lidar)):
                     match = pattern.match(base)
                     if match is None:
                         continue
@@ -216,8 +212,8 @@ class RadarHDDataset:
                 splits = [p.name for p in root.iterdir() if p.is_dir()] if root.is_dir() else []
                 hint = (f"; it has sub-folders {', '.join(sorted(splits))}: pass one of them"
                         if splits else "")
-                raise DatasetError(f"{root}: no radar/R_<traj>_<i>.png or lidar/L_<traj>_<i>.png "
-                                   f"found{hint}")
+                raise DatasetError(f"{root}: no {RADAR_DIR}/{radar_name('<traj>', '<i>')} or "
+                                   f"{LIDAR_DIR}/{lidar_name('<traj>', '<i>')} found{hint}")
         dataset._pair()
         if wanted is not None:
             missing = sorted(wanted - set(dataset.frames))
@@ -229,10 +225,10 @@ class RadarHDDataset:
     def _pair(self) -> None:
         for (traj, frame), entry in self._radar.items():
             if (traj, frame) not in self._lidar:
-                raise DatasetError(f"{entry.name}: no matching lidar frame L_{traj}_{frame}.png")
+                raise DatasetError(f"{entry.name}: no matching lidar frame {lidar_name(traj, frame)}")
         for (traj, frame), entry in self._lidar.items():
             if (traj, frame) not in self._radar:
-                raise DatasetError(f"{entry.name}: no matching radar frame R_{traj}_{frame}.png")
+                raise DatasetError(f"{entry.name}: no matching radar frame {radar_name(traj, frame)}")
         by_traj: dict[str, list[int]] = {}
         for traj, frame in self._radar:
             by_traj.setdefault(traj, []).append(frame)
@@ -241,7 +237,7 @@ class RadarHDDataset:
             if frames != list(range(len(frames))):
                 gap = next(i for i, f in enumerate(frames) if f != i)
                 raise DatasetError(f"trajectory {traj}: frames must run 0…N-1 without gaps; "
-                                   f"R_{traj}_{gap}.png is missing")
+                                   f"{radar_name(traj, gap)} is missing")
         self.frames = {t: by_traj[t] for t in sorted(by_traj, key=_traj_sort_key)}
 
     @property
@@ -356,7 +352,7 @@ class Predictions:
         root = Path(path)
         by_epoch: dict[int, dict[tuple[str, int], _Entry]] = {}
         for name, entry in _iter_entries(root):
-            match = _PRED_RE.match(name.rsplit("/", 1)[-1])
+            match = PREDICTION_PATTERN.match(name.rsplit("/", 1)[-1])
             if match:
                 by_epoch.setdefault(int(match["epoch"]), {})[(match["traj"], int(match["frame"]))] = entry
         if not by_epoch:
@@ -384,17 +380,6 @@ class Predictions:
         except KeyError:
             raise DatasetError(f"{self.root}: no prediction for trajectory {traj} frame {frame}") from None
         return decode_png(entry, LIDAR_SHAPE)
-
-
-def prediction_filename(epoch: int, traj: str, frame: int) -> str:
-    """The original naming, ``<epoch:03d>_<traj>_<frame>_pred.png``."""
-    return f"{epoch:03d}_{traj}_{frame}_pred.png"
-
-
-def parse_prediction_filename(name: str) -> tuple[int, str, int] | None:
-    """``(epoch, traj, frame)`` of a prediction file name, None for any other name."""
-    match = _PRED_RE.match(name)
-    return (int(match["epoch"]), match["traj"], int(match["frame"])) if match else None
 
 
 def write_png(path: Path, image: np.ndarray) -> None:

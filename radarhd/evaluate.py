@@ -8,16 +8,31 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
 from radarhd.cfar import CfarWindow, cfar_radar_image, detections_to_lidar_image
-from radarhd.data import DEFAULT_HISTORY, Predictions, RadarHDDataset, sample_frames
+from radarhd.data import DEFAULT_HISTORY, DatasetError, Predictions, RadarHDDataset, sample_frames
 from radarhd.geometry import polar_image_to_points
 from radarhd.metrics import label_image, point_cloud_distances
+
+
+class FrameScore(NamedTuple):
+    """The published metric of one method on one frame: one row of ``evaluate`` (and of the CSV)."""
+
+    traj: str
+    frame: int
+    method: str
+    chamfer_m: float
+    mhd_m: float
+    label_points: int
+    pred_points: int
 
 
 @dataclass
@@ -92,7 +107,7 @@ def prediction_coverage(frames: Sequence[tuple[str, int]], predictions: dict[str
 _PLAN: EvalPlan | None = None
 
 
-def _evaluate_frames(frames: Sequence[tuple[str, int]]) -> list[tuple]:
+def _evaluate_frames(frames: Sequence[tuple[str, int]]) -> list[FrameScore]:
     plan = _PLAN
     assert plan is not None
     rows = []
@@ -101,23 +116,22 @@ def _evaluate_frames(frames: Sequence[tuple[str, int]]) -> list[tuple]:
         label_points = polar_image_to_points(label_image(plan.dataset.lidar(traj, frame)))
         for name, preds in plan.predictions.items():
             d = point_cloud_distances(label_points, polar_image_to_points(preds.image(traj, frame)))
-            rows.append((traj, frame, name, d.chamfer_m, d.mhd_m, d.label_points, d.pred_points))
+            rows.append(FrameScore(traj, frame, name, d.chamfer_m, d.mhd_m, d.label_points, d.pred_points))
         if len(thresholds):
             detections = cfar_radar_image(plan.dataset.radar(traj, frame), thresholds, plan.cfar_window)
             for threshold, image in zip(thresholds, detections_to_lidar_image(detections), strict=True):
                 d = point_cloud_distances(label_points, polar_image_to_points(image))
-                rows.append((traj, frame, cfar_method_name(threshold), d.chamfer_m, d.mhd_m,
-                             d.label_points, d.pred_points))
+                rows.append(FrameScore(traj, frame, cfar_method_name(threshold), d.chamfer_m, d.mhd_m,
+                                       d.label_points, d.pred_points))
     return rows
 
 
 def evaluate(plan: EvalPlan, workers: int | None = None,
-             progress: Callable[[int], None] | None = None) -> list[tuple]:
+             progress: Callable[[int], None] | None = None) -> list[FrameScore]:
     """Score every method on every frame of ``plan``.
 
     Returns:
-        rows ``(traj, frame, method, chamfer_m, mhd_m, label_points, pred_points)`` in frame
-        order.
+        one ``FrameScore`` per frame and method, in frame order.
     """
     global _PLAN
     if not plan.frames:
@@ -127,7 +141,7 @@ def evaluate(plan: EvalPlan, workers: int | None = None,
     chunk = 25
     chunks = [plan.frames[i:i + chunk] for i in range(0, len(plan.frames), chunk)]
     _PLAN = plan
-    rows: list[tuple] = []
+    rows: list[FrameScore] = []
     try:
         if workers <= 1:
             for frames in chunks:
@@ -147,3 +161,100 @@ def evaluate(plan: EvalPlan, workers: int | None = None,
     finally:
         _PLAN = None
     return rows
+
+
+def open_predictions(specs: Sequence[str], epoch: int | None = None) -> dict[str, Predictions]:
+    """``[NAME=]PATH`` specs → name → predictions (the name defaults to the folder or tar's name)."""
+    predictions = {}
+    for spec in specs:
+        name, _, path = spec.rpartition("=")
+        path_obj = Path(path)
+        predictions[name or path_obj.name.removesuffix(".tar.gz")] = Predictions.open(path_obj, epoch)
+    return predictions
+
+
+def _progress(total: int, description: str):
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    bar = Progress(TextColumn(description), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                   transient=False)
+    return bar, bar.add_task(description, total=total)
+
+
+def _warn(message: str) -> None:
+    from radarhd.cli_support import warn
+
+    warn("radarhd", message)
+
+
+def run_evaluation(data: list[Path], preds: list[str], thresholds: Sequence[float], every: int, start: int,
+                   out_json: Path | None, workers: int, window: CfarWindow | None = None,
+                   trajs: list[str] | None = None, title: str = "RadarHD metric", plot: Path | None = None,
+                   csv_path: Path | None = None, epoch: int | None = None,
+                   warn: Callable[[str], None] = _warn) -> dict:
+    """Score ``preds`` (``[NAME=]PATH``) and CFAR at ``thresholds`` [dB] on the frames ≥ ``start``
+    (every ``every``-th) of ``data`` that every prediction set covers, print the table, write the
+    summary JSON (the per-frame CSV and CDF plot beside it, see ``report.report_paths``) and return
+    the JSON report. The body of ``radarhd eval``, ``radarhd cfar`` and the demos.
+
+    Raises ``DatasetError`` for unreadable data and ``ValueError`` when nothing can be scored;
+    frames a prediction set lacks are passed to ``warn`` and left out of every method's score."""
+    from radarhd.report import (
+        cfar_comparison,
+        plot_cdfs,
+        print_table,
+        report_paths,
+        summaries_json,
+        summarise_rows,
+        write_json,
+        write_rows_csv,
+    )
+
+    dataset = RadarHDDataset.open(data, trajectories=trajs)
+    predictions = open_predictions(preds, epoch)
+    selected = select_frames(dataset, start=start, every=every)
+    frames = select_frames(dataset, list(predictions.values()), start=start, every=every)
+    coverage = prediction_coverage(selected, predictions)
+    for cov in coverage:
+        if not cov.complete:
+            warn(f"predictions {cov.name!r} ({predictions[cov.name].root}) cover {cov.covered} of the "
+                 f"{cov.selected} selected frames (frames >= {start}, every {every}); covered per trajectory "
+                 f"where incomplete: {cov.gaps()}")
+    if not frames:
+        raise DatasetError("no frame is covered by the dataset and every prediction set "
+                           f"(frames >= {start}, every {every}); check --data and --pred")
+    if len(frames) < len(selected):
+        warn(f"scoring only the {len(frames)} of {len(selected)} selected frames that every prediction set covers")
+    plan = EvalPlan(dataset, frames, predictions, thresholds, window or CfarWindow())
+    if not plan.method_names:
+        raise ValueError("nothing to evaluate: give --pred and/or CFAR --thresholds")
+    bar, task = _progress(len(frames), "evaluating frames")
+    started = time.perf_counter()
+    with bar:
+        rows = evaluate(plan, workers=workers, progress=lambda n: bar.update(task, advance=n))
+    summary = summarise_rows(rows)
+    comparison = cfar_comparison(summary)
+    print_table(summary, comparison, title=title)
+    report = {
+        "data": [str(p) for p in data],
+        "predictions": {name: str(p.root) for name, p in predictions.items()},
+        "prediction_epochs": {name: p.epoch for name, p in predictions.items()},
+        "frames": {"start": start, "every": every, "count": len(frames), "selected": len(selected),
+                   "trajectories": sorted({t for t, _ in frames})},
+        "prediction_coverage": {c.name: {"covered": c.covered, "selected": c.selected} for c in coverage},
+        "cfar_window": vars(plan.cfar_window) if thresholds else None,
+        "methods": summaries_json(summary),
+        "cfar_comparison": comparison,
+        "elapsed_s": time.perf_counter() - started,
+    }
+    outputs = report_paths(out_json, csv_path, plot)
+    if out_json:
+        write_json(report, out_json)
+        csv_path, plot = outputs[1], outputs[2]
+    if csv_path:
+        write_rows_csv(rows, csv_path)
+    if plot:
+        plot_cdfs(rows, plot)
+    if outputs:
+        print("wrote " + ", ".join(map(str, outputs)))
+    return report

@@ -1,4 +1,7 @@
-"""Where the shipped real data lives: ``$RADARHD_SHARED``, else ``../shared`` beside the project."""
+"""Where the shipped real data lives: ``$RADARHD_SHARED``, else ``../shared`` beside the project.
+
+The one home of the shared folder's layout: every default path to the real data is built here.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +9,13 @@ import os
 from pathlib import Path
 
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
+SHARED_DIR = "shared"  #: the shared folder's name, beside the project
+REAL_DATASET = "data/radarhd_dataset5"  #: the real RadarHD pairs (``train/``, ``test/``), under shared
+ORIGINAL_PREDICTIONS = "data/radarhd_original_pred"  #: the original model's shipped test predictions
+#: the defaults of options that name the real data, relative to the working directory (as written in configs)
+DEFAULT_REAL_TRAIN = f"../{SHARED_DIR}/{REAL_DATASET}/train"
+DEFAULT_REAL_TEST = f"../{SHARED_DIR}/{REAL_DATASET}/test"
+DEFAULT_ORIGINAL_PREDICTIONS = f"../{SHARED_DIR}/{ORIGINAL_PREDICTIONS}"
 
 
 def shared_root() -> Path | None:
@@ -13,9 +23,9 @@ def shared_root() -> Path | None:
     candidates = []
     if os.environ.get("RADARHD_SHARED"):
         candidates.append(Path(os.environ["RADARHD_SHARED"]))
-    candidates += [PROJECT_ROOT.parent / "shared", Path.cwd().parent / "shared", Path.cwd() / "shared"]
+    candidates += [PROJECT_ROOT.parent / SHARED_DIR, Path.cwd().parent / SHARED_DIR, Path.cwd() / SHARED_DIR]
     for path in candidates:
-        if (path / "data" / "radarhd_dataset5").is_dir():
+        if (path / REAL_DATASET).is_dir():
             return path
     return None
 
@@ -23,9 +33,9 @@ def shared_root() -> Path | None:
 def real_split(split: str) -> Path | None:
     """``shared/data/radarhd_dataset5/<split>`` (``train`` or ``test``), or None."""
     root = shared_root()
-    return root / "data" / "radarhd_dataset5" / split if root else None
+    return root / REAL_DATASET / split if root else None
 
 
 def original_predictions() -> Path | None:
     root = shared_root()
-    return root / "data" / "radarhd_original_pred" if root else None
+    return root / ORIGINAL_PREDICTIONS if root else None

@@ -5,43 +5,79 @@ from __future__ import annotations
 
 import csv
 import json
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from radarhd.metrics import summarise
 
+if TYPE_CHECKING:
+    from radarhd.evaluate import FrameScore
+
 ROW_FIELDS = ("traj", "frame", "method", "chamfer_m", "mhd_m", "label_points", "pred_points")
 
 
-def summarise_rows(rows: list[tuple]) -> dict[str, dict]:
-    """Method → summary statistics (``radarhd.metrics.summarise``), methods in first-seen order."""
-    columns: dict[str, list[tuple]] = {}
+@dataclass(frozen=True)
+class MethodSummary:
+    """One method's scores over its frames (``radarhd.metrics.summarise``); distances [m]. The
+    fields are the keys of the ``methods`` entries of every JSON report (``summaries_json``)."""
+
+    frames: int
+    chamfer_median_m: float
+    chamfer_mean_m: float
+    chamfer_p90_m: float
+    mhd_median_m: float
+    mhd_mean_m: float
+    mhd_p90_m: float
+    pred_points_per_label_point: float  #: total predicted points over total label points
+
+
+def summarise_rows(rows: Sequence[FrameScore]) -> dict[str, MethodSummary]:
+    """Method → its summary, methods in first-seen order."""
+    columns: dict[str, list[FrameScore]] = {}
     for row in rows:
-        columns.setdefault(row[2], []).append(row)
+        columns.setdefault(row.method, []).append(row)
     out = {}
     for method, method_rows in columns.items():
-        values = np.array([r[3:] for r in method_rows], dtype=float)
-        out[method] = summarise(values[:, 0], values[:, 1], values[:, 2], values[:, 3])
+        values = np.array([(r.chamfer_m, r.mhd_m, r.label_points, r.pred_points) for r in method_rows], dtype=float)
+        out[method] = MethodSummary(**summarise(values[:, 0], values[:, 1], values[:, 2], values[:, 3]))
     return out
 
 
-def cfar_comparison(summary: dict[str, dict]) -> dict:
+def summaries_json(summary: dict[str, MethodSummary]) -> dict[str, dict]:
+    """Method → summary as the JSON reports hold it."""
+    return {method: asdict(s) for method, s in summary.items()}
+
+
+def cfar_comparison(summary: dict[str, MethodSummary]) -> dict:
     """Best CFAR threshold per metric and its ratio to every non-CFAR method."""
     cfar = {m: s for m, s in summary.items() if m.startswith("cfar_")}
     if not cfar:
         return {}
-    best_chamfer = min(cfar, key=lambda m: cfar[m]["chamfer_median_m"])
-    best_mhd = min(cfar, key=lambda m: cfar[m]["mhd_median_m"])
+    best_chamfer = min(cfar, key=lambda m: cfar[m].chamfer_median_m)
+    best_mhd = min(cfar, key=lambda m: cfar[m].mhd_median_m)
     out = {"best_cfar_chamfer": best_chamfer, "best_cfar_mhd": best_mhd, "ratios": {}}
     for method, stats in summary.items():
         if method in cfar:
             continue
         out["ratios"][method] = {
-            "chamfer_best_cfar_over_method": _ratio(cfar[best_chamfer]["chamfer_median_m"], stats["chamfer_median_m"]),
-            "mhd_best_cfar_over_method": _ratio(cfar[best_mhd]["mhd_median_m"], stats["mhd_median_m"]),
+            "chamfer_best_cfar_over_method": _ratio(cfar[best_chamfer].chamfer_median_m, stats.chamfer_median_m),
+            "mhd_best_cfar_over_method": _ratio(cfar[best_mhd].mhd_median_m, stats.mhd_median_m),
         }
     return out
+
+
+def report_paths(out_json: Path | None, csv_path: Path | None = None, plot: Path | None = None) -> list[Path]:
+    """The summary JSON, per-frame CSV and CDF plot that are written (the last two beside the JSON,
+    ``<name>_frames.csv`` and ``<name>_cdf.png``, unless given)."""
+    if out_json:
+        base = out_json.with_suffix("")
+        csv_path = csv_path or base.with_name(base.name + "_frames.csv")
+        plot = plot or base.with_name(base.name + "_cdf.png")
+    return [p for p in (out_json, csv_path, plot) if p]
 
 
 def _ratio(numerator: float, denominator: float) -> float | None:
@@ -49,13 +85,14 @@ def _ratio(numerator: float, denominator: float) -> float | None:
     return numerator / denominator if denominator > 0 else None
 
 
-def write_rows_csv(rows: list[tuple], path: Path) -> None:
+def write_rows_csv(rows: Sequence[FrameScore], path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(ROW_FIELDS)
         for row in rows:
-            writer.writerow([row[0], row[1], row[2], f"{row[3]:.6f}", f"{row[4]:.6f}", row[5], row[6]])
+            writer.writerow([row.traj, row.frame, row.method, f"{row.chamfer_m:.6f}", f"{row.mhd_m:.6f}",
+                             row.label_points, row.pred_points])
 
 
 def write_json(report: dict, path: Path) -> None:
@@ -69,23 +106,24 @@ def write_json(report: dict, path: Path) -> None:
         raise
 
 
-def plot_cdfs(rows: list[tuple], path: Path, methods: list[str] | None = None) -> None:
+def plot_cdfs(rows: Sequence[FrameScore], path: Path, methods: list[str] | None = None) -> None:
     """CDFs of per-frame Chamfer and modified Hausdorff distance per method (paper Fig. 6)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    columns: dict[str, list[tuple]] = {}
+    columns: dict[str, list[FrameScore]] = {}
     for row in rows:
-        columns.setdefault(row[2], []).append(row)
+        columns.setdefault(row.method, []).append(row)
     methods = methods or list(columns)
     palette = plt.get_cmap("tab10" if len(methods) <= 10 else "tab20")
     colours = {m: palette(k % palette.N) for k, m in enumerate(methods)}
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.6) if len(methods) <= 10 else (11, 4.6), dpi=90)
-    for ax, col, title in ((axes[0], 3, "Chamfer distance"), (axes[1], 4, "Modified Hausdorff distance")):
+    for ax, field, title in ((axes[0], "chamfer_m", "Chamfer distance"),
+                             (axes[1], "mhd_m", "Modified Hausdorff distance")):
         for method in methods:
-            values = np.sort([r[col] for r in columns[method]])
+            values = np.sort([getattr(r, field) for r in columns[method]])
             cdf = np.arange(1, len(values) + 1) / len(values)
             style = "--" if method.startswith("cfar_") else "-"
             ax.plot(values, cdf, style, label=method, linewidth=1.4, color=colours[method])
@@ -104,7 +142,7 @@ def plot_cdfs(rows: list[tuple], path: Path, methods: list[str] | None = None) -
     plt.close(fig)
 
 
-def print_table(summary: dict[str, dict], comparison: dict, title: str = "RadarHD metric") -> None:
+def print_table(summary: dict[str, MethodSummary], comparison: dict, title: str = "RadarHD metric") -> None:
     from rich.console import Console
     from rich.table import Table
 
@@ -113,9 +151,9 @@ def print_table(summary: dict[str, dict], comparison: dict, title: str = "RadarH
                    "MHD median", "MHD mean", "MHD p90", "pts / lidar pt"):
         table.add_column(column, justify="right" if column != "method" else "left")
     for method, s in summary.items():
-        table.add_row(method, str(s["frames"]), f"{s['chamfer_median_m']:.3f}", f"{s['chamfer_mean_m']:.3f}",
-                      f"{s['chamfer_p90_m']:.3f}", f"{s['mhd_median_m']:.3f}", f"{s['mhd_mean_m']:.3f}",
-                      f"{s['mhd_p90_m']:.3f}", f"{s['pred_points_per_label_point']:.2f}")
+        table.add_row(method, str(s.frames), f"{s.chamfer_median_m:.3f}", f"{s.chamfer_mean_m:.3f}",
+                      f"{s.chamfer_p90_m:.3f}", f"{s.mhd_median_m:.3f}", f"{s.mhd_mean_m:.3f}",
+                      f"{s.mhd_p90_m:.3f}", f"{s.pred_points_per_label_point:.2f}")
     console = Console(width=max(Console().width, 132))
     console.print(table)
     for method, ratio in comparison.get("ratios", {}).items():

@@ -19,7 +19,7 @@ import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -245,31 +245,140 @@ def choose_trajectories(dataset: RadarHDDataset, config: TrainConfig) -> tuple[l
     return split_trajectories(pool, None, config.val_count, config.seed)
 
 
+def finished_summary(out: str | Path) -> dict | None:
+    """The ``summary.json`` of a finished run in ``out``, or None while it is unfinished."""
+    path = Path(out) / "summary.json"
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def run_or_resume(config: TrainConfig, progress: bool = True) -> dict:
+    """The summary of the run in ``config.out``: read when it has finished, else trained (resuming
+    its ``last.pt`` when there is one). Reruns of a multi-run experiment go through here."""
+    done = finished_summary(config.out)
+    if done is not None:
+        return done
+    return train(config, resume=(Path(config.out) / "last.pt").exists(), progress=progress)
+
+
 def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> dict:
     """Run (or resume) a training run; returns the summary written to ``summary.json``.
 
-    With ``pretrain_data`` the run has two stages: pretraining into ``out/pretrain`` (skipped once
-    its ``summary.json`` exists), then fine-tuning on ``data`` from its ``last.pt``."""
-    requested = config
-    out = Path(config.out)
-    last = out / "last.pt"
+    With ``pretrain_data`` the run has two stages (``train_two_stages``): pretraining into
+    ``out/pretrain`` (skipped once its ``summary.json`` exists), then fine-tuning on ``data`` from
+    its ``last.pt``."""
+    last = Path(config.out) / "last.pt"
     if not resume and last.exists():
-        raise FileExistsError(f"{out} already holds a run (last.pt); pass --resume to continue it "
+        raise FileExistsError(f"{config.out} already holds a run (last.pt); pass --resume to continue it "
                               "or choose another --out")
-    stages = None
     if config.pretrain_data:
-        stage1 = config.pretrain_stage()
-        pre_out = Path(stage1.out)
-        if not (pre_out / "summary.json").exists():
-            pre_resume = (pre_out / "last.pt").exists()
-            if pre_resume and not resume:
-                raise FileExistsError(f"{pre_out} holds an unfinished pretraining run; pass --resume")
-            train(stage1, resume=pre_resume, progress=progress)
-        stages = {"pretrain": json.loads((pre_out / "summary.json").read_text()) | {"data": stage1.data}}
-        resume = resume and last.exists()
-        config = config.model_copy(update={"init": str(pre_out / "last.pt"), "pretrain_data": None})
+        return train_two_stages(config, resume, progress)
+    return train_stage(config, resume, progress)
+
+
+def train_two_stages(config: TrainConfig, resume: bool = False, progress: bool = True) -> dict:
+    """Stage 1 (``config.pretrain_stage()``) into ``out/pretrain``, then stage 2 on ``data`` from
+    stage 1's ``last.pt``; ``config.json`` of stage 2 records the two-stage config as given."""
+    stage1 = config.pretrain_stage()
+    pre_out = Path(stage1.out)
+    if finished_summary(pre_out) is None and (pre_out / "last.pt").exists() and not resume:
+        raise FileExistsError(f"{pre_out} holds an unfinished pretraining run; pass --resume")
+    stages = {"pretrain": run_or_resume(stage1, progress) | {"data": stage1.data}}
+    stage2 = config.model_copy(update={"init": str(pre_out / "last.pt"), "pretrain_data": None})
+    return train_stage(stage2, resume and (Path(config.out) / "last.pt").exists(), progress,
+                       requested=config, stages=stages)
+
+
+def train_stage(config: TrainConfig, resume: bool = False, progress: bool = True,
+                requested: TrainConfig | None = None, stages: dict | None = None) -> dict:
+    """One training run: ``setup`` → ``fit`` (``validate`` and ``checkpoint`` every epoch) →
+    ``summary.json``. ``requested`` is the config written to ``config.json`` (default: ``config``),
+    ``stages`` the summaries of earlier stages."""
+    last = Path(config.out) / "last.pt"
     if resume and not last.exists():
         raise FileNotFoundError(f"--resume: no {last} to resume from")
+    run = setup(config, resume)
+    if run.dist.main:
+        write_run_config(run, requested or config, stages)
+    stop_reason = fit(run, resume, progress)
+    summary = {
+        "stop_reason": stop_reason,
+        "epochs_completed": run.state.epoch,
+        "samples_seen": run.state.samples_seen,
+        "steps": run.state.step,
+        "elapsed_min": run.clock.elapsed() / 60,
+        "samples_per_s": (run.state.samples_seen - run.clock.samples_at_start) / max(run.clock.this_run(), 1e-9),
+        "best_val_loss": None if math.isinf(run.state.best_val_loss) else run.state.best_val_loss,
+        "device": str(run.device),
+        "world_size": run.dist.world,
+        "checkpoint": str(last),
+        "stages": stages,
+    }
+    if run.dist.main:
+        (run.out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    if run.dist.world > 1:
+        torch.distributed.destroy_process_group()
+    return summary
+
+
+@dataclass
+class TrainState:
+    """Progress counters, saved in every checkpoint (same keys) so a resumed run continues exactly."""
+
+    epoch: int = 0
+    batch_in_epoch: int = 0
+    samples_seen: int = 0
+    step: int = 0
+    elapsed_s: float = 0.0  #: training wall time over all sessions [s]
+    best_val_loss: float = math.inf
+
+
+@dataclass
+class Clock:
+    """Wall time of a run over all its sessions, and of this session."""
+
+    started: float  #: perf_counter() at the run's (virtual) start, earlier sessions included
+    session_started: float
+    samples_at_start: int  #: samples seen before this session
+
+    @classmethod
+    def resume(cls, state: TrainState) -> Clock:
+        now = time.perf_counter()
+        return cls(now - state.elapsed_s, now, state.samples_seen)
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.started
+
+    def this_run(self) -> float:
+        return time.perf_counter() - self.session_started
+
+
+@dataclass
+class TrainingRun:
+    """What ``setup`` builds and the stages after it share."""
+
+    config: TrainConfig
+    out: Path
+    dist: Distributed
+    device: torch.device
+    unet_config: UNetConfig
+    train_trajectories: list[str]
+    val_trajectories: list[str]
+    train_samples: HistorySamples
+    val_samples: HistorySamples | None
+    model: RadarHDUNet
+    net: torch.nn.Module  #: the model, or its DistributedDataParallel wrapper
+    optimizer: torch.optim.Optimizer
+    state: TrainState
+    init_from: dict | None  #: the checkpoint the weights started from (``--init``), as config.json records it
+    use_amp: bool
+    amp_dtype: torch.dtype
+    scaler: torch.amp.GradScaler
+    clock: Clock | None = None
+
+
+def setup(config: TrainConfig, resume: bool) -> TrainingRun:
+    """Data, model, optimiser, and the state of ``last.pt`` (``resume``) or weights of ``init``."""
+    out = Path(config.out)
     dist = _setup_distributed()
     device = _device(config, dist)
     torch.manual_seed(config.seed)
@@ -286,15 +395,14 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
 
     model = build_model(unet_config).to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
-    state = {"epoch": 0, "batch_in_epoch": 0, "samples_seen": 0, "step": 0, "elapsed_s": 0.0,
-             "best_val_loss": math.inf}
+    state = TrainState()
     if resume:
-        checkpoint = load_checkpoint(last)
+        checkpoint = load_checkpoint(out / "last.pt")
         model.load_state_dict(checkpoint["model"])
         optimizer.load_state_dict(checkpoint["optimizer"])
         for group in optimizer.param_groups:  # this run's options win, as config.json records them
             group["lr"], group["weight_decay"] = config.lr, config.weight_decay
-        state.update({k: checkpoint[k] for k in state})
+        state = TrainState(**{f.name: checkpoint[f.name] for f in fields(TrainState)})
     saved = out / "config.json"
     init_from = json.loads(saved.read_text()).get("init_from") if resume and saved.exists() else None
     if config.init and not resume:
@@ -313,15 +421,26 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     use_amp = config.amp and device.type == "cuda"
     amp_dtype = torch.bfloat16 if use_amp and torch.cuda.is_bf16_supported() else torch.float16
     scaler = torch.amp.GradScaler("cuda", enabled=use_amp and amp_dtype == torch.float16)
+    return TrainingRun(config, out, dist, device, unet_config, train_trajs, val_trajs, train_samples, val_samples,
+                       model, net, optimizer, state, init_from, use_amp, amp_dtype, scaler)
 
-    if dist.main:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "config.json").write_text(json.dumps(
-            {"train": requested.model_dump(), "model": unet_config.to_dict(), "train_trajectories": train_trajs,
-             "val_trajectories": val_trajs, "train_samples": len(train_samples),
-             "init_from": init_from, "stages": stages,
-             "world_size": dist.world, "device": str(device)}, indent=1, default=str) + "\n")
-    log_path = out / "loss.csv"
+
+def write_run_config(run: TrainingRun, requested: TrainConfig, stages: dict | None) -> None:
+    """``config.json``: the config as requested, the model, the trajectories and the machine."""
+    run.out.mkdir(parents=True, exist_ok=True)
+    (run.out / "config.json").write_text(json.dumps(
+        {"train": requested.model_dump(), "model": run.unet_config.to_dict(),
+         "train_trajectories": run.train_trajectories, "val_trajectories": run.val_trajectories,
+         "train_samples": len(run.train_samples), "init_from": run.init_from, "stages": stages,
+         "world_size": run.dist.world, "device": str(run.device)}, indent=1, default=str) + "\n")
+
+
+def fit(run: TrainingRun, resume: bool, progress: bool) -> str:
+    """The training loop until the epochs or a budget (samples, wall time) run out; validates and
+    checkpoints at every epoch's end and when a budget stops it, saves ``last.pt`` on Ctrl-C or
+    SIGTERM and re-raises. Returns the stop reason: ``epochs``, ``max_samples`` or ``max_minutes``."""
+    config, state, dist = run.config, run.state, run.dist
+    log_path = run.out / "loss.csv"
     new_log = not log_path.exists() or not resume
     log_file = open(log_path, "w" if new_log else "a", newline="") if dist.main else None  # noqa: SIM115
     log = csv.writer(log_file) if log_file else None
@@ -330,105 +449,94 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
 
     budget_samples = config.max_samples or math.inf
     budget_s = config.max_minutes * 60 if config.max_minutes else math.inf
-    total = min(budget_samples, config.epochs * len(train_samples))
+    total = min(budget_samples, config.epochs * len(run.train_samples))
     if config.max_minutes and not config.max_samples:
         total = None  # a wall-time budget: the sample count at the end is not known in advance
-    started = time.perf_counter() - state["elapsed_s"]
-    run_started_samples = state["samples_seen"]
-    run_started_time = time.perf_counter()
+    run.clock = clock = Clock.resume(state)
     stop_reason = "epochs"
 
-    def elapsed() -> float:
-        return time.perf_counter() - started
-
-    def checkpoint_now(path: Path) -> None:
-        if dist.main:
-            state["elapsed_s"] = elapsed()
-            save_checkpoint(path, model, optimizer, config, state)
-
     bar = _progress_bar(progress and dist.main)
-    task = bar.add_task("training", total=total, completed=state["samples_seen"]) if bar else None
+    task = bar.add_task("training", total=total, completed=state.samples_seen) if bar else None
     with _sigterm_interrupts():
         try:
             if bar:
                 bar.start()
-            while state["epoch"] < config.epochs and stop_reason == "epochs":
-                batches = _epoch_batches(len(train_samples), config.batch_size, config.seed, state["epoch"], dist)
+            while state.epoch < config.epochs and stop_reason == "epochs":
+                batches = _epoch_batches(len(run.train_samples), config.batch_size, config.seed, state.epoch, dist)
                 loader = torch.utils.data.DataLoader(
-                    train_samples, batch_sampler=batches[state["batch_in_epoch"]:], num_workers=config.workers,
+                    run.train_samples, batch_sampler=batches[state.batch_in_epoch:], num_workers=config.workers,
                     multiprocessing_context="fork" if config.workers else None)
-                net.train()
+                run.net.train()
                 running, running_n = 0.0, 0
                 for x, y in loader:
-                    x, y = x.to(device, non_blocking=True), y.to(device, non_blocking=True)
-                    with torch.autocast(device.type, dtype=amp_dtype, enabled=use_amp):
-                        logits = net(x)
-                    loss = radarhd_loss(logits, y, config.bce_weight, config.dice_weight)
-                    optimizer.zero_grad(set_to_none=True)
-                    scaler.scale(loss).backward()
-                    scaler.step(optimizer)
-                    scaler.update()
+                    loss = _step(run, x, y)
                     batch = len(x) * dist.world
-                    state["samples_seen"] += batch
-                    state["step"] += 1
-                    state["batch_in_epoch"] += 1
-                    running += float(loss.detach()) * len(x)
+                    state.samples_seen += batch
+                    state.step += 1
+                    state.batch_in_epoch += 1
+                    running += loss * len(x)
                     running_n += len(x)
                     if bar:
-                        bar.update(task, advance=batch,
-                                   description=f"epoch {state['epoch'] + 1} loss {float(loss.detach()):.4f}")
-                    if log and state["step"] % 10 == 0:
-                        log.writerow([state["step"], state["epoch"], state["samples_seen"],
-                                      f"{running / running_n:.6f}", "", f"{elapsed():.1f}"])
+                        bar.update(task, advance=batch, description=f"epoch {state.epoch + 1} loss {loss:.4f}")
+                    if log and state.step % 10 == 0:
+                        log.writerow([state.step, state.epoch, state.samples_seen,
+                                      f"{running / running_n:.6f}", "", f"{clock.elapsed():.1f}"])
                         log_file.flush()
-                    if state["samples_seen"] >= budget_samples:
+                    if state.samples_seen >= budget_samples:
                         stop_reason = "max_samples"
                         break
-                    if elapsed() >= budget_s:
+                    if clock.elapsed() >= budget_s:
                         stop_reason = "max_minutes"
                         break
                 if stop_reason == "epochs":
-                    state["epoch"] += 1
-                    state["batch_in_epoch"] = 0
-                val_loss = (evaluate_loss(model, val_samples, device, config, use_amp, amp_dtype)
-                            if val_samples else None)
+                    state.epoch += 1
+                    state.batch_in_epoch = 0
+                val_loss = validate(run)
                 if log:
-                    log.writerow([state["step"], state["epoch"], state["samples_seen"],
+                    log.writerow([state.step, state.epoch, state.samples_seen,
                                   f"{running / max(running_n, 1):.6f}",
-                                  "" if val_loss is None else f"{val_loss:.6f}", f"{elapsed():.1f}"])
+                                  "" if val_loss is None else f"{val_loss:.6f}", f"{clock.elapsed():.1f}"])
                     log_file.flush()
-                checkpoint_now(last)
-                if val_loss is not None and val_loss < state["best_val_loss"]:
-                    state["best_val_loss"] = val_loss
-                    checkpoint_now(out / "best.pt")
+                checkpoint(run, run.out / "last.pt")
+                if val_loss is not None and val_loss < state.best_val_loss:
+                    state.best_val_loss = val_loss
+                    checkpoint(run, run.out / "best.pt")
         except KeyboardInterrupt:
-            checkpoint_now(last)
-            stop_reason = "interrupted"
+            checkpoint(run, run.out / "last.pt")
             raise
         finally:
             if bar:
                 bar.stop()
             if log_file:
                 log_file.close()
-    run_time = time.perf_counter() - run_started_time
-    summary = {
-        "stop_reason": stop_reason,
-        "epochs_completed": state["epoch"],
-        "samples_seen": state["samples_seen"],
-        "steps": state["step"],
-        "elapsed_min": elapsed() / 60,
-        "samples_per_s": (state["samples_seen"] - run_started_samples) / max(run_time, 1e-9),
-        "best_val_loss": None if math.isinf(state["best_val_loss"]) else state["best_val_loss"],
-        "device": str(device),
-        "world_size": dist.world,
-        "checkpoint": str(last),
-        "stages": stages,
-    }
-    if dist.main:
-        (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    if dist.world > 1:
-        torch.distributed.destroy_process_group()
-    return summary
+    return stop_reason
+
+
+def _step(run: TrainingRun, x: torch.Tensor, y: torch.Tensor) -> float:
+    """One optimiser step on a batch; returns its loss."""
+    x, y = x.to(run.device, non_blocking=True), y.to(run.device, non_blocking=True)
+    with torch.autocast(run.device.type, dtype=run.amp_dtype, enabled=run.use_amp):
+        logits = run.net(x)
+    loss = radarhd_loss(logits, y, run.config.bce_weight, run.config.dice_weight)
+    run.optimizer.zero_grad(set_to_none=True)
+    run.scaler.scale(loss).backward()
+    run.scaler.step(run.optimizer)
+    run.scaler.update()
+    return float(loss.detach())
+
+
+def validate(run: TrainingRun) -> float | None:
+    """Mean validation loss (None without validation trajectories)."""
+    if not run.val_samples:
+        return None
+    return evaluate_loss(run.model, run.val_samples, run.device, run.config, run.use_amp, run.amp_dtype)
+
+
+def checkpoint(run: TrainingRun, path: Path) -> None:
+    """Save the run to ``path`` (rank 0 only), with the wall time so far."""
+    if run.dist.main:
+        run.state.elapsed_s = run.clock.elapsed()
+        save_checkpoint(path, run.model, run.optimizer, run.config, asdict(run.state))
 
 
 @torch.no_grad()

@@ -17,6 +17,11 @@ _INSTALL_HINT = ("install Mitsuba 3 and an LLVM ≥ 16 for its CPU backend: `pip
                  "`apt-get install libllvm19` (scripts/setup.sh does both), or use a machine with a CUDA GPU")
 
 
+#: the JIT variants the wavefront tracer runs on, in the order ``mitsuba()`` tries them (scalar
+#: variants trace one ray at a time and cannot hold its Dr.Jit wavefronts)
+TRACER_VARIANTS = ("cuda_ad_mono", "llvm_ad_mono")
+
+
 class BackendError(RuntimeError):
     """No Mitsuba variant could be loaded; the message says what to install."""
 
@@ -47,7 +52,7 @@ def mitsuba():
     if mi.variant() is not None:
         return mi
     errors = []
-    for variant in ("cuda_ad_mono", "llvm_ad_mono"):
+    for variant in TRACER_VARIANTS:
         if variant not in mi.variants():
             continue
         try:
@@ -59,3 +64,21 @@ def mitsuba():
         except Exception as exc:  # noqa: BLE001 - any failure means try the next backend
             errors.append(f"{variant}: {exc}")
     raise BackendError(f"no Mitsuba variant works ({'; '.join(errors) or 'none compiled in'}); {_INSTALL_HINT}")
+
+
+def variant_unavailable(variant: str) -> str | None:
+    """Why ``variant`` cannot run here (not compiled into Mitsuba, no CUDA device or no LLVM), or
+    None when it can; sets no variant."""
+    _point_drjit_at_llvm19()
+    try:
+        import drjit as dr
+        import mitsuba as mi
+    except ImportError as exc:
+        return f"Mitsuba 3 is not importable ({exc})"
+    if variant not in mi.variants():
+        return f"{variant} is not compiled into this Mitsuba build"
+    if variant.startswith("cuda") and not dr.has_backend(dr.JitBackend.CUDA):
+        return f"{variant} needs a CUDA GPU and driver (none found)"
+    if variant.startswith("llvm") and not dr.has_backend(dr.JitBackend.LLVM):
+        return f"{variant} needs LLVM for Dr.Jit's CPU backend (libLLVM not found)"
+    return None

@@ -8,29 +8,27 @@ from typing import Annotated
 
 import typer
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, help=__doc__)
+from radarhd.cli_support import CommandApp, CommandError, warn
+from radarhd.layout import RADAR_DIR, frame_path, radar_name
 
-
-def _fail(message: str) -> None:
-    typer.secho(f"radarsim: {message}", err=True, fg="red")
-    raise typer.Exit(2)
+PROGRAM = "radarsim"
+app = CommandApp(program=PROGRAM, add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                 help=__doc__)
 
 
 def _load_config(cfg: Path | None):
-    from radarsim.radar.config import CfgError, CfgWarning, RadarConfig
+    """The radar profile of ``cfg`` (RadarHD's without one); its warnings are printed."""
+    from radarsim.radar.config import CfgWarning, RadarConfig
 
     if cfg is None:
         return RadarConfig()
     import warnings
 
-    try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", CfgWarning)
-            config = RadarConfig.from_ti_cfg(cfg)
-    except CfgError as exc:
-        _fail(str(exc))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", CfgWarning)
+        config = RadarConfig.from_ti_cfg(cfg)
     for warning in caught:
-        typer.secho(f"radarsim: warning: {warning.message}", err=True, fg="yellow")
+        warn(PROGRAM, str(warning.message))
     return config
 
 
@@ -56,7 +54,8 @@ def config_command(
 @app.command("bin2images")
 def bin_to_images_command(
     capture: Annotated[Path, typer.Argument(help="DCA1000 raw capture (adc_data.bin)", exists=True, dir_okay=False)],
-    out: Annotated[Path, typer.Option(help="dataset folder; images go to OUT/radar/R_<traj>_<i>.png")],
+    out: Annotated[Path, typer.Option(help=f"dataset folder; images go to OUT/{RADAR_DIR}/"
+                                           f"{radar_name('<traj>', '<i>')}")],
     traj: Annotated[str, typer.Option(help="trajectory name used in the file names")] = "0",
     cfg: Annotated[Path | None, typer.Option(
         "--cfg", help="TI mmWave SDK CLI .cfg the capture was recorded with (default: the .cfg beside the capture, "
@@ -78,23 +77,21 @@ def bin_to_images_command(
         ours, theirs = _load_config(cfg), _load_config(beside)
         layout = ("chirps_per_frame", "rx_channels", "adc_samples")
         if any(getattr(ours, k) != getattr(theirs, k) for k in layout):
-            _fail(f"{cfg} ({ours.chirps_per_frame} chirps × {ours.rx_channels} RX × {ours.adc_samples} samples a "
-                  f"frame) disagrees with {beside} beside the capture ({theirs.chirps_per_frame} × "
-                  f"{theirs.rx_channels} × {theirs.adc_samples}); drop --cfg to use the one beside the capture")
+            raise CommandError(f"{cfg} ({ours.chirps_per_frame} chirps × {ours.rx_channels} RX × {ours.adc_samples} "
+                               f"samples a frame) disagrees with {beside} beside the capture "
+                               f"({theirs.chirps_per_frame} × {theirs.rx_channels} × {theirs.adc_samples}); drop "
+                               f"--cfg to use the one beside the capture")
     config = _load_config(cfg)
     try:
         check_radarhd_array(config)
-    except ValueError as exc:
-        _fail(f"{cfg}: {exc}")
-    try:
-        cube = read_capture(capture, config)
-    except ValueError as exc:
-        _fail(str(exc))
+    except ValueError as exc:  # name the profile: the message alone does not say which file
+        raise CommandError(f"{cfg or 'radar profile'}: {exc}") from None
+    cube = read_capture(capture, config)
     from rich.progress import track
 
     for i, frame in enumerate(track(cube, description="frames")):
-        write_png(out / "radar" / f"R_{traj}_{i}.png", frame_to_radarhd_image(frame, config))
-    typer.echo(f"{len(cube)} radar images in {out / 'radar'}")
+        write_png(frame_path(out, RADAR_DIR, traj, i), frame_to_radarhd_image(frame, config))
+    typer.echo(f"{len(cube)} radar images in {out / RADAR_DIR}")
 
 
 @app.command("orientation")
@@ -104,13 +101,10 @@ def orientation_command(
 ) -> None:
     """Do radar and lidar images agree better as stored or with the radar mirrored in azimuth?
     (Pearson correlation with the lidar max-pooled to the radar's 64 columns.)"""
-    from radarhd.data import DatasetError, RadarHDDataset
+    from radarhd.data import RadarHDDataset
     from radarsim.analysis.statistics import orientation_check
 
-    try:
-        check = orientation_check(RadarHDDataset.open(data), every=every)
-    except DatasetError as exc:
-        _fail(str(exc))
+    check = orientation_check(RadarHDDataset.open(data), every=every)
     typer.echo(f"frames {check.frames}: correlation as stored {check.correlation_unmirrored:.4f}, mirrored "
                f"{check.correlation_mirrored:.4f}; as stored wins in {check.unmirrored_wins * 100:.1f} % of frames")
 
@@ -142,69 +136,96 @@ def parse_knob_ranges(items: list[str]) -> dict[str, tuple[float, float]] | None
     return out or None
 
 
-@app.command("generate")
+def _default(field: str):
+    """``GenerateConfig``'s default of ``field``: the one place it is set."""
+    from radarsim.dataset.config import GenerateConfig
+
+    return GenerateConfig.model_fields[field].default
+
+
+def _strings(paths) -> list[str] | None:
+    return [str(p) for p in paths] if paths else None
+
+
+#: ``radarsim generate`` parameter → (GenerateConfig field, conversion of the option's value)
+GENERATE_OPTIONS = {
+    "out": ("out", str), "preset": ("preset", None), "mesh": ("mesh", str), "materials": ("materials", str),
+    "trajectories": ("trajectories", None), "frames": ("frames", None), "sensor_height": ("sensor_height_m", None),
+    "static": ("static", None), "poses": ("poses", _strings), "rays": ("rays", None),
+    "max_depth": ("max_depth", None), "cfg": ("radar_cfg", str), "write_bin": ("write_bin", None),
+    "knob": ("overrides", lambda items: parse_knobs(items or [])),
+    "randomise": ("randomise", lambda items: parse_knob_ranges(items or [])),
+    "realism_defaults": ("realism_defaults", None), "seed": ("seed", None), "workers": ("workers", None),
+    "ray_address": ("ray_address", None),
+}
+
+
+def given_options(context: typer.Context, values: dict, options: dict = GENERATE_OPTIONS) -> dict:
+    """The config fields of the options the user gave (not those left at their defaults), so that
+    a ``--config`` file's settings hold unless the command line names them. (Typer ships its own
+    copy of click, so the context comes in as a parameter, not from ``click.get_current_context``.)"""
+    given = {}
+    for name, (field, convert) in options.items():
+        source = context.get_parameter_source(name)
+        if source is None or source.name in ("DEFAULT", "DEFAULT_MAP"):
+            continue
+        given[field] = convert(values[name]) if convert else values[name]
+    return given
+
+
+@app.command("generate", interrupted="interrupted: finished trajectories are kept; rerun the same command to continue")
 def generate_command(
-    out: Annotated[Path, typer.Option(help="dataset folder (radar/, lidar/, multipath/, meta/)")],
+    context: typer.Context,
+    out: Annotated[Path | None, typer.Option(help="dataset folder (radar/, lidar/, multipath/, meta/); required "
+                                                  "unless the --config file sets out")] = None,
+    config_file: Annotated[Path | None, typer.Option(
+        "--config", exists=True, dir_okay=False,
+        help="TOML file of settings named as in generate.json (seed = 3, frames = 100, preset = \"single_room\", "
+             "radar_cfg = \"…\", an \\[overrides] table of knobs …); options given here override it, --set / "
+             "--randomise entries add to its tables. Paths in it are relative to the working folder")] = None,
     preset: Annotated[str, typer.Option(help="office preset (scenes/*.toml) or a TOML file",
-                                        rich_help_panel="World")] = "office_default",
+                                        rich_help_panel="World")] = _default("preset"),
     mesh: Annotated[Path | None, typer.Option(help="your mesh (OBJ, PLY, GLB/glTF, STL) or Mitsuba XML instead",
                                               exists=True, rich_help_panel="World")] = None,
     materials: Annotated[Path | None, typer.Option(help="TOML: \\[materials] mesh-name glob = radar material",
                                                    exists=True, rich_help_panel="World")] = None,
-    trajectories: Annotated[int, typer.Option(min=1, rich_help_panel="Trajectories")] = 2,
-    frames: Annotated[int, typer.Option(min=1, help=FRAMES_HELP,
-                                        rich_help_panel="Trajectories")] = 200,
-    sensor_height: Annotated[float, typer.Option(help="sensor height [m]", rich_help_panel="Trajectories")] = 1.0,
+    trajectories: Annotated[int, typer.Option(min=1, rich_help_panel="Trajectories")] = _default("trajectories"),
+    frames: Annotated[int, typer.Option(min=1, help=FRAMES_HELP, rich_help_panel="Trajectories")] = _default("frames"),
+    sensor_height: Annotated[float, typer.Option(help="sensor height \\[m]", rich_help_panel="Trajectories")
+                             ] = _default("sensor_height_m"),
     static: Annotated[bool, typer.Option(help="static viewpoints instead of walks",
-                                         rich_help_panel="Trajectories")] = False,
+                                         rich_help_panel="Trajectories")] = _default("static"),
     poses: Annotated[list[Path] | None, typer.Option(help="TUM pose file per trajectory (replaces walks)",
                                                       exists=True, rich_help_panel="Trajectories")] = None,
-    rays: Annotated[int, typer.Option(min=1000, help="radar rays per frame", rich_help_panel="Radar")] = 100_000,
-    max_depth: Annotated[int, typer.Option(min=1, max=6, help="interactions per path", rich_help_panel="Radar")] = 3,
+    rays: Annotated[int, typer.Option(min=1000, help="radar rays per frame", rich_help_panel="Radar")
+                    ] = _default("rays"),
+    max_depth: Annotated[int, typer.Option(min=1, max=6, help="interactions per path", rich_help_panel="Radar")
+                         ] = _default("max_depth"),
     cfg: CfgOpt = None,
     write_bin: Annotated[bool, typer.Option(help="also write raw I/Q as DCA1000 .bin",
-                                            rich_help_panel="Radar")] = False,
+                                            rich_help_panel="Radar")] = _default("write_bin"),
     knob: Annotated[list[str] | None, typer.Option(
         "--set", help="override a knob, NAME=VALUE: office.diffuse_scale=2, office.clutter=1, "
-                      "receiver.leakage_db=-50 [dB], radar.noise_figure_db=12 [dB] … (repeatable)",
+                      "receiver.leakage_db=-50 \\[dB], radar.noise_figure_db=12 \\[dB] … (repeatable)",
         rich_help_panel="Realism")] = None,
     randomise: Annotated[list[str] | None, typer.Option(
         help="domain randomisation, NAME=LOW:HIGH drawn uniformly per trajectory, e.g. "
              "office.roughness_scale=0.5:2 (repeatable)", rich_help_panel="Realism")] = None,
     realism_defaults: Annotated[bool, typer.Option(
         help="start from the knob values tuned to real RadarHD captures (off: datasheet physics)",
-        rich_help_panel="Realism")] = True,
-    seed: int = 0,
-    workers: Annotated[int, typer.Option(min=1, help="local processes (one trajectory each)")] = 2,
+        rich_help_panel="Realism")] = _default("realism_defaults"),
+    seed: int = _default("seed"),
+    workers: Annotated[int, typer.Option(min=1, help="local processes (one trajectory each)")] = _default("workers"),
     ray_address: Annotated[str | None, typer.Option(help="run on a Ray cluster: its address, or 'local'")] = None,
 ) -> None:
     """Generate a synthetic RadarHD dataset: office (or your mesh) → walks → ray tracing → I/Q → RadarHD
-    radar, lidar and multipath-label images. Resumable: finished trajectories are skipped."""
-    from pydantic import ValidationError
+    radar, lidar and multipath-label images. Resumable: finished trajectories are skipped. The resolved
+    settings are written to OUT/generate.json."""
+    from radarsim.dataset.config import resolve_config
+    from radarsim.dataset.generate import generate
 
-    from radarsim.dataset.generate import GenerateConfig, TrajectoryError, generate
-    from radarsim.scene.meshes import SceneError
-
-    try:
-        config = GenerateConfig(out=str(out), preset=preset, mesh=str(mesh) if mesh else None,
-                                materials=str(materials) if materials else None, trajectories=trajectories,
-                                frames=frames, sensor_height_m=sensor_height, static=static,
-                                poses=[str(p) for p in poses] if poses else None, rays=rays, max_depth=max_depth,
-                                radar_cfg=str(cfg) if cfg else None, write_bin=write_bin, seed=seed,
-                                workers=workers, ray_address=ray_address, realism_defaults=realism_defaults,
-                                overrides=parse_knobs(knob or []),
-                                randomise=parse_knob_ranges(randomise or []))
-        summary = generate(config)
-    except ValidationError as exc:
-        _fail(f"invalid options: {exc}")
-    except (SceneError, ValueError, ImportError) as exc:
-        _fail(str(exc))
-    except TrajectoryError as exc:
-        typer.secho(f"radarsim: {exc}", err=True, fg="red")
-        raise typer.Exit(1) from None
-    except KeyboardInterrupt:
-        typer.secho("interrupted: finished trajectories are kept; rerun the same command to continue", err=True)
-        raise typer.Exit(130) from None
+    config = resolve_config(config_file, given_options(context, locals()))
+    summary = generate(config)
     from rich.console import Console
     from rich.table import Table
 
@@ -216,10 +237,10 @@ def generate_command(
     for stage, seconds in summary["stage_seconds"].items():
         table.add_row(stage, f"{seconds:.1f}", f"{summary['stage_share'][stage] * 100:.0f} %")
     Console().print(table)
-    typer.echo(f"{summary['frame_pairs_per_s']:.2f} frame pairs/s over {summary['elapsed_s']:.0f} s → {out}")
+    typer.echo(f"{summary['frame_pairs_per_s']:.2f} frame pairs/s over {summary['elapsed_s']:.0f} s → {config.out}")
 
 
-@app.command("stress")
+@app.command("stress", interrupted="interrupted: finished datasets are kept; rerun the same command to continue")
 def stress_command(
     out: Annotated[Path, typer.Option(help="sweep folder: one dataset per value, OUT/<parameter>=<value>/")],
     parameter: Annotated[str, typer.Option(help="roughness_scale, metal_share, glass_share or max_depth")],
@@ -233,16 +254,16 @@ def stress_command(
 ) -> None:
     """Matched datasets over one swept parameter (same offices, same walks, same seeds), with
     multipath labels: how a model's output changes with specularity and multipath."""
-    from radarsim.dataset.generate import GenerateConfig
+    from radarsim.dataset.config import GenerateConfig
     from radarsim.dataset.stress import run_stress
 
     try:
         parsed = [float(v) for v in values.split(",")] if values else None
-        base = GenerateConfig(out=str(out), preset=preset, trajectories=trajectories, frames=frames, rays=rays,
-                              seed=seed, workers=workers)
-        manifest = run_stress(base, parameter, parsed)
-    except ValueError as exc:
-        _fail(str(exc))
+    except ValueError:
+        raise CommandError(f"--values {values!r}: expected comma-separated numbers, e.g. 0,0.3,0.6") from None
+    base = GenerateConfig(out=str(out), preset=preset, trajectories=trajectories, frames=frames, rays=rays,
+                          seed=seed, workers=workers)
+    manifest = run_stress(base, parameter, parsed)
     for entry in manifest["datasets"]:
         typer.echo(f"{parameter} = {entry['value']:g}: {entry['dataset']}")
     typer.echo(f"wrote {out / 'sweep.json'}")
@@ -264,15 +285,14 @@ def inspect_command(
     optional classifier two-sample test, and a picture of a few frames side by side."""
     import json
 
-    from radarhd.data import DatasetError, RadarHDDataset
+    from radarhd.data import RadarHDDataset
     from radarsim.analysis.statistics import compare_statistics, frame_statistics, side_by_side, summarise_statistics
 
-    try:
-        datasets = {dataset.name: RadarHDDataset.open(dataset)}
-        if against:
-            datasets[f"{against.name} (against)"] = RadarHDDataset.open(against)
-    except DatasetError as exc:
-        _fail(str(exc))
+    if two_sample and not against:
+        raise CommandError("--two-sample needs --against (the dataset to tell apart from)")
+    datasets = {dataset.name: RadarHDDataset.open(dataset)}
+    if against:
+        datasets[f"{against.name} (against)"] = RadarHDDataset.open(against)
     stats = {name: frame_statistics(ds, every) for name, ds in datasets.items()}
     report = {name: summarise_statistics(s) for name, s in stats.items()}
     names = list(stats)
@@ -282,12 +302,7 @@ def inspect_command(
         report["distances"] = compare_statistics(stats[names[0]], stats[names[1]])
         report["distances"]["realism_distance"] = realism_distance(report["distances"])
         if two_sample:
-            try:
-                report["two_sample"] = two_sample_test(datasets[names[1]], datasets[names[0]])
-            except ValueError as exc:
-                _fail(str(exc))
-    elif two_sample:
-        _fail("--two-sample needs --against (the dataset to tell apart from)")
+            report["two_sample"] = two_sample_test(datasets[names[1]], datasets[names[0]])
     out.mkdir(parents=True, exist_ok=True)
     (out / "inspect.json").write_text(json.dumps(report, indent=1) + "\n")
     side_by_side(datasets, out / "frames.png")
@@ -324,10 +339,7 @@ def office_command(
 
     from radarsim.scene.office import generate_office, load_preset
 
-    try:
-        config = load_preset(preset)
-    except ValueError as exc:
-        _fail(str(exc))
+    config = load_preset(preset)
     if seed is not None:
         config = replace(config, seed=seed)
     office = generate_office(config)

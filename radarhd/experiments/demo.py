@@ -17,12 +17,14 @@ from rich.console import Console
 
 def run_demo(out: Path, frames: int = 120, minutes: float = 2.0, rays: int = 100_000, workers: int = 2,
              real_root: Path | None = None, every: int = 10) -> dict:
-    from radarhd.cli import run_evaluation
-    from radarhd.data import RadarHDDataset
+    from radarhd.cfar import DEFAULT_THRESHOLDS_DB
+    from radarhd.data import DEFAULT_HISTORY, RadarHDDataset
+    from radarhd.evaluate import run_evaluation
     from radarhd.paths import original_predictions, real_split
     from radarhd.predict import predict_dataset
-    from radarhd.train import TrainConfig, load_checkpoint, model_from_checkpoint, train
-    from radarsim.dataset.generate import GenerateConfig, generate
+    from radarhd.train import TrainConfig, load_checkpoint, model_from_checkpoint, run_or_resume
+    from radarsim.dataset.config import GenerateConfig
+    from radarsim.dataset.generate import generate
 
     console = Console()
     out.mkdir(parents=True, exist_ok=True)
@@ -43,10 +45,8 @@ def run_demo(out: Path, frames: int = 120, minutes: float = 2.0, rays: int = 100
     t = time.perf_counter()
     synthetic_trajs = [str(900 + k) for k in range(n_traj)]
     pretrain_dir = out / "pretrain"
-    if not (pretrain_dir / "summary.json").exists():
-        train(TrainConfig(data=[str(synthetic)], trajectories=synthetic_trajs[:2], model="cpu", lr=1e-3,
-                          max_minutes=minutes, epochs=1000, out=str(pretrain_dir)),
-              resume=(pretrain_dir / "last.pt").exists())
+    run_or_resume(TrainConfig(data=[str(synthetic)], trajectories=synthetic_trajs[:2], model="cpu", lr=1e-3,
+                              max_minutes=minutes, epochs=1000, out=str(pretrain_dir)))
     timings["pretrain_s"] = time.perf_counter() - t
     checkpoint = pretrain_dir / "last.pt"
 
@@ -54,10 +54,9 @@ def run_demo(out: Path, frames: int = 120, minutes: float = 2.0, rays: int = 100
         console.rule(f"3/4 fine-tune on real pairs ({minutes:g} min, trajectories 112 114 116)")
         t = time.perf_counter()
         finetune_dir = out / "finetune"
-        if not (finetune_dir / "summary.json").exists():
-            train(TrainConfig(data=[str(train_real)], trajectories=["112", "114", "116"], model="cpu", lr=1e-3,
-                              every=2, max_minutes=minutes, epochs=1000, init=str(checkpoint), out=str(finetune_dir)),
-                  resume=(finetune_dir / "last.pt").exists())
+        run_or_resume(TrainConfig(data=[str(train_real)], trajectories=["112", "114", "116"], model="cpu", lr=1e-3,
+                                  every=2, max_minutes=minutes, epochs=1000, init=str(checkpoint),
+                                  out=str(finetune_dir)))
         timings["finetune_s"] = time.perf_counter() - t
         checkpoint = finetune_dir / "last.pt"
         eval_data, eval_trajs = test_real, None
@@ -65,7 +64,8 @@ def run_demo(out: Path, frames: int = 120, minutes: float = 2.0, rays: int = 100
         console.print("no real RadarHD data found (set RADARHD_SHARED): evaluating on a held-out synthetic trajectory")
         eval_data, eval_trajs = synthetic, [synthetic_trajs[2]]
 
-    console.rule("4/4 predict and evaluate (published metric, CFAR 1…8 dB)")
+    console.rule(f"4/4 predict and evaluate (published metric, CFAR {DEFAULT_THRESHOLDS_DB[0]:g}…"
+                 f"{DEFAULT_THRESHOLDS_DB[-1]:g} dB)")
     t = time.perf_counter()
     ckpt = load_checkpoint(checkpoint)
     model = model_from_checkpoint(ckpt)
@@ -77,7 +77,7 @@ def run_demo(out: Path, frames: int = 120, minutes: float = 2.0, rays: int = 100
     original = original_predictions()
     if have_real and original is not None and original.exists():
         preds.append(f"original={original}")
-    report = run_evaluation([eval_data], preds, [float(v) for v in range(1, 9)], every, 40,
+    report = run_evaluation([eval_data], preds, list(DEFAULT_THRESHOLDS_DB), every, DEFAULT_HISTORY,
                             out / "eval.json", workers, trajs=eval_trajs,
                             title="End-to-end demo: synthetic pretraining → real fine-tuning vs CFAR")
     timings["evaluate_s"] = time.perf_counter() - t

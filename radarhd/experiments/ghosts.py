@@ -20,6 +20,7 @@ from scipy.spatial import cKDTree
 
 from radarhd.cfar import cfar_radar_image, detections_to_lidar_image
 from radarhd.data import DEFAULT_HISTORY, RadarHDDataset
+from radarhd.evaluate import cfar_method_name
 from radarhd.geometry import LIDAR_AZIMUTH_GRID_DEG, RANGE_GRID_M
 from radarhd.metrics import frame_distances
 
@@ -77,7 +78,7 @@ def evaluate_dataset(root: Path, cfar_threshold_db: float, model=None, every: in
         for frame in picked:
             lidar = dataset.lidar(traj, frame)
             label = multipath_label(root, traj, frame)
-            methods = {f"cfar_{cfar_threshold_db:g}dB": detections_to_lidar_image(
+            methods = {cfar_method_name(cfar_threshold_db): detections_to_lidar_image(
                 cfar_radar_image(dataset.radar(traj, frame), cfar_threshold_db))}
             if model is not None:
                 methods["network"] = images[frame]

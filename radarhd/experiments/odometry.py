@@ -18,10 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-from radarhd.cfar import CfarWindow, cfar_radar_image, detections_to_lidar_image
+from radarhd.cfar import DEFAULT_THRESHOLDS_DB, CfarWindow, cfar_radar_image, detections_to_lidar_image
 from radarhd.data import DEFAULT_HISTORY, RadarHDDataset
 from radarhd.geometry import polar_image_to_points
 from radarhd.metrics import label_image, point_cloud_distances
+from radarhd.poses import write_tum_rows
 
 MAP_CELL_M = 0.05  #: occupancy map resolution [m]
 
@@ -88,12 +89,11 @@ def poses_from_tum(rows: np.ndarray) -> np.ndarray:
 
 
 def write_tum(path: Path, times_s: np.ndarray, poses: np.ndarray) -> None:
+    """Poses ``[n, 4, 4]`` at ``times_s`` [s] ``[n]`` as a TUM file."""
     from scipy.spatial.transform import Rotation
 
-    path.parent.mkdir(parents=True, exist_ok=True)
     quat = Rotation.from_matrix(poses[:, :3, :3]).as_quat()  # x y z w
-    np.savetxt(path, np.column_stack([times_s, poses[:, :3, 3], quat]), fmt="%.6f",
-               header="t x y z qx qy qz qw", comments="# ")
+    write_tum_rows(path, np.column_stack([times_s, poses[:, :3, 3], quat]))
 
 
 @dataclass
@@ -155,7 +155,7 @@ def map_error_m(source_map: np.ndarray, reference_map: np.ndarray) -> float:
 
 
 def best_cfar_threshold(dataset: RadarHDDataset, traj: str, frames: Sequence[int],
-                        thresholds: Sequence[float] = tuple(float(t) for t in range(1, 9)),
+                        thresholds: Sequence[float] = DEFAULT_THRESHOLDS_DB,
                         window: CfarWindow | None = None) -> float:
     """The CFAR threshold with the lowest median Chamfer distance to lidar on these frames."""
 

@@ -20,18 +20,26 @@ from __future__ import annotations
 
 import json
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from radarhd.cfar import DEFAULT_THRESHOLDS_DB
 from radarhd.data import RadarHDDataset
+from radarhd.paths import DEFAULT_ORIGINAL_PREDICTIONS, DEFAULT_REAL_TEST, DEFAULT_REAL_TRAIN
+
+if TYPE_CHECKING:
+    from radarhd.report import MethodSummary
+    from radarhd.train import TrainConfig
 
 
 class Sim2RealConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", protected_namespaces=())
 
-    real_train: str = "../shared/data/radarhd_dataset5/train"
-    real_test: str = "../shared/data/radarhd_dataset5/test"
+    real_train: str = DEFAULT_REAL_TRAIN
+    real_test: str = DEFAULT_REAL_TEST
     synthetic: dict[str, str] = Field(description="name → synthetic dataset (one synthetic and one sim2real "
                                                   "arm family per entry)")
     fractions: list[float] = Field([0.05, 0.25, 1.0], min_length=1)
@@ -43,8 +51,8 @@ class Sim2RealConfig(BaseModel):
     pretrain_share: float = Field(0.5, gt=0, lt=1)
     val_every: int = 20
     every: int = Field(10, ge=1, description="evaluate every n-th real test frame")
-    original: str | None = "../shared/data/radarhd_original_pred"
-    cfar_thresholds_db: list[float] = [1, 2, 3, 4, 5, 6, 7, 8]
+    original: str | None = DEFAULT_ORIGINAL_PREDICTIONS
+    cfar_thresholds_db: list[float] = list(DEFAULT_THRESHOLDS_DB)
     seed: int = 0
     workers: int = 2
     out: str = "runs/sim2real"
@@ -67,9 +75,52 @@ def _pct(fraction: float) -> str:
     return f"{fraction * 100:g}%"
 
 
-def plan_arms(config: Sim2RealConfig) -> list[dict]:
-    """The arms in run order, each ``{name, kind, fraction, real_share, real_trajectories, ckpt, runs}``
-    where ``runs`` are the TrainConfig fields of its training runs, in order."""
+@dataclass(frozen=True)
+class Arm:
+    """One arm of the experiment: its training runs, in order (a sim2real arm's first run is the
+    pretraining it shares with its family), and which of the last run's checkpoints is scored."""
+
+    name: str
+    kind: Literal["real", "synthetic", "sim2real"]
+    fraction: float  #: real fraction asked for
+    real_share: float  #: real training frames it sees, over the pool's
+    real_trajectories: list[str]
+    ckpt: str  #: ``best.pt`` (selected on real validation) or ``last.pt``
+    runs: list[TrainConfig] = field(default_factory=list)
+    synthetic: str | None = None  #: the synthetic dataset of a sim2real arm (None otherwise, as in the JSON)
+
+    @property
+    def out(self) -> Path:
+        """The folder of its last run: checkpoints and test predictions."""
+        return Path(self.runs[-1].out)
+
+
+@dataclass(frozen=True)
+class ArmResult:
+    """A trained arm: the checkpoint scored, its training cost and its test predictions."""
+
+    arm: Arm
+    checkpoint: str
+    samples: int  #: training samples over all its runs, pretraining included
+    train_minutes: float
+    samples_per_s: float
+    predictions: str  #: folder of its predictions on the real test frames
+    wall_s: float
+
+    def record(self, summary: dict[str, MethodSummary]) -> dict:
+        """Its entry in ``sim2real.json``'s ``arms``."""
+        scores = summary[self.arm.name]
+        return {"name": self.arm.name, "kind": self.arm.kind, "synthetic": self.arm.synthetic,
+                "fraction": self.arm.fraction, "real_share": self.arm.real_share,
+                "real_trajectories": self.arm.real_trajectories, "checkpoint": self.checkpoint,
+                "samples": self.samples, "train_minutes": self.train_minutes, "samples_per_s": self.samples_per_s,
+                "chamfer_median_m": scores.chamfer_median_m, "mhd_median_m": scores.mhd_median_m}
+
+
+def plan_arms(config: Sim2RealConfig) -> list[Arm]:
+    """The arms in run order."""
+    from radarhd.train import TrainConfig
+
     real = RadarHDDataset.open(config.real_train)
     pool = {t: len(real.frames[t]) for t in real.trajectories if t not in config.val_trajectories}
     missing = sorted(set(config.val_trajectories) - set(real.trajectories))
@@ -81,52 +132,58 @@ def plan_arms(config: Sim2RealConfig) -> list[dict]:
     pre_samples = round(config.budget_samples * config.pretrain_share)
     subsets = {f: fraction_trajectories(pool, f) for f in config.fractions}
 
-    def real_arm(fraction: float, name: str, folder: str, runs_before: list[dict]) -> dict:
+    def real_arm(fraction: float, name: str, folder: str, runs_before: list[TrainConfig],
+                 synthetic: str | None = None) -> Arm:
         """A run on real fraction ``fraction``, fine-tuning the last of ``runs_before`` if any, that
         fills what those runs left of the budget."""
         trajs = subsets[fraction]
         run = {**common, "data": [config.real_train], "trajectories": trajs,
                "val_trajectories": config.val_trajectories,
-               "max_samples": config.budget_samples - sum(r["max_samples"] for r in runs_before),
+               "max_samples": config.budget_samples - sum(r.max_samples for r in runs_before),
                "out": str(out / folder)}
         if runs_before:
-            run["init"] = str(Path(runs_before[-1]["out"]) / "last.pt")
-        return {"name": name, "kind": "sim2real" if runs_before else "real", "fraction": fraction,
-                "real_share": sum(pool[t] for t in trajs) / sum(pool.values()), "real_trajectories": trajs,
-                "ckpt": "best.pt", "runs": [*runs_before, run]}
+            run["init"] = str(Path(runs_before[-1].out) / "last.pt")
+        return Arm(name, "sim2real" if runs_before else "real", fraction,
+                   sum(pool[t] for t in trajs) / sum(pool.values()), trajs, "best.pt",
+                   [*runs_before, TrainConfig(**run)], synthetic)
 
     arms = [real_arm(f, f"real {_pct(f)}", f"real_{_pct(f)}", []) for f in config.fractions]
     for name, path in config.synthetic.items():
-        arms.append({"name": f"synthetic {name}", "kind": "synthetic", "fraction": 0.0, "real_share": 0.0,
-                     "real_trajectories": [], "ckpt": "last.pt", "runs": [{
-                         **common, "data": [path], "max_samples": config.budget_samples,
-                         "out": str(out / f"synthetic_{name}")}]})
-        pretrain = {**common, "data": [path], "max_samples": pre_samples, "out": str(out / f"pretrain_{name}")}
+        arms.append(Arm(f"synthetic {name}", "synthetic", 0.0, 0.0, [], "last.pt", [TrainConfig(
+            **common, data=[path], max_samples=config.budget_samples, out=str(out / f"synthetic_{name}"))]))
+        pretrain = TrainConfig(**common, data=[path], max_samples=pre_samples, out=str(out / f"pretrain_{name}"))
         for f in config.fractions:
-            arm = real_arm(f, f"sim2real {name} {_pct(f)}", f"sim2real_{name}_{_pct(f)}", [pretrain])
-            arms.append({**arm, "synthetic": name})
+            arms.append(real_arm(f, f"sim2real {name} {_pct(f)}", f"sim2real_{name}_{_pct(f)}", [pretrain], name))
     return arms
 
 
-def _train_once(fields: dict, progress: bool) -> dict:
-    """Train a run unless its summary exists (resuming an interrupted one)."""
-    from radarhd.train import TrainConfig, train
+def train_arm(arm: Arm, test: RadarHDDataset, test_frames: list[tuple[str, int]], progress: bool) -> ArmResult:
+    """Train (or reuse) every run of ``arm`` and predict the test frames with its checkpoint."""
+    import torch
 
-    out = Path(fields["out"])
-    if (out / "summary.json").exists():
-        return json.loads((out / "summary.json").read_text())
-    return train(TrainConfig(**fields), resume=(out / "last.pt").exists(), progress=progress)
+    from radarhd.predict import predict_dataset
+    from radarhd.train import load_checkpoint, model_from_checkpoint, run_or_resume
+
+    started = time.perf_counter()
+    summaries = [run_or_resume(run, progress) for run in arm.runs]
+    ckpt = arm.out / arm.ckpt
+    if not ckpt.exists():  # no validation happened (e.g. no real frame): fall back to last.pt
+        ckpt = arm.out / "last.pt"
+    samples = sum(s["samples_seen"] for s in summaries)
+    minutes = sum(s["elapsed_min"] for s in summaries)
+    pred_dir = arm.out / "pred_test"
+    model = model_from_checkpoint(load_checkpoint(ckpt))
+    with torch.inference_mode():
+        predict_dataset(model, test, pred_dir, epoch=0, frames=test_frames, batch_size=8)
+    return ArmResult(arm, str(ckpt), samples, minutes, samples / max(60 * minutes, 1e-9), str(pred_dir),
+                     time.perf_counter() - started)
 
 
 def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
     """Train every arm, predict the real test frames, evaluate all methods together, write the report."""
-    import torch
-
     from radarhd.data import Predictions
     from radarhd.evaluate import EvalPlan, evaluate, select_frames
-    from radarhd.predict import predict_dataset
-    from radarhd.report import cfar_comparison, plot_cdfs, summarise_rows, write_json, write_rows_csv
-    from radarhd.train import load_checkpoint, model_from_checkpoint
+    from radarhd.report import cfar_comparison, plot_cdfs, summaries_json, summarise_rows, write_json, write_rows_csv
 
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -134,26 +191,13 @@ def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
     arms = plan_arms(config)
     test = RadarHDDataset.open(config.real_test)
     test_frames = select_frames(test, every=config.every)  # frames >= 40, as the published evaluation
+    results = []
     for arm in arms:
-        started = time.perf_counter()
-        summaries = [_train_once(fields, progress) for fields in arm["runs"]]
-        final = Path(arm["runs"][-1]["out"])
-        ckpt = final / arm["ckpt"]
-        if not ckpt.exists():  # no validation happened (e.g. no real frame): fall back to last.pt
-            ckpt = final / "last.pt"
-        arm["checkpoint"] = str(ckpt)
-        arm["samples"] = sum(s["samples_seen"] for s in summaries)
-        arm["train_minutes"] = sum(s["elapsed_min"] for s in summaries)
-        arm["samples_per_s"] = arm["samples"] / max(60 * arm["train_minutes"], 1e-9)
-        pred_dir = final / "pred_test"
-        model = model_from_checkpoint(load_checkpoint(ckpt))
-        with torch.inference_mode():
-            predict_dataset(model, test, pred_dir, epoch=0, frames=test_frames, batch_size=8)
-        arm["predictions"] = str(pred_dir)
-        arm["wall_s"] = time.perf_counter() - started
-        print(f"{arm['name']}: {arm['samples']} samples, {arm['train_minutes']:.1f} min", flush=True)
+        result = train_arm(arm, test, test_frames, progress)
+        results.append(result)
+        print(f"{arm.name}: {result.samples} samples, {result.train_minutes:.1f} min", flush=True)
 
-    predictions = {arm["name"]: Predictions.open(arm["predictions"]) for arm in arms}
+    predictions = {r.arm.name: Predictions.open(r.predictions) for r in results}
     if config.original:
         predictions = {"original (paper)": Predictions.open(config.original), **predictions}
     frames = select_frames(test, list(predictions.values()), every=config.every)
@@ -161,9 +205,9 @@ def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
     summary = summarise_rows(rows)
     comparison = cfar_comparison(summary)
     report = {"config": json.loads(config.model_dump_json()), "frames": len(frames),
-              "trajectories": sorted({t for t, _ in frames}), "arms": [_arm_record(a, summary) for a in arms],
-              "methods": summary, "cfar_comparison": comparison, "gains": sim2real_gains(arms, summary),
-              "zero_shot": zero_shot(arms, summary, comparison)}
+              "trajectories": sorted({t for t, _ in frames}), "arms": [r.record(summary) for r in results],
+              "methods": summaries_json(summary), "cfar_comparison": comparison,
+              "gains": sim2real_gains(arms, summary), "zero_shot": zero_shot(arms, summary, comparison)}
     write_json(report, out / "sim2real.json")
     write_rows_csv(rows, out / "sim2real_frames.csv")
     best = [m for m in (comparison.get("best_cfar_chamfer"), comparison.get("best_cfar_mhd")) if m]
@@ -172,45 +216,37 @@ def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
     return report
 
 
-def _arm_record(arm: dict, summary: dict) -> dict:
-    keep = ("name", "kind", "synthetic", "fraction", "real_share", "real_trajectories", "checkpoint", "samples",
-            "train_minutes", "samples_per_s")
-    return {**{k: arm.get(k) for k in keep},
-            "chamfer_median_m": summary[arm["name"]]["chamfer_median_m"],
-            "mhd_median_m": summary[arm["name"]]["mhd_median_m"]}
-
-
-def sim2real_gains(arms: list[dict], summary: dict) -> list[dict]:
+def sim2real_gains(arms: list[Arm], summary: dict[str, MethodSummary]) -> list[dict]:
     """Gain of each sim2real arm over the real-only arm at its fraction: metres and percent of the
     real-only median (positive = sim2real better)."""
-    real = {a["fraction"]: a["name"] for a in arms if a["kind"] == "real"}
+    real = {a.fraction: a.name for a in arms if a.kind == "real"}
     out = []
     for arm in arms:
-        if arm["kind"] != "sim2real":
+        if arm.kind != "sim2real":
             continue
-        base = summary[real[arm["fraction"]]]
-        ours = summary[arm["name"]]
-        entry = {"arm": arm["name"], "against": real[arm["fraction"]], "fraction": arm["fraction"],
-                 "real_share": arm["real_share"]}
+        base = summary[real[arm.fraction]]
+        ours = summary[arm.name]
+        entry = {"arm": arm.name, "against": real[arm.fraction], "fraction": arm.fraction,
+                 "real_share": arm.real_share}
         for metric in ("chamfer", "mhd"):
-            b, o = base[f"{metric}_median_m"], ours[f"{metric}_median_m"]
+            b, o = getattr(base, f"{metric}_median_m"), getattr(ours, f"{metric}_median_m")
             entry[f"{metric}_gain_m"] = b - o
             entry[f"{metric}_gain_pct"] = 100 * (b - o) / b if b else None
         out.append(entry)
     return out
 
 
-def zero_shot(arms: list[dict], summary: dict, comparison: dict) -> list[dict]:
+def zero_shot(arms: list[Arm], summary: dict[str, MethodSummary], comparison: dict) -> list[dict]:
     """Synthetic-only arms against the best CFAR threshold on real test data (ratio > 1: arm better)."""
     out = []
     for arm in arms:
-        if arm["kind"] != "synthetic":
+        if arm.kind != "synthetic":
             continue
-        entry = {"arm": arm["name"]}
+        entry = {"arm": arm.name}
         for metric, key in (("chamfer", "best_cfar_chamfer"), ("mhd", "best_cfar_mhd")):
             if key in comparison:
-                cfar = summary[comparison[key]][f"{metric}_median_m"]
-                entry[f"{metric}_median_m"] = summary[arm["name"]][f"{metric}_median_m"]
+                cfar = getattr(summary[comparison[key]], f"{metric}_median_m")
+                entry[f"{metric}_median_m"] = getattr(summary[arm.name], f"{metric}_median_m")
                 entry[f"best_cfar_{metric}_median_m"] = cfar
                 entry[f"best_cfar_{metric}"] = comparison[key]
                 entry[f"{metric}_best_cfar_over_arm"] = cfar / entry[f"{metric}_median_m"]

@@ -13,7 +13,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from radarsim.dataset.generate import GenerateConfig, generate
+from radarsim.dataset.config import GenerateConfig
+from radarsim.dataset.generate import generate
 
 #: swept parameter → how it enters the generator
 PARAMETERS = {

@@ -3,7 +3,7 @@ consumes), and closed-form paths of point scatterers."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -43,9 +43,21 @@ class Paths:
         return len(self.length_m)
 
     @classmethod
+    def empty(cls) -> Paths:
+        """No paths (a frame that sees nothing)."""
+        return cls(np.zeros(0), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)))
+
+    def _arrays(self) -> tuple[np.ndarray, ...]:
+        """Every per-path array, in the constructor's order (the dataclass fields are the one list)."""
+        return tuple(getattr(self, f.name) for f in fields(self))
+
+    def select(self, mask: np.ndarray) -> Paths:
+        """The paths where ``mask [p]`` (boolean or indices) holds."""
+        return type(self)(*(array[mask] for array in self._arrays()))
+
+    @classmethod
     def concatenate(cls, parts: list[Paths]) -> Paths:
-        return cls(*(np.concatenate([getattr(p, name) for p in parts]) for name in
-                     ("length_m", "amplitude", "departure", "arrival", "length_rate_m_per_s", "bounces")))
+        return cls(*(np.concatenate(arrays) for arrays in zip(*(p._arrays() for p in parts), strict=True)))
 
 
 def point_target_paths(positions_m: np.ndarray, rcs_m2: np.ndarray | float, wavelength_m: float,

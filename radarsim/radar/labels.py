@@ -17,15 +17,10 @@ from radarsim.radar.dsp import radarhd_kept_bins, range_azimuth_heatmap
 from radarsim.radar.synthesis import Synthesizer
 
 
-def subset(paths: Paths, mask: np.ndarray) -> Paths:
-    return Paths(paths.length_m[mask], paths.amplitude[mask], paths.departure[mask], paths.arrival[mask],
-                 paths.length_rate_m_per_s[mask], paths.bounces[mask])
-
-
 def split_signals(synth: Synthesizer, paths: Paths, frame_start_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Noise-free first-loop signals of the single- and the multi-bounce paths; they add up to
     the signal of all paths, so a frame costs one synthesis and still gets its labels."""
-    return tuple(synth.signal(subset(paths, mask), "first_loop", frame_start_s)
+    return tuple(synth.signal(paths.select(mask), "first_loop", frame_start_s)
                  for mask in (paths.bounces <= 1, paths.bounces > 1))
 
 

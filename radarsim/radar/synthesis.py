@@ -175,7 +175,7 @@ class Synthesizer:
         """The TX→RX coupling as one short path per frame (power leakage_db below P_tx at the RX)."""
         o = self.options
         if o.leakage_db is None:
-            return Paths(np.zeros(0), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)))
+            return Paths.empty()
         gain_peak = float(self.array.tx_pattern(np.array([[1.0, 0, 0]]))[0] * self.array.rx_pattern(
             np.array([[1.0, 0, 0]]))[0])
         amplitude = np.sqrt(10 ** (o.leakage_db / 10) / gain_peak)

@@ -17,6 +17,7 @@ import numpy as np
 
 from radarsim.scene.materials import default_library
 from radarsim.scene.meshes import OWN_RADIO_MATERIAL_PREFIX, Scene, box_mesh, build_scene
+from radarsim.scene.trajectory import blocks_walking
 
 
 def _presets_dir() -> Path:
@@ -94,10 +95,10 @@ class Office:
         meshes = [(name, *box_mesh((lo + hi) / 2, hi - lo), material) for name, lo, hi, material in self.boxes]
         return build_scene(meshes, library)
 
-    def obstacles_2d(self, z_min: float = 0.2, z_max: float = 2.0) -> list[tuple[np.ndarray, np.ndarray]]:
-        """(min xy, max xy) of every box that reaches into the walking band [z_min, z_max]."""
-        return [(lo[:2], hi[:2]) for _, lo, hi, _ in self.boxes if hi[2] > z_min and lo[2] < z_max
-                and not (hi[2] - lo[2] < 0.2 and lo[2] > z_max)]
+    def obstacles_2d(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """(min xy, max xy) [m] of every box that reaches into the walking band
+        (``radarsim.scene.trajectory.WALKING_BAND_M`` above the floor at z = 0)."""
+        return [(lo[:2], hi[:2]) for _, lo, hi, _ in self.boxes if blocks_walking(lo[2], hi[2])]
 
     def export(self, path: str | Path) -> Path:
         """Write the office keeping its material names: ``.glb``/``.gltf``/``.obj`` (one node and

@@ -12,9 +12,18 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
+from radarhd.poses import read_tum_rows, write_tum_rows
+
 GRID_M = 0.1  #: free-space map resolution [m]
-#: a TUM quaternion may deviate this much from unit norm (6-digit files) before it is refused
-QUATERNION_NORM_TOL = 1e-3
+#: heights above the floor [m] in which an obstacle blocks the walker: the floor slab, rugs and
+#: thresholds below it do not, nor ceilings, door lintels and lamps above it
+WALKING_BAND_M = (0.2, 2.0)
+
+
+def blocks_walking(bottom_m: float, top_m: float, floor_m: float = 0.0) -> bool:
+    """Whether an obstacle spanning heights ``bottom_m``…``top_m`` [m] reaches into the walking
+    band (``WALKING_BAND_M`` above ``floor_m``)."""
+    return top_m > floor_m + WALKING_BAND_M[0] and bottom_m < floor_m + WALKING_BAND_M[1]
 
 
 @dataclass(frozen=True)
@@ -54,38 +63,15 @@ class Trajectory:
         return (self.positions_m[j1] - self.positions_m[j0]) / (self.times_s[j1] - self.times_s[j0])
 
     def write_tum(self, path: str | Path) -> None:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         q = np.stack([np.zeros(len(self)), np.zeros(len(self)), np.sin(self.yaw_rad / 2), np.cos(self.yaw_rad / 2)], 1)
-        rows = np.column_stack([self.times_s, self.positions_m, q])
-        np.savetxt(path, rows, fmt="%.6f", header="t x y z qx qy qz qw", comments="# ")
+        write_tum_rows(path, np.column_stack([self.times_s, self.positions_m, q]))
 
     @classmethod
     def read_tum(cls, path: str | Path) -> Trajectory:
-        path = Path(path)
-        try:
-            rows = np.loadtxt(path, comments="#", ndmin=2)
-        except (OSError, ValueError) as exc:
-            raise ValueError(f"{path}: not a TUM trajectory (t x y z qx qy qz qw per line): {exc}") from exc
-        if rows.shape[1] != 8:
-            raise ValueError(f"{path}: TUM lines need 8 values (t x y z qx qy qz qw), got {rows.shape[1]}")
-        bad = np.nonzero(~np.isfinite(rows).all(axis=1))[0]
-        if len(bad):
-            raise ValueError(f"{path}: pose {bad[0] + 1} has a NaN or infinite value ({rows[bad[0]].tolist()}); "
-                             f"every line needs finite t x y z qx qy qz qw")
-        if len(rows) == 0:
-            raise ValueError(f"{path}: no poses (t x y z qx qy qz qw per line)")
-        steps = np.diff(rows[:, 0])
-        if np.any(steps <= 0):
-            i = int(np.argmax(steps <= 0)) + 1
-            raise ValueError(f"{path}: timestamps must increase; pose {i + 1} (t = {rows[i, 0]:.6f} s) does not come "
-                             f"after pose {i} (t = {rows[i - 1, 0]:.6f} s); sort the file or drop repeated poses "
-                             f"(velocities and Doppler come from the time differences)")
+        """A TUM file's poses (checked by ``radarhd.poses.read_tum_rows``); the sensor is taken as
+        level, so only the quaternions' yaw is kept."""
+        rows = read_tum_rows(path)
         norm = np.linalg.norm(rows[:, 4:8], axis=1)
-        if np.any(np.abs(norm - 1) > QUATERNION_NORM_TOL):
-            i = int(np.argmax(np.abs(norm - 1) > QUATERNION_NORM_TOL))
-            raise ValueError(f"{path}: pose {i + 1} has a quaternion of norm {norm[i]:.4g}, not a rotation; give unit "
-                             f"quaternions (qx qy qz qw, |q| = 1)")
         qx, qy, qz, qw = (rows[:, 4:8] / norm[:, None]).T
         yaw = np.arctan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy**2 + qz**2))
         return cls(rows[:, 0], rows[:, 1:4], yaw)

@@ -51,3 +51,49 @@ def test_train_runs_both_stages_from_the_command_line(tiny_dataset, tmp_path):
     assert result.exit_code == 0, result.output
     assert json.loads((out / "pretrain" / "summary.json").read_text())["samples_seen"] == 2
     assert json.loads((out / "config.json").read_text())["init_from"]["checkpoint"] == str(out / "pretrain" / "last.pt")
+
+
+# --- config files (issue 14): --config FILE, command-line options override it ------------------
+
+
+def test_train_reads_a_toml_config_and_the_command_line_overrides_it(tiny_dataset, tmp_path):
+    out = tmp_path / "run"
+    config = tmp_path / "train.toml"
+    config.write_text(f'data = ["{tiny_dataset}"]\ntrajectories = ["7"]\nmodel = "tiny"\nhistory = 4\nwidth = 4\n'
+                      f'head_width = 4\nbatch_size = 2\nmax_samples = 6\nlr = 0.002\nout = "{out}"\n')
+    result = runner.invoke(app, ["train", "--config", str(config), "--max-samples", "2"])
+    assert result.exit_code == 0, result.output
+    saved = json.loads((out / "config.json").read_text())["train"]
+    assert saved["max_samples"] == 2  # the command line wins
+    assert saved["lr"] == 0.002 and saved["trajectories"] == ["7"] and saved["batch_size"] == 2  # from the file
+    assert saved["epochs"] == 120 and saved["val_every"] == 5  # neither: TrainConfig's defaults
+    assert json.loads((out / "summary.json").read_text())["samples_seen"] == 2
+
+
+def test_a_config_file_with_an_unknown_key_is_one_clear_error(tiny_dataset, tmp_path):
+    config = tmp_path / "train.toml"
+    config.write_text(f'data = ["{tiny_dataset}"]\nlearning_rate = 0.1\n')
+    result = runner.invoke(app, ["train", "--config", str(config), "--out", str(tmp_path / "r")])
+    assert result.exit_code == 2
+    assert f"radarhd: --config {config}: unknown key 'learning_rate'; TrainConfig has data," in result.output
+    assert not (tmp_path / "r").exists()
+    config.write_text("max_samples = 0\n")  # a bad value names the field and the file
+    result = runner.invoke(app, ["train", "--config", str(config), "--data", str(tiny_dataset)])
+    assert result.exit_code == 2 and f"invalid training options (--config {config}" in result.output
+    assert "max_samples" in result.output
+
+
+def test_train_without_a_config_takes_trainconfig_defaults(tiny_dataset, tmp_path, monkeypatch):
+    seen = {}
+
+    def fake_train(config, resume=False, progress=True):
+        seen["config"] = config
+        return {}
+
+    monkeypatch.setattr("radarhd.train.train", fake_train)
+    result = runner.invoke(app, ["train", "--data", str(tiny_dataset), "--no-amp", "--trajs", "7"])
+    assert result.exit_code == 0, result.output
+    from radarhd.train import TrainConfig
+
+    expected = TrainConfig(data=[str(tiny_dataset)], amp=False, trajectories=["7"])
+    assert seen["config"] == expected

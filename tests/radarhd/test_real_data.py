@@ -31,10 +31,10 @@ def real_report(shared_data):
 def test_metric_reproduces_the_measured_figures(real_report, method):
     frames, chamfer, mhd, ratio = EXPECTED[method]
     stats = real_report[method]
-    assert stats["frames"] == frames
-    assert stats["chamfer_median_m"] == pytest.approx(chamfer, abs=METRIC_TOL_M)
-    assert stats["mhd_median_m"] == pytest.approx(mhd, abs=METRIC_TOL_M)
-    assert stats["pred_points_per_label_point"] == pytest.approx(ratio, abs=RATIO_TOL)
+    assert stats.frames == frames
+    assert stats.chamfer_median_m == pytest.approx(chamfer, abs=METRIC_TOL_M)
+    assert stats.mhd_median_m == pytest.approx(mhd, abs=METRIC_TOL_M)
+    assert stats.pred_points_per_label_point == pytest.approx(ratio, abs=RATIO_TOL)
 
 
 @pytest.mark.shared

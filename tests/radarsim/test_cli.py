@@ -56,3 +56,47 @@ def test_inspect_two_sample_needs_a_second_dataset(tmp_path):
     write_tiny_dataset(tmp_path / "a", {"1": 3})
     result = runner.invoke(app, ["inspect", str(tmp_path / "a"), "--two-sample", "--out", str(tmp_path / "o")])
     assert result.exit_code == 2 and "--two-sample needs --against" in result.output
+
+
+def test_generate_reads_a_config_file_and_given_options_override_it(tmp_path):
+    """--config FILE sets GenerateConfig; only the options given on the command line replace its
+    values (--seed's default does not undo the file's seed), --set adds to its knob table, and the
+    resolved config is written to OUT/generate.json."""
+    import json
+
+    (tmp_path / "generate.toml").write_text(
+        'preset = "single_room"\nseed = 3\nframes = 2\ntrajectories = 1\nrays = 20000\nmax_depth = 2\n'
+        'workers = 1\n\n[overrides]\n"office.clutter" = 0.5\n')
+    out = tmp_path / "ds"
+    result = runner.invoke(app, ["generate", "--config", str(tmp_path / "generate.toml"), "--out", str(out),
+                                 "--frames", "3", "--set", "radar.noise_figure_db=20"])
+    assert result.exit_code == 0, result.output
+    record = json.loads((out / "generate.json").read_text())
+    assert record["seed"] == 3 and record["preset"] == "single_room" and record["frames"] == 3
+    assert record["out"] == str(out) and record["workers"] == 1
+    assert record["overrides"] == {"office.clutter": 0.5, "radar.noise_figure_db": 20.0}
+    assert sorted(p.name for p in (out / "radar").iterdir()) == ["R_900_0.png", "R_900_1.png", "R_900_2.png"]
+
+
+def test_generate_config_file_errors_name_the_key_and_the_file(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text('seed = 1\nframez = 4\n')
+    result = runner.invoke(app, ["generate", "--config", str(path), "--out", str(tmp_path / "ds")])
+    assert result.exit_code == 2 and "bad.toml: unknown key 'framez'" in result.output
+    path.write_text('frames = 0\n')
+    result = runner.invoke(app, ["generate", "--config", str(path), "--out", str(tmp_path / "ds")])
+    assert result.exit_code == 2 and "bad.toml: frames:" in result.output
+    result = runner.invoke(app, ["generate", "--frames", "2"])
+    assert result.exit_code == 2 and "give --out" in result.output
+    assert not (tmp_path / "ds").exists()
+
+
+def test_failed_trajectories_exit_1(tmp_path, monkeypatch):
+    import radarsim.dataset.generate as generate_module
+
+    def fails(config, progress=True):
+        raise generate_module.TrajectoryError({"901": "ValueError: bad scene"}, finished=1)
+
+    monkeypatch.setattr(generate_module, "generate", fails)
+    result = runner.invoke(app, ["generate", "--out", str(tmp_path / "ds")])
+    assert result.exit_code == 1 and "trajectory 901: ValueError: bad scene" in result.output

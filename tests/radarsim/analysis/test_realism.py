@@ -7,7 +7,7 @@ import pytest
 
 from radarhd.data import RadarHDDataset, write_png
 from radarsim.analysis.realism import realism_distance, two_sample_test, wilson_interval
-from radarsim.dataset.generate import GenerateConfig
+from radarsim.dataset.config import GenerateConfig
 
 
 def _radar_dataset(root, trajectories, frames, row_of_blob, seed):

@@ -66,3 +66,55 @@ def test_runner_trains_every_arm_on_one_budget_and_reports_gains(tmp_path):
     assert "| sim2real s 25% | real 25% |" in text and (tmp_path / "exp" / "sim2real_cdf.png").stat().st_size > 0
     again = run_sim2real(config, progress=False)  # finished arms are reused, not retrained
     assert again["methods"] == report["methods"]
+
+
+def _capture_sim2real(monkeypatch, raise_after: BaseException | None = None):
+    seen = {}
+
+    def fake(config, progress=True):
+        seen["config"] = config
+        raise raise_after or ValueError("stopped by the test")
+
+    monkeypatch.setattr("radarhd.experiments.sim2real.run_sim2real", fake)
+    return seen
+
+
+def test_sim2real_reads_a_toml_config_and_the_command_line_overrides_it(tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from radarhd.cli import app
+
+    synthetic = tmp_path / "syn"
+    synthetic.mkdir()
+    config = tmp_path / "s2r.toml"
+    config.write_text(f'budget_samples = 16\nfractions = [0.5, 1.0]\nlr = 0.01\n\n[synthetic]\ns = "{synthetic}"\n')
+    seen = _capture_sim2real(monkeypatch)
+    result = CliRunner().invoke(app, ["sim2real", "--config", str(config), "--budget-samples", "8",
+                                      "--thresholds", "3,5"])
+    assert result.exit_code == 2 and "stopped by the test" in result.output
+    resolved = seen["config"]
+    assert resolved.budget_samples == 8 and resolved.cfar_thresholds_db == [3.0, 5.0]  # the command line wins
+    assert resolved.fractions == [0.5, 1.0] and resolved.lr == 0.01 and resolved.synthetic == {"s": str(synthetic)}
+    assert resolved.every == Sim2RealConfig.model_fields["every"].default  # neither: the model's default
+    # without a file, the defaults are Sim2RealConfig's, thresholds as floats as the command line gives them
+    CliRunner().invoke(app, ["sim2real", "--synthetic", f"s={synthetic}"])
+    assert seen["config"] == Sim2RealConfig(synthetic={"s": str(synthetic)})
+    assert json.loads(seen["config"].model_dump_json())["cfar_thresholds_db"] == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0,
+                                                                                   7.0, 8.0]
+
+
+def test_sim2real_config_errors_and_interrupts(tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from radarhd.cli import app
+
+    config = tmp_path / "s2r.toml"
+    config.write_text('budget = 10\n')
+    result = CliRunner().invoke(app, ["sim2real", "--config", str(config)])
+    assert result.exit_code == 2
+    assert f"radarhd: --config {config}: unknown key 'budget'; Sim2RealConfig has" in result.output
+    _capture_sim2real(monkeypatch, KeyboardInterrupt())
+    (tmp_path / "syn").mkdir()
+    result = CliRunner().invoke(app, ["sim2real", "--synthetic", f"s={tmp_path / 'syn'}"])
+    assert result.exit_code == 130
+    assert "interrupted: finished arms are kept; rerun the same command to continue" in result.output

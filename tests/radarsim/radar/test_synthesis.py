@@ -1,65 +1,20 @@
-"""Physics of the FMCW synthesis and the RadarHD DSP chain against closed forms."""
+"""Physics of the FMCW synthesis (ADC cube) against closed forms and brute-force references:
+range resolution, radar equation, NUFFT vs direct sum, the dropped phase term, noise floor,
+quantisation, leakage, IF high-pass, phase noise and channel mismatch."""
 
 import numpy as np
 import pytest
 
-from radarsim.constants import BOLTZMANN_J_PER_K, REFERENCE_TEMPERATURE_K
+from radarsim.constants import BOLTZMANN_J_PER_K, REFERENCE_TEMPERATURE_K, SPEED_OF_LIGHT_M_PER_S
 from radarsim.propagation.paths import Paths, point_target_paths
 from radarsim.radar.antenna import awr1843boost, isotropic_pattern
-from radarsim.radar.config import RadarConfig
-from radarsim.radar.dsp import (
-    doppler_velocities_m_per_s,
-    frame_to_radarhd_image,
-    heatmap_cfar_points,  # noqa: I001
-    range_azimuth_heatmap,
-    range_doppler_heatmap,
-    range_fft,
-    split_tdm,
-)
+from radarsim.radar.dsp import range_fft
 from radarsim.radar.synthesis import ReceiverOptions, Synthesizer, beat_signal_exact
+from tests.radarsim.radar.point_targets import CONFIG, clean, target
 
-CONFIG = RadarConfig()
-PIXEL_TOL = 1  # rows / columns
 NUFFT_RTOL = 1e-7  # finufft at eps 1e-9 against the brute-force sum
 DB_TOL = 0.5
 NOISE_DB_TOL = 1.0
-
-
-def clean(**kw) -> Synthesizer:
-    options = ReceiverOptions(thermal_noise=False, quantize=False, leakage_db=None, if_highpass=False, **kw)
-    return Synthesizer(CONFIG, awr1843boost(pattern=isotropic_pattern()), options)
-
-
-def target(x, y, z=0.0, rcs=1.0, velocity=None):
-    return point_target_paths([[x, y, z]], rcs, CONFIG.wavelength_m, None if velocity is None else [velocity])
-
-
-def polar(r, az_deg):
-    return r * np.cos(np.radians(az_deg)), r * np.sin(np.radians(az_deg))
-
-
-def expected_pixel(x, y):
-    r, az = np.hypot(x, y), np.degrees(np.arctan2(y, x))
-    return np.searchsorted(np.linspace(0, 10.8, 256), r), np.searchsorted(np.linspace(-90, 90, 64), az)
-
-
-@pytest.mark.parametrize("xy", [polar(4.0, 20.0), (6.0, -2.0), polar(2.5, -45.0), polar(9.0, 60.0), (3.0, 0.2)])
-def test_point_target_lands_at_its_range_row_and_azimuth_column(xy):
-    image = frame_to_radarhd_image(clean().frame(target(*xy)))
-    row, col = np.unravel_index(np.argmax(image), image.shape)
-    exp_row, exp_col = expected_pixel(*xy)
-    assert abs(row - exp_row) <= PIXEL_TOL and abs(col - exp_col) <= PIXEL_TOL
-
-
-def test_conventions_examples():
-    """The conventions doc: 4 m at +20° → row 95, column 39 (range bin 95); (6, −2) m → row 150, column 25."""
-    synth = clean()
-    frame = synth.frame(target(*polar(4.0, 20.0)))
-    image = frame_to_radarhd_image(frame)
-    assert np.unravel_index(np.argmax(image), image.shape) == (95, 39)
-    assert np.argmax(np.abs(range_fft(frame[0, 0]))) == 95
-    image = frame_to_radarhd_image(synth.frame(target(6.0, -2.0)))
-    assert np.unravel_index(np.argmax(image), image.shape) == (150, 25)
 
 
 def test_two_targets_three_range_bins_apart_are_resolved():
@@ -68,22 +23,6 @@ def test_two_targets_three_range_bins_apart_are_resolved():
     profile = np.abs(range_fft(clean().frame(paths)[0, 0]))
     assert profile[100] > 2 * profile[101] and profile[103] > 2 * profile[102]
     assert np.argmax(profile[95:110]) + 95 in (100, 103)
-
-
-def test_azimuth_cut_is_the_unwindowed_8_element_response():
-    heatmap = range_azimuth_heatmap(clean().frame(target(5 * 1.0, 0.0)))
-    rbin = np.argmax(heatmap.max(axis=0))
-    cut_db = 20 * np.log10(np.maximum(heatmap[:, rbin] / heatmap[:, rbin].max(), 1e-12))
-    # closed form: |Σ_n exp(−j·2π·k·n/64)| for 8 elements, fftshift-ed, boresight at bin 32
-    k = np.arange(64) - 32
-    with np.errstate(invalid="ignore", divide="ignore"):
-        dirichlet = np.abs(np.sin(np.pi * k * 8 / 64) / np.sin(np.pi * k / 64))
-    dirichlet[32] = 8
-    expected_db = 20 * np.log10(np.maximum(dirichlet, 1e-12) / 8)
-    main = slice(26, 39)  # main lobe and first sidelobes
-    assert np.allclose(cut_db[main], expected_db[main], atol=0.1)
-    first_sidelobe = cut_db[32 + 12]  # first sidelobe peak of N = 8 at 1.5 · 64/8 bins
-    assert first_sidelobe == pytest.approx(-13.0, abs=DB_TOL)
 
 
 def test_point_scatterer_power_falls_40_db_per_decade():
@@ -107,26 +46,6 @@ def test_radar_equation_absolute_scale():
     assert 10 * np.log10(measured / p_adc) == pytest.approx(0.0, abs=0.01)
 
 
-def test_doppler_peak_and_tx_to_tx_phase_steps():
-    v = 1.3  # closing speed [m/s]
-    synth = clean()
-    r = 150 * CONFIG.range_bin_m
-    frame = synth.frame(target(r, 0.0, velocity=[-v, 0.0, 0.0]), chirps="all")
-    rd = range_doppler_heatmap(frame)
-    velocities = doppler_velocities_m_per_s(CONFIG.loops_per_frame, CONFIG.loop_time_s, CONFIG.wavelength_m)
-    peak = np.unravel_index(np.argmax(rd), rd.shape)
-    assert abs(peak[1] - 150) <= 1
-    bin_width = velocities[1] - velocities[0]
-    assert abs(velocities[peak[0]] - (-v)) <= bin_width  # negative = closing
-    # phase of the range peak steps by −4π·v·Δt/λ from one chirp (TX) to the next, λ at the centre
-    # of the sampled band (f0 + S·(t_adc + T_s/2) = 79.16 GHz: the start-frequency λ is 2.8 % off)
-    spectra = range_fft(frame[:, 0])[:, 150]
-    steps = np.angle(spectra[1:6] / spectra[:5])
-    wavelength = 299_792_458.0 / CONFIG.centre_frequency_hz
-    expected = -4 * np.pi * v * CONFIG.chirp_repetition_s / wavelength
-    assert np.allclose(steps, expected, atol=1e-3)
-
-
 def test_nufft_equals_the_brute_force_sum(np_rng):
     positions = np_rng.uniform([0.5, -6, -1], [15, 6, 1], (300, 3))
     paths = point_target_paths(positions, np_rng.uniform(0.1, 2, 300), CONFIG.wavelength_m,
@@ -148,14 +67,15 @@ def test_linearised_phase_is_within_its_closed_form_bound(np_rng):
     chirps = np.array([0, 1, 2, 150])
     fast, exact = synth.signal(paths, chirps), beat_signal_exact(synth, paths, chirps)
     t_end = CONFIG.sample_times_s()[-1]
-    phase_bound = 2 * np.pi * CONFIG.slope_hz_per_s * np.abs(paths.length_rate_m_per_s).max() * t_end**2 / 299_792_458.0
+    max_rate = np.abs(paths.length_rate_m_per_s).max()
+    phase_bound = 2 * np.pi * CONFIG.slope_hz_per_s * max_rate * t_end**2 / SPEED_OF_LIGHT_M_PER_S
     assert phase_bound < 0.05  # walking speeds
     assert np.abs(fast - exact).max() <= 1.05 * phase_bound * np.abs(synth.path_voltages(paths)).sum()
 
 
 def test_noise_floor_matches_ktb_nf_gain():
     synth = Synthesizer(CONFIG, options=ReceiverOptions(leakage_db=None, seed=3))
-    codes = synth.frame(Paths(np.zeros(0), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))), chirps="all")
+    codes = synth.frame(Paths.empty(), chirps="all")
     measured_w = np.mean(np.abs(codes) ** 2) / synth.code_scale**2
     expected_w = (BOLTZMANN_J_PER_K * REFERENCE_TEMPERATURE_K * CONFIG.sample_rate_hz
                   * 10 ** (CONFIG.noise_figure_db / 10) * 10 ** (CONFIG.rx_gain_db / 10))
@@ -173,29 +93,11 @@ def test_quantisation_and_clipping():
 
 def test_leakage_sits_at_near_zero_range():
     synth = Synthesizer(CONFIG, options=ReceiverOptions(thermal_noise=False, quantize=False))
-    codes = synth.frame(Paths(np.zeros(0), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))))
+    codes = synth.frame(Paths.empty())
     profile = np.abs(range_fft(codes[0, 0]))
     assert np.argmax(profile) <= 1
     # unwindowed sinc tails wrap around to the top bins; within the image's 10.8 m they stay low
     assert profile[6:256].max() < 0.1 * profile.max()  # the RadarHD DSP drops bins below 6
-
-
-def test_tdm_split_orders_tx():
-    cube = np.arange(6 * 4 * 2).reshape(6, 4, 2)
-    loops = split_tdm(cube, (2, 0, 1))
-    assert loops.shape == (2, 3, 4, 2)
-    assert np.array_equal(loops[0, 2], cube[0]) and np.array_equal(loops[1, 0], cube[4])
-
-
-def test_cfar_point_cloud_from_a_heatmap_finds_the_targets():
-    """radarhd's CFAR on a simulated heatmap (thermal noise on): both targets, nothing far from them."""
-    synth = Synthesizer(CONFIG, options=ReceiverOptions(seed=2))
-    targets = np.array([[3.0, 1.0, 0.0], [7.0, -2.5, 0.0]])
-    frame = synth.frame(point_target_paths(targets, 10.0, CONFIG.wavelength_m))
-    points = heatmap_cfar_points(range_azimuth_heatmap(frame), threshold_db=20.0)
-    distances = np.linalg.norm(points[:, None, :] - targets[None, :, :2], axis=-1)
-    assert (distances.min(axis=0) < 0.1).all()  # every target detected within 0.1 m
-    assert len(points) < 0.005 * 64 * 512  # unwindowed range sidelobes aside, the rest stays quiet
 
 
 def test_if_highpass_matches_its_closed_form():
@@ -243,3 +145,4 @@ def test_channel_mismatch_is_a_fixed_gain_per_tx_rx_pair():
     assert np.std(20 * np.log10(np.abs(boards))) == pytest.approx(1.5, rel=0.05)
     assert np.std(np.degrees(np.angle(boards))) == pytest.approx(20.0, rel=0.05)
     assert np.all(clean(seed=5).channel_error == 1)  # off by default
+

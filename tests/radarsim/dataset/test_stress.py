@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from radarhd.data import RadarHDDataset
-from radarsim.dataset.generate import GenerateConfig, build_world
+from radarsim.dataset.config import GenerateConfig
 from radarsim.dataset.stress import run_stress
+from radarsim.dataset.world import build_world
 from radarsim.scene.trajectory import Trajectory
 
 SMALL = dict(preset="office_default", trajectories=1, frames=2, rays=20_000, max_depth=2, workers=1)
@@ -17,8 +18,8 @@ def test_material_share_sweep_keeps_geometry_and_walks(tmp_path):
     base = GenerateConfig(out=str(tmp_path / "s"), **SMALL)
     manifest = run_stress(base, "metal_share", [0.0, 1.0], progress=False)
     assert [e["value"] for e in manifest["datasets"]] == [0.0, 1.0]
-    worlds = [build_world(base.model_copy(update={"overrides": {"office.metal_share": v}}), 0) for v in (0.0, 1.0)]
-    (scene_a, *_), (scene_b, *_) = worlds
+    scene_a, scene_b = (build_world(base.model_copy(update={"overrides": {"office.metal_share": v}}), 0).scene
+                        for v in (0.0, 1.0))
     assert np.array_equal(scene_a.vertices_m, scene_b.vertices_m)  # same geometry
     metal = [sum(s.materials[i].name == "metal" for i in s.face_material) for s in (scene_a, scene_b)]
     assert metal[1] > metal[0]  # only the materials changed

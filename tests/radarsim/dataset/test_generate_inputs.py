@@ -14,48 +14,26 @@ import pytest
 from typer.testing import CliRunner
 
 from radarsim.cli import app
-from radarsim.dataset.generate import GenerateConfig, _run_processes, generate, office_seed
+from radarsim.dataset.config import GenerateConfig
+from radarsim.dataset.generate import generate
+from radarsim.dataset.runners import run_processes
+from radarsim.dataset.world import office_seed
 from radarsim.propagation.paths import point_target_paths
 from radarsim.radar.config import RadarConfig
 from radarsim.radar.synthesis import Synthesizer
-from radarsim.scene.trajectory import Trajectory, static_trajectory
-from tests.radarsim.test_capture import PROFILE_2D
+from radarsim.scene.trajectory import Trajectory
+from tests.radarsim.radar.test_capture import PROFILE_2D
+from tests.radarsim.scene.test_trajectory import edit_tum_line, static_pose_file
 
 SMALL = dict(preset="single_room", frames=4, rays=20_000, max_depth=2, workers=1)
 runner = CliRunner()
 
 
-def _poses(path: Path, n: int = 4, rate_hz: float = 20.0) -> Path:
-    static_trajectory([2.0, 2.0, 1.0], 0.0, n, rate_hz).write_tum(path)
-    return path
-
-
-def _edit_line(path: Path, line: int, column: int, value: str) -> None:
-    rows = [r for r in path.read_text().splitlines() if not r.startswith("#")]
-    fields = rows[line].split()
-    fields[column] = value
-    rows[line] = " ".join(fields)
-    path.write_text("\n".join(rows) + "\n")
-
-
-@pytest.mark.parametrize("line, column, value, message", [
-    (2, 1, "nan", r"pose 3 has a NaN or infinite value"),
-    (2, 0, "0.0", r"timestamps must increase; pose 3 \(t = 0.000000 s\) does not come after pose 2"),
-    (1, 0, "0.0", r"timestamps must increase; pose 2"),
-    (0, 7, "0", r"pose 1 has a quaternion of norm 0, not a rotation"),
-])
-def test_bad_pose_files_name_the_pose(tmp_path, line, column, value, message):
-    path = _poses(tmp_path / "walk.tum")
-    _edit_line(path, line, column, value)
-    with pytest.raises(ValueError, match=message):
-        Trajectory.read_tum(path)
-
-
 def test_bad_pose_file_stops_generate_before_any_work(tmp_path):
     """NaN in one of two pose files: the command refuses up front (it crashed finufft with SIGSEGV
     and took the healthy trajectory down), no trajectory is started."""
-    good, bad = _poses(tmp_path / "good.tum"), _poses(tmp_path / "bad.tum")
-    _edit_line(bad, 1, 2, "nan")
+    good, bad = static_pose_file(tmp_path / "good.tum"), static_pose_file(tmp_path / "bad.tum")
+    edit_tum_line(bad, 1, 2, "nan")
     out = tmp_path / "ds"
     result = runner.invoke(app, ["generate", "--out", str(out), "--preset", "single_room", "--trajectories", "2",
                                  "--frames", "4", "--rays", "20000", "--poses", str(good), "--poses", str(bad)])
@@ -64,7 +42,7 @@ def test_bad_pose_file_stops_generate_before_any_work(tmp_path):
 
 
 def test_a_short_pose_file_is_an_error_not_a_short_trajectory(tmp_path):
-    path = _poses(tmp_path / "walk.tum", n=3)
+    path = static_pose_file(tmp_path / "walk.tum", n=3)
     with pytest.raises(ValueError, match=r"walk.tum: 3 poses for 4 frames; pass --frames 3"):
         generate(GenerateConfig(out=str(tmp_path / "ds"), trajectories=1, poses=[str(path)], **SMALL), progress=False)
 
@@ -89,7 +67,7 @@ def _job(payload: str, k: int) -> dict:
 
 def test_a_crashing_worker_costs_only_its_own_trajectory(tmp_path):
     config = GenerateConfig(out=str(tmp_path), trajectories=4, workers=2)
-    results, failures = _run_processes(config, config.model_dump_json(), [0, 1, 2, 3], lambda n: None, job=_job)
+    results, failures = run_processes(config, config.model_dump_json(), [0, 1, 2, 3], lambda n: None, job=_job)
     assert sorted(r["trajectory"] for r in results) == ["901", "903"]
     assert set(failures) == {"900", "902"}
     assert "worker process died" in failures["900"] and failures["902"] == "ValueError: bad scene"

@@ -1,17 +1,21 @@
-"""Ray-tracer physics against closed forms, and first hits against a trimesh reference."""
+"""Ray-tracer physics against closed forms, and first hits against a brute-force reference; every
+test runs once per Mitsuba tracer variant present (``tracer_variant`` in tests/radarsim/conftest.py)."""
 
 import numpy as np
 import pytest
 
+from radarsim.constants import SPEED_OF_LIGHT_M_PER_S
 from radarsim.propagation.tracing import RadarPose, TracerSettings, first_hits, trace
 from radarsim.scene.materials import RadarMaterial, default_library
 from radarsim.scene.meshes import box_mesh, build_scene, quad_mesh, sphere_mesh, trihedral_mesh
 
-WAVELENGTH_M = 299_792_458.0 / 77e9
+WAVELENGTH_M = SPEED_OF_LIGHT_M_PER_S / 77e9
 DB_TOL = 1.0  # Monte-Carlo noise at these ray counts
 LIB = default_library()
 LIB["rough_metal"] = RadarMaterial("rough_metal", 1.0, 1e7, roughness_deg=10.0, diffuse_fraction=0.0)
 ORIGIN = RadarPose.looking([0.0, 0.0, 0.0])
+
+pytestmark = pytest.mark.usefixtures("tracer_variant")
 
 
 def total_power_db(scene, pose=ORIGIN, **settings) -> float:

@@ -1,5 +1,5 @@
-"""Dataset generation: determinism, free-space walks, reader round trip, resume, Ray, and the
-corner-reflector scene."""
+"""Dataset generation: determinism, reader round trip, resume, local processes and Ray, the
+corner-reflector scene and the raw capture."""
 
 import json
 from pathlib import Path
@@ -8,15 +8,12 @@ import numpy as np
 import pytest
 
 from radarhd.data import HistorySamples, RadarHDDataset
-from radarsim.dataset.generate import (
-    REALISM_DEFAULTS,
-    GenerateConfig,
-    generate,
-    generate_trajectory,
-    pending_trajectories,
-)
-from radarsim.scene.office import OfficeConfig, generate_office, load_preset
-from radarsim.scene.trajectory import GRID_M, Trajectory, WalkConfig, free_space, walk
+from radarsim.dataset.config import GenerateConfig
+from radarsim.dataset.generate import generate
+from radarsim.dataset.knobs import REALISM_DEFAULTS
+from radarsim.dataset.pipeline import generate_trajectory
+from radarsim.dataset.writer import pending_trajectories
+from radarsim.scene.trajectory import Trajectory
 
 SMALL = dict(preset="single_room", frames=4, rays=20_000, max_depth=2, workers=1)
 
@@ -41,22 +38,6 @@ def test_generation_is_deterministic_and_readable(tmp_path):
     assert meta["generate"]["seed"] == 3 and meta["frames"] == 4
     assert meta["knobs"]["radar"]["noise_figure_db"] == REALISM_DEFAULTS["radar.noise_figure_db"]  # what was used
     assert Trajectory.read_tum(a / "meta" / "900" / "poses.tum").positions_m.shape == (4, 3)
-
-
-def test_walks_stay_in_free_space():
-    office = generate_office(load_preset("office_default"))
-    obstacles = office.obstacles_2d()
-    extent = (office.config.width_m, office.config.depth_m)
-    config = WalkConfig(duration_s=30, seed=7)
-    trajectory = walk(obstacles, extent, config)
-    assert len(trajectory) == 600
-    cells = np.round(trajectory.positions_m[:, :2] / GRID_M).astype(int)
-    clearance_map = free_space(obstacles, extent, config.clearance_m - GRID_M)  # one cell of rounding
-    assert clearance_map[cells[:, 0], cells[:, 1]].all()
-    speeds = np.linalg.norm(np.diff(trajectory.positions_m, axis=0), axis=1) * config.rate_hz
-    assert speeds.max() <= config.max_speed_m_per_s + 1e-6
-    moving = speeds[speeds > 0.05]
-    assert moving.min() >= config.min_speed_m_per_s - 1e-6 and (speeds < 1e-9).any()  # stops and turns
 
 
 def test_resume_after_an_interrupted_run(tmp_path):
@@ -124,29 +105,6 @@ def test_corner_reflector_scene(tmp_path):
     assert len(lidar_cols) > 0 and abs(np.median(lidar_az) - 20.0) < 4.0
 
 
-def test_office_presets_and_knobs():
-    default = load_preset("office_default")
-    assert default == OfficeConfig(width_m=20.0, depth_m=14.0, clutter=0.8, metal_share=0.4, glass_share=0.4)
-    floor = generate_office(load_preset("office_floor"))
-    assert floor.config.area_m2 == 800 and len(floor.boxes) > 400
-    metal = lambda o: sum(m == "metal" for *_, m in o.boxes)  # noqa: E731
-    assert metal(generate_office(OfficeConfig(metal_share=1.0))) > metal(generate_office(OfficeConfig(metal_share=0.0)))
-    with pytest.raises(ValueError, match="no office preset 'nope'"):
-        load_preset("nope")
-
-
-@pytest.mark.parametrize("suffix", [".glb", ".xml"])
-def test_office_export_keeps_material_names(tmp_path, suffix):
-    from radarsim.scene.meshes import load_scene
-
-    office = generate_office(load_preset("single_room"))
-    path = office.export(tmp_path / f"office{suffix}")
-    scene = load_scene(path)  # no material map needed: the names travel with the file
-    expected = {m for *_, m in office.boxes}
-    names = {n.removeprefix("itu_") for n in scene.material_names()}
-    assert names == expected and scene.n_faces == 12 * len(office.boxes)
-
-
 def test_raw_capture_matches_the_radar_images(tmp_path):
     """--write-bin: the DCA1000 capture holds the ADC codes the radar images were made from."""
     from PIL import Image
@@ -161,3 +119,12 @@ def test_raw_capture_matches_the_radar_images(tmp_path):
     for i in range(4):
         image = np.asarray(Image.open(out / "radar" / f"R_900_{i}.png"))
         assert np.array_equal(image, frame_to_radarhd_image(cube[i]))
+
+
+def test_seed_stages_keep_their_values():
+    """The stage numbers enter every seed sequence: renumbering one would change the data."""
+    from radarsim.dataset.seeds import SeedStage, stage_seed
+
+    assert {s.name: int(s) for s in SeedStage} == {"WALK": 1, "STATIC": 2, "RECEIVER": 3, "LIDAR": 4, "TRACER": 5,
+                                                    "RANDOMISE": 6}
+    assert stage_seed(5, 1, SeedStage.TRACER, 3) == int(np.random.SeedSequence([5, 1, 5, 3]).generate_state(1)[0])

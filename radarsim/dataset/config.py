@@ -1,0 +1,120 @@
+"""``GenerateConfig``: everything that decides a generated dataset, loadable from a TOML file and
+written (resolved) beside the results as ``generate.json``."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from radarsim.dataset.knobs import REALISM_DEFAULTS, check_knobs, group_knobs
+from radarsim.dataset.seeds import SeedStage, stage_seed
+
+
+class GenerateConfig(BaseModel):
+    """Everything that decides a generated dataset; written (resolved) next to every trajectory."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    out: str
+    preset: str = Field("office_default", description="office preset name or TOML (ignored with mesh)")
+    realism_defaults: bool = Field(True, description="start from REALISM_DEFAULTS (tuned to real captures)")
+    overrides: dict[str, float] | None = Field(None, description="knobs replacing the defaults, by dotted name: "
+                                                                "office.diffuse_scale, receiver.leakage_db, "
+                                                                "radar.noise_figure_db …")
+    randomise: dict[str, tuple[float, float]] | None = Field(
+        None, description="domain randomisation: knob → (low, high), drawn uniformly per trajectory (after overrides)")
+    mesh: str | None = Field(None, description="user mesh or Mitsuba XML scene instead of a procedural office")
+    materials: str | None = Field(None, description="TOML mapping mesh names to radar materials")
+    trajectories: int = Field(2, ge=1)
+    frames: int = Field(200, ge=1, description="frames per trajectory (one per radar frame period)")
+    first_name: int = Field(900, ge=0, description="trajectory names count up from here")
+    seed: int = 0
+    rays: int = Field(100_000, ge=1000)
+    max_depth: int = Field(3, ge=1, le=6)
+    sensor_height_m: float = 1.0
+    static: bool = Field(False, description="static viewpoints instead of walks")
+    poses: list[str] | None = Field(None, description="TUM files, one per trajectory, replacing generated walks")
+    radar_cfg: str | None = Field(None, description="TI mmWave SDK .cfg (default: RadarHD's AWR1843 profile)")
+    write_bin: bool = False
+    workers: int = Field(2, ge=1)
+    ray_address: str | None = Field(None, description="Ray cluster address ('auto', 'ray://…' or 'local')")
+
+    @field_validator("overrides")
+    @classmethod
+    def _overrides(cls, v):
+        return check_knobs(v) if v else v
+
+    @field_validator("randomise")
+    @classmethod
+    def _randomise(cls, v):
+        if v:
+            check_knobs(v)
+            for key, (low, high) in v.items():
+                if not low <= high:
+                    raise ValueError(f"randomise {key}: low {low} > high {high}")
+        return v
+
+    def trajectory_names(self) -> list[str]:
+        return [str(self.first_name + k) for k in range(self.trajectories)]
+
+    def knobs(self, k: int) -> dict[str, dict[str, float]]:
+        """The knob values of trajectory ``k`` grouped by ``office`` / ``receiver`` / ``radar``:
+        realism defaults, overrides, then this trajectory's draw of the randomised ones (seeded, so
+        reruns agree)."""
+        values = {**(REALISM_DEFAULTS if self.realism_defaults else {}), **(self.overrides or {})}
+        if self.randomise:
+            rng = np.random.default_rng(stage_seed(self.seed, k, SeedStage.RANDOMISE))
+            for key in sorted(self.randomise):
+                low, high = self.randomise[key]
+                values[key] = float(rng.uniform(low, high))
+        return group_knobs(values)
+
+
+#: settings that do not change the data: a rerun may differ in these (``trajectories`` may grow)
+RUN_SETTINGS = frozenset({"out", "workers", "ray_address", "trajectories"})
+#: settings that are tables of knobs: a command line's entries are added to a file's
+KNOB_TABLES = ("overrides", "randomise")
+
+
+def read_config_file(path: Path | str) -> dict:
+    """The settings of a TOML config file: top-level keys named like ``GenerateConfig``'s fields,
+    knob tables ``[overrides]`` (``"office.diffuse_scale" = 2``) and ``[randomise]``
+    (``"office.roughness_scale" = [0.5, 2]``). An unknown key is a ``ValueError`` naming it and the
+    file; values are checked when the config is built (``resolve_config``)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML ({exc})") from None
+    unknown = sorted(set(data) - set(GenerateConfig.model_fields))
+    if unknown:
+        raise ValueError(f"{path}: unknown key{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))}; "
+                         f"known: {', '.join(GenerateConfig.model_fields)}")
+    return data
+
+
+def resolve_config(path: Path | str | None, given: dict) -> GenerateConfig:
+    """The config of a command: the file's settings (if any), then the settings ``given`` on the
+    command line over them (knob tables are merged key by key). A bad value is a ``ValueError``
+    naming the field and where it came from."""
+    from_file = read_config_file(path) if path is not None else {}
+    merged = {**from_file, **given}
+    for table in KNOB_TABLES:
+        if table in from_file and table in given and from_file[table] and given[table]:
+            merged[table] = {**from_file[table], **given[table]}
+    try:
+        return GenerateConfig.model_validate(merged)
+    except ValidationError as exc:
+        problems = []
+        for error in exc.errors():
+            field = str(error["loc"][0]) if error["loc"] else "config"
+            where = f"{path}: " if field in from_file and field not in given else ""
+            location = ".".join(map(str, error["loc"])) or "config"
+            if error["type"] == "missing" and field == "out":
+                problems.append("no output folder: give --out (or out = \"…\" in a --config file)")
+            else:
+                problems.append(f"{where}{location}: {error['msg']}")
+        raise ValueError("; ".join(problems)) from None

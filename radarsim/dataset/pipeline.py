@@ -1,0 +1,147 @@
+"""One trajectory of a generated dataset, stage by stage.
+
+Set-up: radar profile → world (office or mesh) → trajectory → synthesizer and lidar. Per frame:
+pose → ray tracing (paths) → FMCW synthesis of the single- and multi-bounce paths (summed, then
+the receiver: leakage, noise, ADC) → DSP → radar image and multipath label; lidar scan → lidar
+image; then the writer. Each stage's time is summed over the frames (``STAGES``, seconds).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from radarsim.dataset import writer
+from radarsim.dataset.config import GenerateConfig
+from radarsim.dataset.seeds import SeedStage, stage_seed
+from radarsim.dataset.world import World, build_world, office_seed, radar_config, trajectory_for
+
+#: the per-frame stages whose time is recorded (plus ``setup``, once per trajectory)
+STAGES = ("tracing", "synthesis", "lidar", "dsp", "writing")
+
+
+@dataclass
+class TrajectorySetup:
+    """Everything trajectory ``k`` needs before its first frame."""
+
+    name: str
+    radar: object  #: radarsim.radar.config.RadarConfig, with the trajectory's radar.* knobs
+    world: World
+    trajectory: object  #: radarsim.scene.trajectory.Trajectory, one pose per frame
+    knobs: dict[str, dict[str, float]]
+    synthesizer: object  #: radarsim.radar.synthesis.Synthesizer with the receiver.* knobs
+    lidar: object  #: radarsim.propagation.lidar.LidarConfig
+
+
+@dataclass
+class FrameImages:
+    """One frame's outputs: uint8 images radar ``[256 range, 64 azimuth]``, lidar and multipath
+    label ``[256 range, 512 azimuth]``, and the ADC codes ``[chirp, rx, sample]`` (first TDM loop)."""
+
+    radar: np.ndarray
+    lidar: np.ndarray
+    multipath: np.ndarray
+    adc_codes: np.ndarray
+
+
+class StageTimer:
+    """Seconds spent in each stage, summed over frames."""
+
+    def __init__(self) -> None:
+        self.seconds = dict.fromkeys(STAGES, 0.0)
+
+    @contextmanager
+    def stage(self, name: str):
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - start
+
+
+def set_up(config: GenerateConfig, k: int) -> TrajectorySetup:
+    """Trajectory ``k``'s profile, world, poses, synthesizer and lidar, seeded per stage."""
+    from radarsim.propagation.lidar import LidarConfig
+    from radarsim.radar.synthesis import ReceiverOptions, Synthesizer
+
+    radar = radar_config(config, k)
+    world = build_world(config, k)
+    trajectory = trajectory_for(config, k, world, radar.frame_period_s)
+    knobs = config.knobs(k)
+    threads = 1 if config.workers > 1 else (os.cpu_count() or 1)  # one trajectory per core, or all cores for one
+    receiver = ReceiverOptions(seed=stage_seed(config.seed, k, SeedStage.RECEIVER), threads=threads,
+                               **knobs["receiver"])
+    return TrajectorySetup(name=config.trajectory_names()[k], radar=radar, world=world, trajectory=trajectory,
+                           knobs=knobs, synthesizer=Synthesizer(radar, options=receiver),
+                           lidar=LidarConfig(seed=stage_seed(config.seed, k, SeedStage.LIDAR)))
+
+
+def simulate_frame(setup: TrajectorySetup, config: GenerateConfig, k: int, i: int, timer: StageTimer) -> FrameImages:
+    """Frame ``i``: trace the radar's paths, synthesise the ADC codes, scan the lidar, make the images."""
+    from radarsim.propagation.lidar import lidar_image, scan
+    from radarsim.propagation.tracing import RadarPose, TracerSettings, trace
+    from radarsim.radar.dsp import radarhd_radar_image, range_azimuth_heatmap
+    from radarsim.radar.labels import multipath_label_image, share_from_signals, split_signals
+
+    trajectory, radar, synth, scene = setup.trajectory, setup.radar, setup.synthesizer, setup.world.scene
+    pose = RadarPose(trajectory.positions_m[i], trajectory.rotation(i), trajectory.velocity(i))
+    frame_time = float(trajectory.times_s[i])
+    with timer.stage("tracing"):
+        settings = TracerSettings(rays=config.rays, max_depth=config.max_depth,
+                                  seed=stage_seed(config.seed, k, SeedStage.TRACER, i))
+        traced = trace(scene, pose, radar.wavelength_m, settings)
+    with timer.stage("synthesis"):
+        single, multi = split_signals(synth, traced.paths, frame_time)
+        codes = synth.receive(single + multi, "first_loop", frame_time)
+    with timer.stage("lidar"):
+        lidar = lidar_image(scan(scene, pose, setup.lidar, frame_index=i))
+    with timer.stage("dsp"):
+        heatmap = range_azimuth_heatmap(codes, radar)
+        radar_image = radarhd_radar_image(heatmap, radar)
+        label = multipath_label_image(heatmap, share_from_signals(single, multi, radar), radar)
+    return FrameImages(radar_image, lidar, label, codes)
+
+
+def resolved_record(config_json: str, config: GenerateConfig, k: int, setup: TrajectorySetup, capture) -> dict:
+    """``meta/<traj>/config.json``: the command's config, the profile, seeds and knobs actually used."""
+    seeds = {"office": office_seed(config, k), "walk": stage_seed(config.seed, k, SeedStage.WALK),
+             "receiver": stage_seed(config.seed, k, SeedStage.RECEIVER),
+             "lidar": stage_seed(config.seed, k, SeedStage.LIDAR),
+             "tracer": f"seed_sequence({config.seed}, {k}, {int(SeedStage.TRACER)}, frame)"}
+    scene = setup.world.scene
+    return {"generate": json.loads(config_json), "trajectory": setup.name, "index": k,
+            "radar": setup.radar.model_dump(), "seeds": seeds, "knobs": setup.knobs,
+            "frames": len(setup.trajectory), "scene_triangles": scene.n_faces, "materials": scene.material_names(),
+            "dca1000_chirps_per_frame": capture.chirps_per_frame,
+            "dca1000_cfg": writer.capture_record(setup.name) if config.write_bin else None}
+
+
+def generate_trajectory(config_json: str, k: int, progress=None) -> dict:
+    """Generate trajectory ``k`` of the dataset into place; returns its stage timings [s].
+    ``progress.put(1)`` is called after each frame when given."""
+    config = GenerateConfig.model_validate_json(config_json)
+    out = Path(config.out)
+    name = config.trajectory_names()[k]
+    stage = writer.open_staging(out, name)
+    timer = StageTimer()
+    start = time.perf_counter()
+    setup = set_up(config, k)
+    timer.seconds["setup"] = time.perf_counter() - start
+    for i in range(len(setup.trajectory)):
+        frame = simulate_frame(setup, config, k, i, timer)
+        with timer.stage("writing"):
+            writer.write_frame(stage, name, i, frame.radar, frame.lidar, frame.multipath,
+                               frame.adc_codes if config.write_bin else None)
+        if progress is not None:
+            progress.put(1)
+    capture = writer.capture_profile(setup.radar, len(setup.trajectory))
+    writer.write_trajectory_meta(stage, setup.trajectory, resolved_record(config_json, config, k, setup, capture),
+                                 timer.seconds, capture if config.write_bin else None)
+    writer.publish(stage, out, name, config.write_bin)
+    return {"trajectory": name, "frames": len(setup.trajectory), **timer.seconds}

@@ -1,0 +1,126 @@
+"""The world of trajectory ``k``: its radar profile, scene (procedural office or the user's mesh),
+obstacles for walking and trajectory (a seeded walk, a static viewpoint, or a pose file), and the
+checks of those inputs before any work."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from radarsim.dataset.config import GenerateConfig
+from radarsim.dataset.seeds import SeedStage, stage_seed
+
+
+@dataclass
+class World:
+    """What trajectory ``k`` walks through. ``obstacles``: (min xy, max xy) [m] of every box in the
+    walking band, in floor coordinates (origin at the floor's corner); ``extent_m``: the floor's
+    (x, y) size [m]; ``origin_m``: the floor corner in scene coordinates ``[3]`` [m]."""
+
+    scene: object  #: radarsim.scene.meshes.Scene
+    obstacles: list[tuple[np.ndarray, np.ndarray]]
+    extent_m: tuple[float, float]
+    origin_m: np.ndarray
+
+
+def office_seed(config: GenerateConfig, k: int) -> int | None:
+    """The seed of trajectory ``k``'s procedural office: preset seed + 1000 · seed + k (None for a mesh)."""
+    if config.mesh:
+        return None
+    from radarsim.scene.office import load_preset
+
+    return load_preset(config.preset).seed + config.seed * 1000 + k
+
+
+def radar_config(config: GenerateConfig, k: int):
+    """The radar profile of trajectory ``k``: the ``.cfg`` (or RadarHD's), then its ``radar.*`` knobs."""
+    from radarsim.radar.config import RadarConfig
+
+    radar = RadarConfig.from_ti_cfg(config.radar_cfg) if config.radar_cfg else RadarConfig()
+    knobs = config.knobs(k)["radar"]
+    return RadarConfig.model_validate({**radar.model_dump(), **knobs}) if knobs else radar
+
+
+def build_world(config: GenerateConfig, k: int) -> World:
+    """Trajectory ``k``'s world: the user's mesh, or its procedural office (preset, ``office.*``
+    knobs, ``office_seed``)."""
+    from dataclasses import replace
+
+    from radarsim.scene.office import generate_office, load_preset
+
+    if config.mesh:
+        return _mesh_world(config)
+    office_config = replace(load_preset(config.preset), **config.knobs(k)["office"])
+    office = generate_office(replace(office_config, seed=office_seed(config, k)))
+    return World(office.scene(), office.obstacles_2d(), (office.config.width_m, office.config.depth_m), np.zeros(3))
+
+
+def _mesh_world(config: GenerateConfig) -> World:
+    """A user mesh: the floor is its bounding box's bottom; every named mesh whose height span
+    reaches into the walking band is an obstacle, except one spanning nearly the whole floor (a
+    floor or ceiling slab, a room shell)."""
+    from radarsim.scene.meshes import load_scene
+    from radarsim.scene.trajectory import blocks_walking
+
+    scene = load_scene(config.mesh, config.materials)
+    lo, hi = scene.vertices_m.min(axis=0), scene.vertices_m.max(axis=0)
+    obstacles = []
+    for m in range(len(scene.mesh_names)):
+        v = scene.vertices_m[scene.faces[scene.face_mesh == m]].reshape(-1, 3)
+        obstacles.append((v[:, :2].min(0) - lo[:2], v[:, :2].max(0) - lo[:2], v[:, 2].min(), v[:, 2].max()))
+    band = [(a, b) for a, b, z0, z1 in obstacles if blocks_walking(z0, z1, floor_m=lo[2]) and
+            (b - a).min() < 0.9 * (hi[:2] - lo[:2]).min()]
+    return World(scene, band, tuple(hi[:2] - lo[:2]), lo)
+
+
+def read_poses(config: GenerateConfig, k: int):
+    """Trajectory ``k``'s TUM pose file, checked (finite, increasing times, unit quaternions) and
+    cut to ``frames``; a shorter file is an error, not a shorter trajectory."""
+    from radarsim.scene.trajectory import Trajectory
+
+    if len(config.poses) != config.trajectories:
+        raise ValueError(f"--poses gives {len(config.poses)} files for {config.trajectories} trajectories; give one "
+                         f"pose file per trajectory (or --trajectories {len(config.poses)})")
+    trajectory = Trajectory.read_tum(config.poses[k])
+    if len(trajectory) < config.frames:
+        raise ValueError(f"{config.poses[k]}: {len(trajectory)} poses for {config.frames} frames; pass --frames "
+                         f"{len(trajectory)} or a longer pose file")
+    return Trajectory(trajectory.times_s[: config.frames], trajectory.positions_m[: config.frames],
+                      trajectory.yaw_rad[: config.frames])
+
+
+def trajectory_for(config: GenerateConfig, k: int, world: World, frame_period_s: float = 0.05):
+    """Trajectory ``k``: its pose file, or a seeded walk (or static viewpoint) through ``world``
+    with one pose per radar frame (``frame_period_s``, the profile's frame period)."""
+    from radarsim.scene.trajectory import WalkConfig, static_trajectory, walk
+
+    if config.poses:
+        return read_poses(config, k)
+    walk_config = WalkConfig(duration_s=config.frames * frame_period_s, rate_hz=1.0 / frame_period_s,
+                             sensor_height_m=config.sensor_height_m,
+                             seed=stage_seed(config.seed, k, SeedStage.WALK))
+    trajectory = walk(world.obstacles, world.extent_m, walk_config)
+    trajectory.positions_m[:, :2] += world.origin_m[:2]
+    trajectory.positions_m[:, 2] += world.origin_m[2]
+    if config.static:
+        rng = np.random.default_rng(stage_seed(config.seed, k, SeedStage.STATIC))
+        i = rng.integers(len(trajectory))
+        return static_trajectory(trajectory.positions_m[i], np.degrees(trajectory.yaw_rad[i]), config.frames,
+                                 rate_hz=1.0 / frame_period_s)
+    return trajectory
+
+
+def check_inputs(config: GenerateConfig) -> None:
+    """Everything that can be checked before any work: the radar profile of every trajectory, its
+    array, and every pose file (an error names the file; no worker is started)."""
+    from radarsim.radar.dsp import check_radarhd_array
+
+    for k in range(config.trajectories):
+        radar = radar_config(config, k)
+        try:
+            check_radarhd_array(radar)
+        except ValueError as exc:
+            raise ValueError(f"{config.radar_cfg or 'radar profile'}: {exc}") from None
+        if config.poses:
+            read_poses(config, k)

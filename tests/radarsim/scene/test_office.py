@@ -1,0 +1,41 @@
+"""Procedural offices: presets and knobs, exports that keep material names, and the obstacles the
+walker avoids."""
+
+import numpy as np
+import pytest
+
+from radarsim.scene.office import OfficeConfig, generate_office, load_preset
+from radarsim.scene.trajectory import blocks_walking
+
+
+def test_office_presets_and_knobs():
+    default = load_preset("office_default")
+    assert default == OfficeConfig(width_m=20.0, depth_m=14.0, clutter=0.8, metal_share=0.4, glass_share=0.4)
+    floor = generate_office(load_preset("office_floor"))
+    assert floor.config.area_m2 == 800 and len(floor.boxes) > 400
+    metal = lambda o: sum(m == "metal" for *_, m in o.boxes)  # noqa: E731
+    assert metal(generate_office(OfficeConfig(metal_share=1.0))) > metal(generate_office(OfficeConfig(metal_share=0.0)))
+    with pytest.raises(ValueError, match="no office preset 'nope'"):
+        load_preset("nope")
+
+
+@pytest.mark.parametrize("suffix", [".glb", ".xml"])
+def test_office_export_keeps_material_names(tmp_path, suffix):
+    from radarsim.scene.meshes import load_scene
+
+    office = generate_office(load_preset("single_room"))
+    path = office.export(tmp_path / f"office{suffix}")
+    scene = load_scene(path)  # no material map needed: the names travel with the file
+    expected = {m for *_, m in office.boxes}
+    names = {n.removeprefix("itu_") for n in scene.material_names()}
+    assert names == expected and scene.n_faces == 12 * len(office.boxes)
+
+
+def test_obstacles_are_the_boxes_in_the_walking_band():
+    office = generate_office(load_preset("office_default"))
+    obstacles = office.obstacles_2d()
+    in_band = [(lo[:2], hi[:2]) for name, lo, hi, _ in office.boxes if blocks_walking(lo[2], hi[2])]
+    assert len(obstacles) == len(in_band) and all(
+        np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]) for a, b in zip(obstacles, in_band, strict=True))
+    names = {name.rsplit("_", 1)[0] for name, lo, hi, _ in office.boxes if blocks_walking(lo[2], hi[2])}
+    assert {"floor", "ceiling", "door_lintel"}.isdisjoint(names) and {"wall_south", "desk"} <= names
