@@ -47,6 +47,7 @@ def main() -> None:
     args = parser.parse_args()
 
     from radarsim.backend import mitsuba
+    from radarsim.constants import SPEED_OF_LIGHT_M_PER_S
     from radarsim.propagation.tracing import RadarPose, TracerSettings, trace
 
     mi = mitsuba()
@@ -56,7 +57,7 @@ def main() -> None:
     mi_scene = scene.mitsuba_scene()
     pose = RadarPose.looking([0.5, 0.0, 1.0])
     settings = TracerSettings(rays=args.rays, max_depth=args.depth)
-    wavelength = 299_792_458.0 / 77e9
+    wavelength = SPEED_OF_LIGHT_M_PER_S / 77e9
 
     # plain ray_intersect: the same number of random rays from the radar, evaluated
     rng = np.random.default_rng(1)

@@ -150,12 +150,13 @@ def write_scene(folder: Path) -> Path:
 
 def our_specular_lengths(xml: Path, rays: int) -> list[dict]:
     """Clusters (by depth and length) of our tracer's contributions with mirror-smooth materials."""
+    from radarsim.constants import SPEED_OF_LIGHT_M_PER_S
     from radarsim.propagation.tracing import RadarPose, TracerSettings, trace
     from radarsim.scene.meshes import load_scene
 
     scene = load_scene(xml)
     scene.materials = [replace(m, roughness_deg=0.05, diffuse_fraction=0.0) for m in scene.materials]
-    wavelength = 299_792_458.0 / 77e9
+    wavelength = SPEED_OF_LIGHT_M_PER_S / 77e9
     settings = TracerSettings(rays=rays, max_depth=2, azimuth_fov_deg=180, elevation_fov_deg=90, seed=1)
     paths = trace(scene, RadarPose.looking(RADAR), wavelength, settings).paths
     power = np.abs(paths.amplitude) ** 2

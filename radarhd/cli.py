@@ -352,24 +352,25 @@ def odometry_command(
 ) -> None:
     """KISS-ICP odometry and occupancy mapping from lidar, network and CFAR point clouds; absolute
     trajectory error (SE(3)-aligned) and relative pose error per metre [m] with evo."""
-    import numpy as np
     from rich.console import Console
     from rich.table import Table
 
     from radarhd.cfar import DEFAULT_THRESHOLDS_DB
     from radarhd.data import RadarHDDataset
     from radarhd.experiments.odometry import run_odometry
+    from radarhd.layout import POSES_FILE, meta_dir
+    from radarhd.poses import read_tum_rows
     from radarhd.report import write_json
 
     dataset = RadarHDDataset.open(data, trajectories=_parse_list(trajs))
     model = _load_model(ckpt)
     results = []
     for traj in dataset.trajectories:
-        poses = data / "meta" / traj / "poses.tum"
+        poses = meta_dir(data, traj) / POSES_FILE
         if not poses.exists():
             raise CommandError(f"{poses}: no ground-truth poses for trajectory {traj} (generated datasets carry them)")
         typer.echo(f"trajectory {traj}")
-        results.append(run_odometry(dataset, traj, np.loadtxt(poses, comments="#", ndmin=2), model=model,
+        results.append(run_odometry(dataset, traj, read_tum_rows(poses), model=model,
                                     cfar_threshold_db=cfar_threshold,
                                     cfar_sweep_db=list(DEFAULT_THRESHOLDS_DB) if cfar_sweep else (),
                                     network_probability=network_probability, out=out))

@@ -27,14 +27,15 @@ def write_tiny_dataset(root: Path, frames: dict[str, int], seed: int = 0) -> Non
     """A RadarHD folder layout whose radar frame i of trajectory t has every pixel = i + offset(t),
     so that history order and trajectory boundaries are visible in the stacked input."""
     from radarhd.data import write_png
+    from radarhd.layout import LIDAR_DIR, RADAR_DIR, frame_path
 
     rng = np.random.default_rng(seed)
     for k, (traj, n) in enumerate(frames.items()):
         for i in range(n):
             radar = np.full((256, 64), (i + 100 * k) % 256, dtype=np.uint8)
             lidar = (rng.random((256, 512)) > 0.99).astype(np.uint8) * rng.integers(1, 256, (256, 512), dtype=np.uint8)
-            write_png(root / "radar" / f"R_{traj}_{i}.png", radar)
-            write_png(root / "lidar" / f"L_{traj}_{i}.png", lidar)
+            write_png(frame_path(root, RADAR_DIR, traj, i), radar)
+            write_png(frame_path(root, LIDAR_DIR, traj, i), lidar)
 
 
 @pytest.fixture

@@ -22,6 +22,7 @@ from radarhd.cfar import cfar_radar_image, detections_to_lidar_image
 from radarhd.data import DEFAULT_HISTORY, RadarHDDataset
 from radarhd.evaluate import cfar_method_name
 from radarhd.geometry import LIDAR_AZIMUTH_GRID_DEG, RANGE_GRID_M
+from radarhd.layout import MULTIPATH_DIR, frame_path
 from radarhd.metrics import frame_distances
 
 GHOST_DISTANCE_M = 0.3
@@ -57,7 +58,7 @@ def ghost_metrics(lidar_image: np.ndarray, pred_image: np.ndarray, multipath_lab
 
 
 def multipath_label(root: Path, traj: str, frame: int) -> np.ndarray:
-    path = Path(root) / "multipath" / f"M_{traj}_{frame}.png"
+    path = frame_path(root, MULTIPATH_DIR, traj, frame)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no multipath label (datasets from radarsim generate carry them)")
     return np.asarray(Image.open(path))
