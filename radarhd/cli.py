@@ -303,9 +303,13 @@ def predict_command(
     overwrite: Annotated[bool, typer.Option(help="replace the folder's predictions: rewrite existing PNGs and "
                                                  "delete those this run does not write (default: resume a run "
                                                  "of the same checkpoint, refuse another's)")] = False,
+    raw: Annotated[bool, typer.Option(help="write the raw sigmoid × 255 as the original, ignoring the "
+                                           "probability cut the run chose on its validation trajectories")] = False,
 ) -> None:
-    """Write predictions as PNG in the original naming (sigmoid × 255, 256 × 512). Takes a
-    checkpoint of radarhd train or the original's <epoch>.pt_gen; OUT/predict.json records which."""
+    """Write predictions as PNG in the original naming (sigmoid × 255, 256 × 512), pixels at or
+    below the checkpoint's probability cut (chosen on validation by radarhd train) cleared unless
+    --raw. Takes a checkpoint of radarhd train or the original's <epoch>.pt_gen; OUT/predict.json
+    records which, and the cut."""
     import torch
 
     from radarhd.data import RadarHDDataset, prediction_filename, sample_frames
@@ -321,7 +325,9 @@ def predict_command(
         device = "cuda" if torch.cuda.is_available() else "cpu"
     epoch = int(checkpoint["epoch"])
     keys = sample_frames(dataset, _parse_list(trajs), model.config.history, every)
-    source = PredictionSource.of(ckpt, epoch, data=[str(p) for p in data], every=every, trajectories=trajs)
+    cut = None if raw else checkpoint.get("probability_cut")
+    source = PredictionSource.of(ckpt, epoch, data=[str(p) for p in data], every=every, trajectories=trajs,
+                                 probability_cut=cut)
     prepared = prepare_output(out, source, [out / prediction_filename(epoch, t, f) for t, f in keys], overwrite)
     if prepared.removed:
         typer.echo(f"--overwrite: removed {len(prepared.removed)} earlier predictions from {out} "
@@ -331,8 +337,9 @@ def predict_command(
     bar, task = _progress(len(keys), "predicting")
     with bar:
         paths = predict_dataset(model, dataset, out, epoch=epoch, frames=keys, batch_size=batch_size,
-                                device=device, overwrite=overwrite, progress=lambda n: bar.update(task, advance=n))
-    typer.echo(f"{len(paths)} predictions in {out}")
+                                device=device, overwrite=overwrite, progress=lambda n: bar.update(task, advance=n),
+                                probability_cut=cut)
+    typer.echo(f"{len(paths)} predictions in {out}" + (f" (probability cut {cut:.3g})" if cut else " (raw sigmoid)"))
 
 
 @app.command("odometry")

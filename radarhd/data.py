@@ -319,6 +319,42 @@ class HistorySamples:
         return history_stack(self.dataset.radar_stack(traj), frame, self.history)
 
 
+class InMemorySamples:
+    """The samples of a ``HistorySamples``, decoded once and held in memory as uint8: radar
+    frames ``[frame, 256, 64]`` per trajectory, lidar occupancy packed to bits (8 labels a byte).
+    No PNG is decoded per training step; ``batch`` assembles uint8 inputs and labels that the
+    training step turns into floats (x / 255, exactly as ``history_stack``).
+
+    Memory: 16 KiB per radar frame and 16 KiB per labelled sample (≈ 0.37 GiB for the shipped
+    training set at every frame)."""
+
+    def __init__(self, samples: HistorySamples):
+        self.history = samples.history
+        self.index = list(samples.index)
+        dataset = samples.dataset
+        self.radar = {t: dataset.radar_stack(t) for t in dict.fromkeys(t for t, _ in self.index)}
+        self.lidar_bits = np.stack([np.packbits(dataset.lidar(t, f) > 0) for t, f in self.index]) if self.index \
+            else np.zeros((0, LIDAR_SHAPE[0] * LIDAR_SHAPE[1] // 8), dtype=np.uint8)
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    @property
+    def nbytes(self) -> int:
+        return self.lidar_bits.nbytes + sum(r.nbytes for r in self.radar.values())
+
+    def batch(self, ks: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+        """uint8 inputs ``[B, history+1, 256, 64]`` and labels ``[B, 1, 256, 512]`` (0 / 1)."""
+        x = np.stack([self.radar[t][f - self.history:f + 1] for t, f in (self.index[k] for k in ks)])
+        y = np.unpackbits(self.lidar_bits[list(ks)], axis=1).reshape(len(ks), 1, *LIDAR_SHAPE)
+        return x, y
+
+    def __getitem__(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """One sample as float32, like ``HistorySamples[k]``."""
+        x, y = self.batch([k])
+        return x[0].astype(np.float32) / 255.0, y[0].astype(np.float32)
+
+
 def split_trajectories(trajectories: Sequence[str], val_trajectories: Sequence[str] | None = None,
                        val_count: int = 0, seed: int = 0) -> tuple[list[str], list[str]]:
     """Split training trajectories into (train, validation); validation = held-out trajectories.

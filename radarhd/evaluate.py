@@ -202,6 +202,7 @@ def run_evaluation(data: list[Path], preds: list[str], thresholds: Sequence[floa
     from radarhd.report import (
         cfar_comparison,
         plot_cdfs,
+        plot_examples,
         print_table,
         report_paths,
         summaries_json,
@@ -255,6 +256,13 @@ def run_evaluation(data: list[Path], preds: list[str], thresholds: Sequence[floa
         write_rows_csv(rows, csv_path)
     if plot:
         plot_cdfs(rows, plot)
+        if predictions:  # what the numbers mean: a few frames side by side
+            best = comparison.get("best_cfar_chamfer")
+            examples = plot.with_name(plot.name.replace("_cdf.png", "_examples.png")
+                                      if plot.name.endswith("_cdf.png") else plot.stem + "_examples.png")
+            plot_examples(dataset, frames, predictions, examples,
+                          float(best.removeprefix("cfar_").removesuffix("dB")) if best else None, plan.cfar_window)
+            outputs.append(examples)
     if outputs:
         print("wrote " + ", ".join(map(str, outputs)))
     return report

@@ -34,6 +34,10 @@ class UNetConfig:
     head_width: int | None = None  #: channels of the width-upsampling blocks; None → width
     head_convs: int = 2  #: 3×3 convs per width-upsampling block (2 in the original)
     bilinear: bool = True
+    #: how 64 azimuth columns become 512: ``bilinear`` (the original: three ×2 bilinear + conv blocks at
+    #: 128, 256 and 512 columns) or ``shuffle`` (one conv at 64 columns to 8× the channels, rearranged
+    #: into 8 columns each — sub-pixel convolution in width — then one conv at 512 columns)
+    head: str = "bilinear"
     #: initialise the output bias to logit(prior), the label occupancy (≈ 0.009 in dataset_5);
     #: None keeps PyTorch's default init, as the original. Short CPU budgets need it: Adam moves a
     #: bias by about lr per step, so from logit 0 the output takes ~10⁵ steps to reach 1 %.
@@ -48,6 +52,8 @@ class UNetConfig:
             raise ValueError(f"head_convs must be 1 or 2, got {self.head_convs}")
         if self.head_width is not None and self.head_width < 1:
             raise ValueError(f"head_width must be >= 1, got {self.head_width}")
+        if self.head not in ("bilinear", "shuffle"):
+            raise ValueError(f"head must be 'bilinear' or 'shuffle', got {self.head!r}")
         if self.output_prior is not None and not 0 < self.output_prior < 1:
             raise ValueError(f"output_prior must be in (0, 1), got {self.output_prior}")
 
@@ -64,6 +70,7 @@ PRESETS: dict[str, UNetConfig] = {
     "unet1": UNetConfig(),
     "half": UNetConfig(width=32),
     "cpu": UNetConfig(width=16, head_width=16, head_convs=1, output_prior=0.01),
+    "cpu_shuffle": UNetConfig(width=16, head_width=8, head_convs=1, head="shuffle", output_prior=0.01),
     "tiny": UNetConfig(history=20, width=8, head_width=8, head_convs=1, output_prior=0.01),
 }
 
@@ -139,6 +146,25 @@ class UpNoCat(nn.Module):
         return self.conv(self.up(x))
 
 
+class WidthShuffle(nn.Module):
+    """Sub-pixel convolution in width: a 3×3 conv to ``factor × out`` channels at the input's
+    columns, each group of ``factor`` channels laid out as ``factor`` neighbouring columns, then a
+    3×3 conv (BatchNorm, ReLU) at the full width. Range resolution is kept."""
+
+    def __init__(self, in_channels: int, out_channels: int, factor: int = 8):
+        super().__init__()
+        self.factor = factor
+        self.expand = nn.Sequential(nn.Conv2d(in_channels, out_channels * factor, kernel_size=3, padding=1),
+                                    nn.BatchNorm2d(out_channels * factor), nn.ReLU(inplace=True))
+        self.conv = DoubleConv(out_channels, out_channels, convs=1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        b, _, h, w = x.shape
+        x = self.expand(x)
+        x = x.reshape(b, -1, self.factor, h, w).permute(0, 1, 3, 4, 2).reshape(b, -1, h, w * self.factor)
+        return self.conv(x)
+
+
 class RadarHDUNet(nn.Module):
     """Radar history ``[B, history+1, 256, 64]`` in [0, 1] → logits ``[B, 1, 256, 512]``."""
 
@@ -157,9 +183,12 @@ class RadarHDUNet(nn.Module):
         self.up2 = Up(8 * w, 4 * w // factor, config.bilinear)
         self.up3 = Up(4 * w, 2 * w // factor, config.bilinear)
         self.up4 = Up(2 * w, w, config.bilinear)
-        self.up5 = UpNoCat(w, head, config.head_convs)
-        self.up6 = UpNoCat(head, head, config.head_convs)
-        self.up7 = UpNoCat(head, head, config.head_convs)
+        if config.head == "shuffle":
+            self.up5 = WidthShuffle(w, head, LIDAR_AZIMUTH_BINS // RADAR_AZIMUTH_BINS)
+        else:
+            self.up5 = UpNoCat(w, head, config.head_convs)
+            self.up6 = UpNoCat(head, head, config.head_convs)
+            self.up7 = UpNoCat(head, head, config.head_convs)
         self.outc = nn.Conv2d(head, 1, kernel_size=1)
         if config.output_prior is not None:
             nn.init.constant_(self.outc.bias, math.log(config.output_prior / (1 - config.output_prior)))
@@ -177,7 +206,7 @@ class RadarHDUNet(nn.Module):
         x = self.up2(x, x3)
         x = self.up3(x, x2)
         x = self.up4(x, x1)
-        x = self.up7(self.up6(self.up5(x)))
+        x = self.up5(x) if self.config.head == "shuffle" else self.up7(self.up6(self.up5(x)))
         return self.outc(x)  # (B, 1, 256, 512) logits
 
 

@@ -97,12 +97,53 @@ def probabilities_to_image(probabilities: np.ndarray) -> np.ndarray:
     return (np.asarray(probabilities, dtype=np.float32) * 255).astype(np.uint8)
 
 
+#: probability cuts a run chooses from on its validation trajectories (1/255: the published
+#: metric's own cut, i.e. the raw output)
+PROBABILITY_CUTS = (1 / 255, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
+
+
+def cut_image(image: np.ndarray, probability: float | None) -> np.ndarray:
+    """A prediction image with the pixels at or below ``probability`` cleared (None: unchanged)."""
+    if not probability:
+        return image
+    return np.where(image > int(probability * 255), image, 0).astype(np.uint8)
+
+
 @torch.no_grad()
-def predict_images(model: RadarHDUNet, inputs: np.ndarray, device: torch.device | str = "cpu") -> np.ndarray:
+def predict_images(model: RadarHDUNet, inputs: np.ndarray, device: torch.device | str = "cpu",
+                   probability_cut: float | None = None) -> np.ndarray:
     """Network inputs ``[B, history+1, 256, 64]`` → prediction images ``[B, 256, 512]`` uint8
-    (sigmoid × 255). The model must already be on ``device`` and in eval mode."""
+    (sigmoid × 255, pixels at or below ``probability_cut`` cleared). The model must already be on
+    ``device`` and in eval mode."""
     probabilities = torch.sigmoid(model(torch.from_numpy(inputs).to(device)).float())[:, 0].cpu().numpy()
-    return probabilities_to_image(probabilities)
+    return cut_image(probabilities_to_image(probabilities), probability_cut)
+
+
+def choose_probability_cut(model: RadarHDUNet, dataset: RadarHDDataset, keys: Sequence[tuple[str, int]],
+                           cuts: Sequence[float] = PROBABILITY_CUTS, batch_size: int = 8,
+                           device: torch.device | str = "cpu") -> dict:
+    """The probability cut with the lowest sum of Chamfer and modified-Hausdorff medians (the
+    published metric's two numbers, equal weight) on validation frames ``keys``. Returns
+    ``{"probability_cut", "frames", "table": [{cut, chamfer_median_m, mhd_median_m}]}``."""
+    from radarhd.data import history_stack
+    from radarhd.geometry import polar_image_to_points
+    from radarhd.metrics import label_image, point_cloud_distances
+
+    model = model.to(device).eval()
+    scores = {cut: ([], []) for cut in cuts}
+    for start in range(0, len(keys), batch_size):
+        chunk = keys[start:start + batch_size]
+        x = np.stack([history_stack(dataset.radar_stack(t), f, model.config.history) for t, f in chunk])
+        for (t, f), image in zip(chunk, predict_images(model, x, device), strict=True):
+            label = polar_image_to_points(label_image(dataset.lidar(t, f)))
+            for cut in cuts:
+                d = point_cloud_distances(label, polar_image_to_points(cut_image(image, cut)))
+                scores[cut][0].append(d.chamfer_m)
+                scores[cut][1].append(d.mhd_m)
+    table = [{"cut": cut, "chamfer_median_m": float(np.median(c)), "mhd_median_m": float(np.median(m))}
+             for cut, (c, m) in scores.items()]
+    best = min(table, key=lambda row: row["chamfer_median_m"] + row["mhd_median_m"])
+    return {"probability_cut": best["cut"], "frames": len(keys), "table": table}
 
 
 def trajectory_images(model: RadarHDUNet, dataset: RadarHDDataset, traj: str, frames: Sequence[int],
@@ -124,7 +165,8 @@ def predict_dataset(model: RadarHDUNet, dataset: RadarHDDataset, out: Path, epoc
                     trajectories: Sequence[str] | None = None, every: int = 1, batch_size: int = 8,
                     device: torch.device | str = "cpu", overwrite: bool = False,
                     progress: Callable[[int], None] | None = None,
-                    frames: Sequence[tuple[str, int]] | None = None) -> list[Path]:
+                    frames: Sequence[tuple[str, int]] | None = None,
+                    probability_cut: float | None = None) -> list[Path]:
     """Write one prediction PNG per sample (frames ≥ history, every ``every``-th; or exactly
     ``frames``, ``(traj, frame)`` pairs); existing files are kept unless ``overwrite`` (so an
     interrupted run resumes). Returns the paths written or found."""
@@ -142,7 +184,7 @@ def predict_dataset(model: RadarHDUNet, dataset: RadarHDDataset, out: Path, epoc
         batch = todo[start:start + batch_size]
         x = np.stack([history_stack(dataset.radar_stack(keys[k][0]), keys[k][1], model.config.history)
                       for k in batch])
-        images = predict_images(model, x, device)  # (B, 256, 512)
+        images = predict_images(model, x, device, probability_cut)  # (B, 256, 512)
         for k, image in zip(batch, images, strict=True):
             write_png(paths[k], image)
         if progress:

@@ -142,6 +142,49 @@ def plot_cdfs(rows: Sequence[FrameScore], path: Path, methods: list[str] | None 
     plt.close(fig)
 
 
+def plot_examples(dataset, frames: Sequence[tuple[str, int]], predictions: dict, path: Path,
+                  cfar_threshold_db: float | None = None, cfar_window=None, count: int = 4) -> None:
+    """A few frames side by side in Cartesian (x forward, y left, as the paper's figures): the
+    radar input, each prediction set, the best CFAR and the lidar, so the numbers get a picture.
+    ``frames`` are spread evenly over the evaluated frames."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from radarhd.cfar import CfarWindow, cfar_radar_image, detections_to_lidar_image
+    from radarhd.geometry import CART_X_GRID_M, CART_Y_GRID_M, polar_to_cartesian
+
+    picked = [frames[int(k)] for k in np.linspace(0, len(frames) - 1, min(count, len(frames)))]
+    columns = ["radar"] + list(predictions) + ([f"CFAR {cfar_threshold_db:g} dB"] if cfar_threshold_db else []) \
+        + ["lidar"]
+    fig, axes = plt.subplots(len(picked), len(columns), figsize=(2.3 * len(columns), 2.0 * len(picked)), dpi=90,
+                             squeeze=False)
+    extent = (CART_Y_GRID_M[-1], CART_Y_GRID_M[0], CART_X_GRID_M[0], CART_X_GRID_M[-1])  # +y (left) on the left
+    for row, (traj, frame) in enumerate(picked):
+        radar = dataset.radar(traj, frame)
+        images = [np.repeat(radar, 512 // radar.shape[1], axis=1)]
+        images += [predictions[name].image(traj, frame) for name in predictions]
+        if cfar_threshold_db:
+            images.append(detections_to_lidar_image(cfar_radar_image(radar, cfar_threshold_db,
+                                                                     cfar_window or CfarWindow())))
+        images.append(dataset.lidar(traj, frame))
+        for col, (name, image) in enumerate(zip(columns, images, strict=True)):
+            ax = axes[row, col]
+            ax.imshow(polar_to_cartesian(image)[:, ::-1], origin="lower", extent=extent, cmap="magma",
+                      vmin=0, vmax=255, aspect="equal", interpolation="nearest")
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if row == 0:
+                ax.set_title(name, fontsize=8)
+            if col == 0:
+                ax.set_ylabel(f"{traj} / {frame}", fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+
+
 def print_table(summary: dict[str, MethodSummary], comparison: dict, title: str = "RadarHD metric") -> None:
     from rich.console import Console
     from rich.table import Table

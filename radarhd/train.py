@@ -21,12 +21,13 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import torch
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from radarhd.data import DatasetError, HistorySamples, RadarHDDataset, split_trajectories
+from radarhd.data import DatasetError, HistorySamples, InMemorySamples, RadarHDDataset, split_trajectories
 from radarhd.losses import BCE_WEIGHT, DICE_WEIGHT, radarhd_loss
 from radarhd.models import RadarHDUNet, UNetConfig, build_model, model_config
 
@@ -58,7 +59,13 @@ class TrainConfig(BaseModel):
     seed: int = 0
     workers: int = Field(0, ge=0)
     device: str = "auto"
-    amp: bool = True
+    amp: bool = Field(True, description="mixed precision: bf16 autocast on CPUs with AVX-512-BF16 / AMX, "
+                                        "bf16 or fp16 on CUDA; fp32 elsewhere")
+    channels_last: bool = Field(True, description="NHWC memory layout for the network (faster convolutions)")
+    in_memory: bool = Field(True, description="decode the training samples once and hold them as uint8")
+    schedule: Literal["auto", "onecycle", "constant"] = Field(
+        "auto", description="learning rate: onecycle (warm up to lr over 30 %, cosine down to lr/1e4) over the "
+                            "sample budget; constant; auto = onecycle when max_samples is set")
     init: str | None = Field(None, description="checkpoint to start from (weights only)")
     pretrain_data: list[str] | None = Field(None, description="stage 1 (e.g. synthetic) datasets, all their "
                                                               "trajectories; the run then fine-tunes on data")
@@ -300,6 +307,7 @@ def train_stage(config: TrainConfig, resume: bool = False, progress: bool = True
     if run.dist.main:
         write_run_config(run, requested or config, stages)
     stop_reason = fit(run, resume, progress)
+    cuts = choose_cuts(run) if run.dist.main else {}
     summary = {
         "stop_reason": stop_reason,
         "epochs_completed": run.state.epoch,
@@ -311,6 +319,7 @@ def train_stage(config: TrainConfig, resume: bool = False, progress: bool = True
         "device": str(run.device),
         "world_size": run.dist.world,
         "checkpoint": str(last),
+        "probability_cut": cuts,
         "stages": stages,
     }
     if run.dist.main:
@@ -318,6 +327,31 @@ def train_stage(config: TrainConfig, resume: bool = False, progress: bool = True
     if run.dist.world > 1:
         torch.distributed.destroy_process_group()
     return summary
+
+
+def choose_cuts(run: TrainingRun) -> dict:
+    """The probability cut of ``last.pt`` and ``best.pt``, chosen on the validation trajectories
+    (``predict.choose_probability_cut``) and stored in the checkpoint, which ``predict`` then applies.
+    Without validation trajectories no cut is chosen (predictions stay the raw sigmoid)."""
+    from radarhd.predict import choose_probability_cut
+
+    if not run.val_samples:
+        return {}
+    chosen = {}
+    for name in ("last.pt", "best.pt"):
+        path = run.out / name
+        if not path.exists():
+            continue
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+        model = build_model(UNetConfig(**payload["model_config"]))
+        model.load_state_dict(payload["model"])
+        choice = choose_probability_cut(model, run.val_samples.dataset, run.val_samples.index, device=run.device)
+        payload["probability_cut"], payload["probability_cut_choice"] = choice["probability_cut"], choice
+        tmp = path.with_name(path.name + ".part")
+        torch.save(payload, tmp)
+        tmp.replace(path)
+        chosen[name] = choice
+    return chosen
 
 
 @dataclass
@@ -363,7 +397,7 @@ class TrainingRun:
     unet_config: UNetConfig
     train_trajectories: list[str]
     val_trajectories: list[str]
-    train_samples: HistorySamples
+    train_samples: HistorySamples | InMemorySamples
     val_samples: HistorySamples | None
     model: RadarHDUNet
     net: torch.nn.Module  #: the model, or its DistributedDataParallel wrapper
@@ -392,8 +426,12 @@ def setup(config: TrainConfig, resume: bool) -> TrainingRun:
         raise ValueError(f"no training samples: trajectories {train_trajs} have no frame >= {unet_config.history}")
     for traj in train_trajs + val_trajs:  # decode before workers fork, so they share it
         dataset.radar_stack(traj)
+    if config.in_memory:
+        train_samples = InMemorySamples(train_samples)
 
     model = build_model(unet_config).to(device)
+    if config.channels_last:
+        model = model.to(memory_format=torch.channels_last)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     state = TrainState()
     if resume:
@@ -418,8 +456,9 @@ def setup(config: TrainConfig, resume: bool) -> TrainingRun:
         net = torch.nn.parallel.DistributedDataParallel(
             model, device_ids=[dist.local_rank] if device.type == "cuda" else None)
 
-    use_amp = config.amp and device.type == "cuda"
-    amp_dtype = torch.bfloat16 if use_amp and torch.cuda.is_bf16_supported() else torch.float16
+    use_amp = config.amp and (device.type == "cuda" or (device.type == "cpu" and cpu_supports_bf16()))
+    amp_dtype = (torch.bfloat16 if device.type == "cpu" or (use_amp and torch.cuda.is_bf16_supported())
+                 else torch.float16)
     scaler = torch.amp.GradScaler("cuda", enabled=use_amp and amp_dtype == torch.float16)
     return TrainingRun(config, out, dist, device, unet_config, train_trajs, val_trajs, train_samples, val_samples,
                        model, net, optimizer, state, init_from, use_amp, amp_dtype, scaler)
@@ -454,6 +493,10 @@ def fit(run: TrainingRun, resume: bool, progress: bool) -> str:
         total = None  # a wall-time budget: the sample count at the end is not known in advance
     run.clock = clock = Clock.resume(state)
     stop_reason = "epochs"
+    schedule = config.schedule if config.schedule != "auto" else ("onecycle" if config.max_samples else "constant")
+    total_steps = math.ceil(config.max_samples / (config.batch_size * dist.world)) if schedule == "onecycle" else None
+    if schedule == "onecycle" and not config.max_samples:
+        raise ValueError("schedule onecycle needs a sample budget (max_samples): it spans the whole run")
 
     bar = _progress_bar(progress and dist.main)
     task = bar.add_task("training", total=total, completed=state.samples_seen) if bar else None
@@ -463,12 +506,11 @@ def fit(run: TrainingRun, resume: bool, progress: bool) -> str:
                 bar.start()
             while state.epoch < config.epochs and stop_reason == "epochs":
                 batches = _epoch_batches(len(run.train_samples), config.batch_size, config.seed, state.epoch, dist)
-                loader = torch.utils.data.DataLoader(
-                    run.train_samples, batch_sampler=batches[state.batch_in_epoch:], num_workers=config.workers,
-                    multiprocessing_context="fork" if config.workers else None)
+                loader = _batches(run, batches[state.batch_in_epoch:])
                 run.net.train()
                 running, running_n = 0.0, 0
                 for x, y in loader:
+                    _set_learning_rate(run, total_steps)
                     loss = _step(run, x, y)
                     batch = len(x) * dist.world
                     state.samples_seen += batch
@@ -512,9 +554,67 @@ def fit(run: TrainingRun, resume: bool, progress: bool) -> str:
     return stop_reason
 
 
+def cpu_supports_bf16() -> bool:
+    """Whether this CPU runs bf16 matrix maths natively (AVX-512-BF16 or AMX-BF16, via oneDNN)."""
+    try:
+        native = bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    except (AttributeError, RuntimeError):
+        return False
+    return native and bool(_cpu_flags() & {"avx512_bf16", "amx_bf16"})
+
+
+def _cpu_flags() -> set[str]:
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return set()
+    line = next((line for line in text.splitlines() if line.startswith("flags")), "")
+    return set(line.partition(":")[2].split())
+
+
+def onecycle_lr(step: int, total_steps: int, peak_lr: float, warmup: float = 0.3, start_div: float = 25.0,
+                final_div: float = 1e4) -> float:
+    """One-cycle learning rate at ``step`` of ``total_steps``: cosine from peak/25 up to the peak over the first
+    30 %, then cosine down to peak/1e4 (torch's ``OneCycleLR`` defaults), as a function of the step alone so a
+    resumed run continues on the same curve."""
+    up = max(1, round(warmup * total_steps))
+    if step < up:
+        low, high, t = peak_lr / start_div, peak_lr, step / up
+    else:
+        low, high, t = peak_lr / final_div, peak_lr, 1 - min(1.0, (step - up) / max(1, total_steps - up))
+    return low + (high - low) * (1 - math.cos(math.pi * t)) / 2
+
+
+def _set_learning_rate(run: TrainingRun, total_steps: int | None) -> None:
+    if total_steps is None:
+        return
+    lr = onecycle_lr(run.state.step, total_steps, run.config.lr)
+    for group in run.optimizer.param_groups:
+        group["lr"] = lr
+
+
+def _batches(run: TrainingRun, batches: list[np.ndarray]):
+    """(x, y) tensors of the given index batches: straight from memory (uint8) or through a DataLoader."""
+    if isinstance(run.train_samples, InMemorySamples):
+        for batch in batches:
+            x, y = run.train_samples.batch(batch)
+            yield torch.from_numpy(x), torch.from_numpy(y)
+        return
+    yield from torch.utils.data.DataLoader(run.train_samples, batch_sampler=batches, num_workers=run.config.workers,
+                                           multiprocessing_context="fork" if run.config.workers else None)
+
+
+def _as_input(x: torch.Tensor, run: TrainingRun) -> torch.Tensor:
+    """A batch on the device as the network takes it: float in [0, 1] (uint8 / 255), NHWC if asked."""
+    x = x.to(run.device, non_blocking=True)
+    if x.dtype == torch.uint8:
+        x = x.float().div_(255.0)
+    return x.contiguous(memory_format=torch.channels_last) if run.config.channels_last else x
+
+
 def _step(run: TrainingRun, x: torch.Tensor, y: torch.Tensor) -> float:
     """One optimiser step on a batch; returns its loss."""
-    x, y = x.to(run.device, non_blocking=True), y.to(run.device, non_blocking=True)
+    x, y = _as_input(x, run), y.to(run.device, non_blocking=True)
     with torch.autocast(run.device.type, dtype=run.amp_dtype, enabled=run.use_amp):
         logits = run.net(x)
     loss = radarhd_loss(logits, y, run.config.bce_weight, run.config.dice_weight)

@@ -351,7 +351,9 @@ def office_command(
 def demo_command(
     out: Annotated[Path, typer.Option(help="output folder (reruns resume)")] = Path("runs/demo_e2e"),
     frames: Annotated[int, typer.Option(min=41, help="synthetic frames per trajectory (20 Hz)")] = 120,
-    minutes: Annotated[float, typer.Option(min=0.1, help="wall time of each training stage [min]")] = 2.0,
+    pretrain_samples: Annotated[int, typer.Option(min=1, help="synthetic pretraining budget [samples]")] = 1_200,
+    finetune_samples: Annotated[int, typer.Option(min=1, help="real fine-tuning budget [samples]")] = 4_800,
+    max_minutes: Annotated[float, typer.Option(min=0.1, help="cap on each training stage's wall time [min]")] = 4.0,
     rays: Annotated[int, typer.Option(min=1000, help="radar rays per frame")] = 100_000,
     workers: Annotated[int, typer.Option(min=1, help="processes for generation and evaluation")] = 2,
     real: Annotated[Path | None, typer.Option(help="RadarHD dataset_5 folder with train/ and test/ "
@@ -361,7 +363,8 @@ def demo_command(
     original model, in minutes on 2 cores."""
     from radarhd.experiments.demo import run_demo
 
-    run_demo(out, frames=frames, minutes=minutes, rays=rays, workers=workers, real_root=real)
+    run_demo(out, frames=frames, pretrain_samples=pretrain_samples, finetune_samples=finetune_samples,
+             max_minutes=max_minutes, rays=rays, workers=workers, real_root=real)
 
 
 def main() -> None:

@@ -14,9 +14,18 @@ from pathlib import Path
 
 from rich.console import Console
 
+#: the demo's recipe (measured in README "The end-to-end demo"): budgets in samples, wall time only a cap
+PRETRAIN_SAMPLES = 1_200
+FINETUNE_SAMPLES = 4_800
+DEMO_LR = 2e-3  #: one-cycle peak learning rate
+VALIDATION_TRAJECTORY = "119"  #: the held-out real training trajectory (checkpoint and probability cut)
 
-def run_demo(out: Path, frames: int = 120, minutes: float = 2.0, rays: int = 100_000, workers: int = 2,
-             real_root: Path | None = None, every: int = 10) -> dict:
+
+def run_demo(out: Path, frames: int = 120, pretrain_samples: int = PRETRAIN_SAMPLES,
+             finetune_samples: int = FINETUNE_SAMPLES, max_minutes: float = 4.0, rays: int = 100_000,
+             workers: int = 2, real_root: Path | None = None, every: int = 10) -> dict:
+    """``max_minutes`` caps each training stage; the budgets are in samples so that the result does
+    not depend on the machine's load."""
     from radarhd.cfar import DEFAULT_THRESHOLDS_DB
     from radarhd.data import DEFAULT_HISTORY, RadarHDDataset
     from radarhd.evaluate import run_evaluation
@@ -41,22 +50,24 @@ def run_demo(out: Path, frames: int = 120, minutes: float = 2.0, rays: int = 100
     timings["generate_s"] = time.perf_counter() - t
     console.print(f"{gen['frames']} new frame pairs, {gen['frame_pairs_per_s']:.2f} pairs/s")
 
-    console.rule(f"2/4 pretrain the 'cpu' U-Net on synthetic data ({minutes:g} min)")
+    console.rule(f"2/4 pretrain the 'cpu' U-Net on synthetic data ({pretrain_samples:,} samples)")
     t = time.perf_counter()
     synthetic_trajs = [str(900 + k) for k in range(n_traj)]
     pretrain_dir = out / "pretrain"
-    run_or_resume(TrainConfig(data=[str(synthetic)], trajectories=synthetic_trajs[:2], model="cpu", lr=1e-3,
-                              max_minutes=minutes, epochs=1000, out=str(pretrain_dir)))
+    run_or_resume(TrainConfig(data=[str(synthetic)], trajectories=synthetic_trajs[:2], model="cpu", lr=DEMO_LR,
+                              max_samples=pretrain_samples, max_minutes=max_minutes, epochs=1000,
+                              out=str(pretrain_dir)))
     timings["pretrain_s"] = time.perf_counter() - t
     checkpoint = pretrain_dir / "last.pt"
 
     if have_real:
-        console.rule(f"3/4 fine-tune on real pairs ({minutes:g} min, trajectories 112 114 116)")
+        console.rule(f"3/4 fine-tune on real pairs ({finetune_samples:,} samples from every 2nd frame of the "
+                     f"training trajectories, validation on {VALIDATION_TRAJECTORY})")
         t = time.perf_counter()
         finetune_dir = out / "finetune"
-        run_or_resume(TrainConfig(data=[str(train_real)], trajectories=["112", "114", "116"], model="cpu", lr=1e-3,
-                                  every=2, max_minutes=minutes, epochs=1000, init=str(checkpoint),
-                                  out=str(finetune_dir)))
+        run_or_resume(TrainConfig(data=[str(train_real)], val_trajectories=[VALIDATION_TRAJECTORY], model="cpu",
+                                  lr=DEMO_LR, every=2, max_samples=finetune_samples, max_minutes=max_minutes,
+                                  epochs=1000, init=str(checkpoint), out=str(finetune_dir)))
         timings["finetune_s"] = time.perf_counter() - t
         checkpoint = finetune_dir / "last.pt"
         eval_data, eval_trajs = test_real, None
@@ -72,7 +83,8 @@ def run_demo(out: Path, frames: int = 120, minutes: float = 2.0, rays: int = 100
     dataset = RadarHDDataset.open(eval_data, trajectories=eval_trajs)
     pred_dir = out / "pred"
     shutil.rmtree(pred_dir, ignore_errors=True)  # the demo owns it: no prediction of an earlier run stays
-    predict_dataset(model, dataset, pred_dir, epoch=int(ckpt["epoch"]), every=every)
+    predict_dataset(model, dataset, pred_dir, epoch=int(ckpt["epoch"]), every=every,
+                    probability_cut=ckpt.get("probability_cut"))
     preds = [f"synthetic_then_real={pred_dir}" if have_real else f"synthetic={pred_dir}"]
     original = original_predictions()
     if have_real and original is not None and original.exists():

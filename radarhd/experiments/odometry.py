@@ -23,6 +23,7 @@ from radarhd.data import DEFAULT_HISTORY, RadarHDDataset
 from radarhd.geometry import polar_image_to_points
 from radarhd.metrics import label_image, point_cloud_distances
 from radarhd.poses import write_tum_rows
+from radarhd.predict import PROBABILITY_CUTS, cut_image
 
 MAP_CELL_M = 0.05  #: occupancy map resolution [m]
 
@@ -178,19 +179,11 @@ def _best_by_chamfer(dataset: RadarHDDataset, traj: str, frames: Sequence[int], 
     return candidates[int(np.argmin([np.median(s) for s in scores]))]
 
 
-PROBABILITY_CUTS = (1 / 255, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
-
-
 def best_probability_cut(dataset: RadarHDDataset, traj: str, frames: Sequence[int],
                          images: dict[int, np.ndarray], cuts: Sequence[float] = PROBABILITY_CUTS) -> float:
     """The probability cut of a network's images with the lowest median Chamfer distance to lidar."""
     return _best_by_chamfer(dataset, traj, frames, cuts,
                             lambda frame: [cut_image(images[frame], c) for c in cuts])
-
-
-def cut_image(image: np.ndarray, probability: float) -> np.ndarray:
-    """A prediction image with the pixels at or below ``probability`` cleared."""
-    return np.where(image > int(probability * 255), image, 0).astype(np.uint8)
 
 
 def run_odometry(dataset: RadarHDDataset, traj: str, reference_tum: np.ndarray, model=None,
