@@ -471,6 +471,8 @@ def sim2real_command(
     thresholds: Annotated[str | None, typer.Option(help="CFAR thresholds [dB] listed beside: 'LO..HI', list or "
                                                         f"'none' (default: {_DEFAULT_THRESHOLDS})")] = None,
     seed: Annotated[int | None, typer.Option(help=f"(default: {_sim2real_default('seed')})")] = None,
+    seeds: Annotated[str | None, typer.Option(help="comma-separated seeds: every arm trained once per seed, "
+                                                   "gains with bootstrap intervals over test trajectories")] = None,
     workers: Annotated[int | None, typer.Option(min=1, help="processes "
                                                 f"(default: {_sim2real_default('workers')})")] = None,
     out: Annotated[Path | None, typer.Option(help="experiment folder (resumable) "
@@ -494,7 +496,8 @@ def sim2real_command(
                   pretrain_share=pretrain_share, lr=lr, batch_size=batch_size, every=every,
                   original=None if original == "none" else original,
                   thresholds=_parse_thresholds(thresholds) if thresholds is not None else None,
-                  seed=seed, workers=workers, out=str(out))
+                  seed=seed, seeds=[int(v) for v in seeds.split(",")] if seeds else None, workers=workers,
+                  out=str(out))
     fields = {"val_trajs": "val_trajectories", "thresholds": "cfar_thresholds_db"}
     options = {fields.get(name, name): values[name] for name in _given(context, *values)}
     config = _resolve_config(Sim2RealConfig, config_file, options, "options")

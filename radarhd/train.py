@@ -485,6 +485,7 @@ def fit(run: TrainingRun, resume: bool, progress: bool) -> str:
     log = csv.writer(log_file) if log_file else None
     if log and new_log:
         log.writerow(["step", "epoch", "samples_seen", "train_loss", "val_loss", "elapsed_s"])
+    board = _tensorboard(run.out) if dist.main else None
 
     budget_samples = config.max_samples or math.inf
     budget_s = config.max_minutes * 60 if config.max_minutes else math.inf
@@ -524,6 +525,9 @@ def fit(run: TrainingRun, resume: bool, progress: bool) -> str:
                         log.writerow([state.step, state.epoch, state.samples_seen,
                                       f"{running / running_n:.6f}", "", f"{clock.elapsed():.1f}"])
                         log_file.flush()
+                        if board:
+                            board.add_scalar("loss/train", running / running_n, state.samples_seen)
+                            board.add_scalar("lr", run.optimizer.param_groups[0]["lr"], state.samples_seen)
                     if state.samples_seen >= budget_samples:
                         stop_reason = "max_samples"
                         break
@@ -534,6 +538,9 @@ def fit(run: TrainingRun, resume: bool, progress: bool) -> str:
                     state.epoch += 1
                     state.batch_in_epoch = 0
                 val_loss = validate(run)
+                if board and val_loss is not None:
+                    board.add_scalar("loss/validation", val_loss, state.samples_seen)
+                    board.flush()
                 if log:
                     log.writerow([state.step, state.epoch, state.samples_seen,
                                   f"{running / max(running_n, 1):.6f}",
@@ -551,7 +558,19 @@ def fit(run: TrainingRun, resume: bool, progress: bool) -> str:
                 bar.stop()
             if log_file:
                 log_file.close()
+            if board:
+                board.close()
     return stop_reason
+
+
+def _tensorboard(out: Path):
+    """A TensorBoard writer into ``out/tensorboard`` beside ``loss.csv`` when the optional
+    ``tensorboard`` package is installed (extra ``tensorboard``), else None."""
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        return None
+    return SummaryWriter(log_dir=str(out / "tensorboard"))
 
 
 def cpu_supports_bf16() -> bool:

@@ -54,8 +54,14 @@ class Sim2RealConfig(BaseModel):
     original: str | None = DEFAULT_ORIGINAL_PREDICTIONS
     cfar_thresholds_db: list[float] = list(DEFAULT_THRESHOLDS_DB)
     seed: int = 0
+    seeds: list[int] | None = Field(None, min_length=1, description="train every arm once per seed (None: [seed]); "
+                                                                    "gains average the seeds")
+    bootstrap: int = Field(2000, ge=100, description="bootstrap resamples of the test trajectories")
     workers: int = 2
     out: str = "runs/sim2real"
+
+    def seed_list(self) -> list[int]:
+        return self.seeds or [self.seed]
 
 
 def fraction_trajectories(frames: dict[str, int], fraction: float) -> list[str]:
@@ -157,6 +163,59 @@ def plan_arms(config: Sim2RealConfig) -> list[Arm]:
     return arms
 
 
+SEED_SUFFIX = " seed "
+
+
+def plan_seeded_arms(config: Sim2RealConfig) -> list[Arm]:
+    """``plan_arms`` once per seed; with several seeds each seed's runs go to ``OUT/seed<s>/`` and
+    its arms are named ``<arm> seed <s>`` (one seed: the names and folders of ``plan_arms``)."""
+    from dataclasses import replace
+
+    seeds = config.seed_list()
+    if len(seeds) == 1:
+        return plan_arms(config.model_copy(update={"seed": seeds[0]}))
+    arms = []
+    for seed in seeds:
+        seeded = config.model_copy(update={"seed": seed, "out": str(Path(config.out) / f"seed{seed}")})
+        arms += [replace(arm, name=f"{arm.name}{SEED_SUFFIX}{seed}") for arm in plan_arms(seeded)]
+    return arms
+
+
+def family(name: str) -> str:
+    """An arm's name without its seed."""
+    return name.split(SEED_SUFFIX)[0]
+
+
+def paired_gain(rows: list, base: list[str], arm: list[str], resamples: int, seed: int = 0) -> dict:
+    """Per-frame paired differences base − arm (seeds averaged per frame) on the frames both scored,
+    for Chamfer and MHD: their mean [m] and a 95 % bootstrap interval over test trajectories (whole
+    trajectories resampled with replacement, frames within a trajectory being correlated). A gain
+    is resolved when the interval excludes 0."""
+    import numpy as np
+
+    table: dict[tuple[str, int], dict[str, tuple[float, float]]] = {}
+    for r in rows:
+        if r.method in base or r.method in arm:
+            table.setdefault((r.traj, r.frame), {})[r.method] = (r.chamfer_m, r.mhd_m)
+    keys = [k for k, v in sorted(table.items()) if all(m in v for m in base + arm)]
+    d = np.array([np.mean([table[k][m] for m in base], axis=0) - np.mean([table[k][m] for m in arm], axis=0)
+                  for k in keys]).reshape(-1, 2)
+    trajs = sorted({t for t, _ in keys})
+    members = [np.array([i for i, (t, _) in enumerate(keys) if t == traj]) for traj in trajs]
+    rng = np.random.default_rng(seed)
+    boot = np.empty((resamples, 2))
+    for b in range(resamples):
+        idx = np.concatenate([members[j] for j in rng.integers(len(trajs), size=len(trajs))])
+        boot[b] = d[idx].mean(axis=0)
+    out = {"paired_frames": len(keys), "paired_trajectories": len(trajs)}
+    for j, metric in enumerate(("chamfer", "mhd")):
+        low, high = np.percentile(boot[:, j], [2.5, 97.5])
+        out[f"{metric}_paired_gain_m"] = float(d[:, j].mean()) if len(d) else float("nan")
+        out[f"{metric}_paired_gain_ci_m"] = [float(low), float(high)]
+        out[f"{metric}_resolved"] = bool(low > 0 or high < 0)
+    return out
+
+
 def train_arm(arm: Arm, test: RadarHDDataset, test_frames: list[tuple[str, int]], progress: bool) -> ArmResult:
     """Train (or reuse) every run of ``arm`` and predict the test frames with its checkpoint."""
     import torch
@@ -188,7 +247,7 @@ def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(config.model_dump_json(indent=1) + "\n")
-    arms = plan_arms(config)
+    arms = plan_seeded_arms(config)
     test = RadarHDDataset.open(config.real_test)
     test_frames = select_frames(test, every=config.every)  # frames >= 40, as the published evaluation
     results = []
@@ -207,7 +266,8 @@ def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
     report = {"config": json.loads(config.model_dump_json()), "frames": len(frames),
               "trajectories": sorted({t for t, _ in frames}), "arms": [r.record(summary) for r in results],
               "methods": summaries_json(summary), "cfar_comparison": comparison,
-              "gains": sim2real_gains(arms, summary), "zero_shot": zero_shot(arms, summary, comparison)}
+              "gains": sim2real_gains(arms, summary, rows, config.bootstrap),
+              "zero_shot": zero_shot(arms, summary, comparison)}
     write_json(report, out / "sim2real.json")
     write_rows_csv(rows, out / "sim2real_frames.csv")
     best = [m for m in (comparison.get("best_cfar_chamfer"), comparison.get("best_cfar_mhd")) if m]
@@ -216,22 +276,31 @@ def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
     return report
 
 
-def sim2real_gains(arms: list[Arm], summary: dict[str, MethodSummary]) -> list[dict]:
-    """Gain of each sim2real arm over the real-only arm at its fraction: metres and percent of the
-    real-only median (positive = sim2real better)."""
-    real = {a.fraction: a.name for a in arms if a.kind == "real"}
-    out = []
+def sim2real_gains(arms: list[Arm], summary: dict[str, MethodSummary], rows: list | None = None,
+                   resamples: int = 2000) -> list[dict]:
+    """Gain of each sim2real arm family over the real-only family at its fraction (positive =
+    sim2real better): the difference of medians (averaged over seeds) in metres and percent of the
+    real-only median, and with ``rows`` the per-frame paired gain with its bootstrap interval."""
+    import numpy as np
+
+    families: dict[str, list[Arm]] = {}
     for arm in arms:
-        if arm.kind != "sim2real":
+        families.setdefault(family(arm.name), []).append(arm)
+    real = {group[0].fraction: name for name, group in families.items() if group[0].kind == "real"}
+    out = []
+    for name, group in families.items():
+        if group[0].kind != "sim2real":
             continue
-        base = summary[real[arm.fraction]]
-        ours = summary[arm.name]
-        entry = {"arm": arm.name, "against": real[arm.fraction], "fraction": arm.fraction,
-                 "real_share": arm.real_share}
+        base_group = families[real[group[0].fraction]]
+        entry = {"arm": name, "against": real[group[0].fraction], "fraction": group[0].fraction,
+                 "real_share": group[0].real_share, "seeds": len(group)}
         for metric in ("chamfer", "mhd"):
-            b, o = getattr(base, f"{metric}_median_m"), getattr(ours, f"{metric}_median_m")
+            b = float(np.mean([getattr(summary[a.name], f"{metric}_median_m") for a in base_group]))
+            o = float(np.mean([getattr(summary[a.name], f"{metric}_median_m") for a in group]))
             entry[f"{metric}_gain_m"] = b - o
             entry[f"{metric}_gain_pct"] = 100 * (b - o) / b if b else None
+        if rows is not None:
+            entry.update(paired_gain(rows, [a.name for a in base_group], [a.name for a in group], resamples))
         out.append(entry)
     return out
 
@@ -272,12 +341,19 @@ def markdown_table(report: dict) -> str:
         lines.append(f"| {name} | {share} | {samples} | {minutes} | {s['chamfer_median_m']:.3f} | "
                      f"{s['mhd_median_m']:.3f} |")
     if report["gains"]:
-        lines += ["", "Gain of sim2real over real-only at the same real fraction (positive = better):", "",
-                  "| arm | vs | Chamfer gain [m] | Chamfer gain [%] | MHD gain [m] | MHD gain [%] |",
-                  "|---|---|---:|---:|---:|---:|"]
+        lines += ["", "Gain of sim2real over real-only at the same real fraction (positive = better): difference of "
+                  "medians, and the mean per-frame paired difference with its 95 % bootstrap interval over test "
+                  "trajectories (resolved = the interval excludes 0):", "",
+                  "| arm | vs | seeds | Chamfer gain [m] | Chamfer gain [%] | MHD gain [m] | MHD gain [%] | "
+                  "Chamfer paired [m] (95 % CI) | MHD paired [m] (95 % CI) |",
+                  "|---|---|---:|---:|---:|---:|---:|---|---|"]
         for g in report["gains"]:
-            lines.append(f"| {g['arm']} | {g['against']} | {g['chamfer_gain_m']:+.3f} | {g['chamfer_gain_pct']:+.1f} | "
-                         f"{g['mhd_gain_m']:+.3f} | {g['mhd_gain_pct']:+.1f} |")
+            paired = [f"{g[f'{m}_paired_gain_m']:+.3f} ({g[f'{m}_paired_gain_ci_m'][0]:+.3f} … "
+                      f"{g[f'{m}_paired_gain_ci_m'][1]:+.3f}){' resolved' if g[f'{m}_resolved'] else ''}"
+                      if f"{m}_paired_gain_m" in g else "–" for m in ("chamfer", "mhd")]
+            lines.append(f"| {g['arm']} | {g['against']} | {g.get('seeds', 1)} | {g['chamfer_gain_m']:+.3f} | "
+                         f"{g['chamfer_gain_pct']:+.1f} | {g['mhd_gain_m']:+.3f} | {g['mhd_gain_pct']:+.1f} | "
+                         f"{paired[0]} | {paired[1]} |")
     if report["zero_shot"]:
         lines += ["", "Zero-shot (synthetic only) against the best CFAR (ratio > 1: the network is better):", "",
                   "| arm | Chamfer [m] | best CFAR Chamfer [m] | ratio | MHD [m] | best CFAR MHD [m] | ratio |",

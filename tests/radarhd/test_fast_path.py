@@ -103,3 +103,19 @@ def test_probability_cut_chosen_on_validation_is_stored_and_applied(tiny_dataset
         assert np.array_equal(written, expected)
         if expect_cut:
             assert written[written > 0].min(initial=255) > int(expect_cut * 255)
+
+
+def test_metrics_also_go_to_tensorboard(tiny_dataset, tmp_path):
+    pytest.importorskip("tensorboard")
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    out = tmp_path / "run"
+    train(TrainConfig(data=[str(tiny_dataset)], out=str(out), batch_size=2, val_trajectories=["12"], val_every=5,
+                      max_samples=24, **TINY), progress=False)
+    events = EventAccumulator(str(out / "tensorboard"))
+    events.Reload()
+    assert {"loss/train", "lr", "loss/validation"} <= set(events.Tags()["scalars"])
+    csv_rows = [r.split(",") for r in (out / "loss.csv").read_text().splitlines()[1:] if r.split(",")[4] == ""]
+    logged = events.Scalars("loss/train")
+    assert len(logged) == len(csv_rows)
+    assert logged[0].value == pytest.approx(float(csv_rows[0][3]), rel=1e-5)

@@ -118,3 +118,54 @@ def test_sim2real_config_errors_and_interrupts(tmp_path, monkeypatch):
     result = CliRunner().invoke(app, ["sim2real", "--synthetic", f"s={tmp_path / 'syn'}"])
     assert result.exit_code == 130
     assert "interrupted: finished arms are kept; rerun the same command to continue" in result.output
+
+
+def _rows(shift_by_traj: dict[str, float], frames: int = 30, methods=("real a", "sim a"), seed: int = 0):
+    """Scores of two methods on the same frames: the second better by ``shift`` metres on trajectory t."""
+    import numpy as np
+
+    from radarhd.evaluate import FrameScore
+
+    rng = np.random.default_rng(seed)
+    rows = []
+    for traj, shift in shift_by_traj.items():
+        for frame in range(frames):
+            base = rng.uniform(0.3, 0.6)
+            noise = rng.normal(0, 0.02)
+            rows.append(FrameScore(traj, frame, methods[0], base, base, 100, 100))
+            rows.append(FrameScore(traj, frame, methods[1], base - shift + noise, base - shift + noise, 100, 100))
+    return rows
+
+
+def test_paired_gain_interval_resolves_a_real_shift_and_not_noise():
+    from radarhd.experiments.sim2real import paired_gain
+
+    shifted = paired_gain(_rows({"1": 0.1, "2": 0.12, "3": 0.08, "4": 0.1}), ["real a"], ["sim a"], 500)
+    assert shifted["chamfer_paired_gain_m"] == pytest.approx(0.1, abs=0.01)
+    low, high = shifted["chamfer_paired_gain_ci_m"]
+    assert 0 < low < 0.1 < high and shifted["chamfer_resolved"] and shifted["paired_trajectories"] == 4
+    noise = paired_gain(_rows({"1": 0.05, "2": -0.05, "3": 0.04, "4": -0.04}), ["real a"], ["sim a"], 500)
+    low, high = noise["mhd_paired_gain_ci_m"]
+    assert low < 0 < high and not noise["mhd_resolved"]
+
+
+def test_seeds_average_per_frame_before_the_difference():
+    from radarhd.experiments.sim2real import paired_gain
+
+    rows = _rows({"1": 0.2, "2": 0.2}, methods=("real a seed 0", "sim a seed 0"), seed=1)
+    rows += _rows({"1": 0.0, "2": 0.0}, methods=("real a seed 1", "sim a seed 1"), seed=2)
+    both = paired_gain(rows, ["real a seed 0", "real a seed 1"], ["sim a seed 0", "sim a seed 1"], 200)
+    assert both["chamfer_paired_gain_m"] == pytest.approx(0.1, abs=0.01) and both["paired_frames"] == 60
+
+
+def test_several_seeds_train_every_arm_per_seed(tmp_path):
+    real = tmp_path / "real"
+    write_tiny_dataset(real, {"1": 44, "2": 44, "9": 44}, seed=1)
+    config = Sim2RealConfig(real_train=str(real), real_test=str(real), synthetic={}, fractions=[1.0],
+                            val_trajectories=["9"], model="tiny", budget_samples=4, batch_size=2, val_every=8,
+                            every=8, original=None, cfar_thresholds_db=[], seeds=[0, 1], workers=1,
+                            out=str(tmp_path / "exp"))
+    report = run_sim2real(config, progress=False)
+    assert {a["name"] for a in report["arms"]} == {"real 100% seed 0", "real 100% seed 1"}
+    assert (tmp_path / "exp" / "seed0" / "real_100%" / "last.pt").exists()
+    assert (tmp_path / "exp" / "seed1" / "real_100%" / "last.pt").exists()
