@@ -85,6 +85,7 @@ class CommandApp(typer.Typer):
     """
 
     def __init__(self, *args, program: str, **kwargs):
+        kwargs.setdefault("rich_markup_mode", None)  # help texts are plain: "[dB]", "[m]" are units, not markup
         super().__init__(*args, **kwargs)
         self.program = program
 

@@ -24,6 +24,14 @@ from torch import nn
 from radarhd.data import DEFAULT_HISTORY
 from radarhd.geometry import LIDAR_AZIMUTH_BINS, RADAR_AZIMUTH_BINS, RANGE_BINS
 
+#: Subnormal floats flushed to zero in every process that builds a network, before PyTorch starts
+#: its thread pool (threads inherit the setting; setting it later reaches only the calling thread).
+#: Adam with weight decay leaves most unused weights of a trained network subnormal (976k of the
+#: 1.09 M weights of a 45-minute ``cpu`` run), and x86 computes on subnormals ~10× slower: fp32
+#: inference of that network ran at 2.5 frames/s, 25 with flushing. A flushed value is below
+#: 1.2e-38 and changes no uint8 image.
+FLUSH_DENORMAL = torch.set_flush_denormal(True)
+
 
 @dataclass(frozen=True)
 class UNetConfig:

@@ -114,7 +114,7 @@ def predict_images(model: RadarHDUNet, inputs: np.ndarray, device: torch.device 
                    probability_cut: float | None = None) -> np.ndarray:
     """Network inputs ``[B, history+1, 256, 64]`` → prediction images ``[B, 256, 512]`` uint8
     (sigmoid × 255, pixels at or below ``probability_cut`` cleared). The model must already be on
-    ``device`` and in eval mode."""
+    ``device`` and in eval mode (subnormal floats are flushed, see ``radarhd.models``)."""
     probabilities = torch.sigmoid(model(torch.from_numpy(inputs).to(device)).float())[:, 0].cpu().numpy()
     return cut_image(probabilities_to_image(probabilities), probability_cut)
 

@@ -181,17 +181,17 @@ def generate_command(
     config_file: Annotated[Path | None, typer.Option(
         "--config", exists=True, dir_okay=False,
         help="TOML file of settings named as in generate.json (seed = 3, frames = 100, preset = \"single_room\", "
-             "radar_cfg = \"…\", an \\[overrides] table of knobs …); options given here override it, --set / "
+             "radar_cfg = \"…\", an [overrides] table of knobs …); options given here override it, --set / "
              "--randomise entries add to its tables. Paths in it are relative to the working folder")] = None,
     preset: Annotated[str, typer.Option(help="office preset (scenes/*.toml) or a TOML file",
                                         rich_help_panel="World")] = _default("preset"),
     mesh: Annotated[Path | None, typer.Option(help="your mesh (OBJ, PLY, GLB/glTF, STL) or Mitsuba XML instead",
                                               exists=True, rich_help_panel="World")] = None,
-    materials: Annotated[Path | None, typer.Option(help="TOML: \\[materials] mesh-name glob = radar material",
+    materials: Annotated[Path | None, typer.Option(help="TOML: [materials] mesh-name glob = radar material",
                                                    exists=True, rich_help_panel="World")] = None,
     trajectories: Annotated[int, typer.Option(min=1, rich_help_panel="Trajectories")] = _default("trajectories"),
     frames: Annotated[int, typer.Option(min=1, help=FRAMES_HELP, rich_help_panel="Trajectories")] = _default("frames"),
-    sensor_height: Annotated[float, typer.Option(help="sensor height \\[m]", rich_help_panel="Trajectories")
+    sensor_height: Annotated[float, typer.Option(help="sensor height [m]", rich_help_panel="Trajectories")
                              ] = _default("sensor_height_m"),
     static: Annotated[bool, typer.Option(help="static viewpoints instead of walks",
                                          rich_help_panel="Trajectories")] = _default("static"),
@@ -206,7 +206,7 @@ def generate_command(
                                             rich_help_panel="Radar")] = _default("write_bin"),
     knob: Annotated[list[str] | None, typer.Option(
         "--set", help="override a knob, NAME=VALUE: office.diffuse_scale=2, office.clutter=1, "
-                      "receiver.leakage_db=-50 \\[dB], radar.noise_figure_db=12 \\[dB] … (repeatable)",
+                      "receiver.leakage_db=-50 [dB], radar.noise_figure_db=12 [dB] … (repeatable)",
         rich_help_panel="Realism")] = None,
     randomise: Annotated[list[str] | None, typer.Option(
         help="domain randomisation, NAME=LOW:HIGH drawn uniformly per trajectory, e.g. "
