@@ -337,15 +337,18 @@ def choose_cuts(run: TrainingRun) -> dict:
 
     if not run.val_samples:
         return {}
-    chosen = {}
+    chosen, by_step = {}, {}
     for name in ("last.pt", "best.pt"):
         path = run.out / name
         if not path.exists():
             continue
         payload = torch.load(path, map_location="cpu", weights_only=True)
-        model = build_model(UNetConfig(**payload["model_config"]))
-        model.load_state_dict(payload["model"])
-        choice = choose_probability_cut(model, run.val_samples.dataset, run.val_samples.index, device=run.device)
+        if payload["step"] not in by_step:  # best.pt saved at the last step holds last.pt's weights: choose once
+            model = build_model(UNetConfig(**payload["model_config"]))
+            model.load_state_dict(payload["model"])
+            by_step[payload["step"]] = choose_probability_cut(model, run.val_samples.dataset, run.val_samples.index,
+                                                              device=run.device)
+        choice = by_step[payload["step"]]
         payload["probability_cut"], payload["probability_cut_choice"] = choice["probability_cut"], choice
         tmp = path.with_name(path.name + ".part")
         torch.save(payload, tmp)
