@@ -305,16 +305,19 @@ def predict_command(
                                                  "of the same checkpoint, refuse another's)")] = False,
     raw: Annotated[bool, typer.Option(help="write the raw sigmoid × 255 as the original, ignoring the "
                                            "probability cut the run chose on its validation trajectories")] = False,
+    fp32: Annotated[bool, typer.Option(help="fp32 throughout (default on CPUs with native bf16: bf16 autocast + "
+                                            "channels_last, ~3x faster, outputs within a few of 255 levels)")]
+    = False,
 ) -> None:
     """Write predictions as PNG in the original naming (sigmoid × 255, 256 × 512), pixels at or
     below the checkpoint's probability cut (chosen on validation by radarhd train) cleared unless
     --raw. Takes a checkpoint of radarhd train or the original's <epoch>.pt_gen; OUT/predict.json
-    records which, and the cut."""
+    records which, the cut and the precision."""
     import torch
 
     from radarhd.data import RadarHDDataset, prediction_filename, sample_frames
     from radarhd.evaluate import _progress
-    from radarhd.predict import PredictionSource, predict_dataset, prepare_output
+    from radarhd.predict import PredictionSource, predict_dataset, prepare_output, use_fast_inference
     from radarhd.train import load_checkpoint, model_from_checkpoint
 
     check_writable(out, "--out", folder=True)
@@ -326,8 +329,9 @@ def predict_command(
     epoch = int(checkpoint["epoch"])
     keys = sample_frames(dataset, _parse_list(trajs), model.config.history, every)
     cut = None if raw else checkpoint.get("probability_cut")
+    fast = use_fast_inference(device, False if fp32 else None)
     source = PredictionSource.of(ckpt, epoch, data=[str(p) for p in data], every=every, trajectories=trajs,
-                                 probability_cut=cut)
+                                 probability_cut=cut, precision="bf16 autocast" if fast else "fp32")
     prepared = prepare_output(out, source, [out / prediction_filename(epoch, t, f) for t, f in keys], overwrite)
     if prepared.removed:
         typer.echo(f"--overwrite: removed {len(prepared.removed)} earlier predictions from {out} "
@@ -338,7 +342,7 @@ def predict_command(
     with bar:
         paths = predict_dataset(model, dataset, out, epoch=epoch, frames=keys, batch_size=batch_size,
                                 device=device, overwrite=overwrite, progress=lambda n: bar.update(task, advance=n),
-                                probability_cut=cut)
+                                probability_cut=cut, fast=fast)
     typer.echo(f"{len(paths)} predictions in {out}" + (f" (probability cut {cut:.3g})" if cut else " (raw sigmoid)"))
 
 
@@ -470,9 +474,17 @@ def sim2real_command(
                                                       f"skip) (default: {_sim2real_default('original')})")] = None,
     thresholds: Annotated[str | None, typer.Option(help="CFAR thresholds [dB] listed beside: 'LO..HI', list or "
                                                         f"'none' (default: {_DEFAULT_THRESHOLDS})")] = None,
-    seed: Annotated[int | None, typer.Option(help=f"(default: {_sim2real_default('seed')})")] = None,
     seeds: Annotated[str | None, typer.Option(help="comma-separated seeds: every arm trained once per seed, "
-                                                   "gains with bootstrap intervals over test trajectories")] = None,
+                                                   "gains with bootstrap intervals over test trajectories "
+                                                   f"(default: {_sim2real_default('seeds')})")] = None,
+    convergence_factor: Annotated[float | None, typer.Option(min=0, help="also train the real-only arm of the "
+                                                             "largest fraction, first seed, at this multiple of the "
+                                                             "budget, to show the budget converges; 0 skips it "
+                                                             f"(default: {_sim2real_default('convergence_factor')})")]
+    = None,
+    session_minutes: Annotated[float | None, typer.Option(min=0.01, help="start no new arm after this many minutes "
+                                                          "[min]; the report then covers the finished arms, and a "
+                                                          "rerun of the same command goes on")] = None,
     workers: Annotated[int | None, typer.Option(min=1, help="processes "
                                                 f"(default: {_sim2real_default('workers')})")] = None,
     out: Annotated[Path | None, typer.Option(help="experiment folder (resumable) "
@@ -496,8 +508,9 @@ def sim2real_command(
                   pretrain_share=pretrain_share, lr=lr, batch_size=batch_size, every=every,
                   original=None if original == "none" else original,
                   thresholds=_parse_thresholds(thresholds) if thresholds is not None else None,
-                  seed=seed, seeds=[int(v) for v in seeds.split(",")] if seeds else None, workers=workers,
-                  out=str(out))
+                  seeds=[int(v) for v in seeds.split(",")] if seeds else None,
+                  convergence_factor=convergence_factor or None, session_minutes=session_minutes,
+                  workers=workers, out=str(out))
     fields = {"val_trajs": "val_trajectories", "thresholds": "cfar_thresholds_db"}
     options = {fields.get(name, name): values[name] for name in _given(context, *values)}
     config = _resolve_config(Sim2RealConfig, config_file, options, "options")

@@ -218,6 +218,25 @@ class RadarHDUNet(nn.Module):
         return self.outc(x)  # (B, 1, 256, 512) logits
 
 
+def cpu_supports_bf16() -> bool:
+    """Whether this CPU runs bf16 matrix maths natively (AVX-512-BF16 or AMX-BF16, via oneDNN)."""
+    try:
+        native = bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    except (AttributeError, RuntimeError):
+        return False
+    return native and bool(_cpu_flags() & {"avx512_bf16", "amx_bf16"})
+
+
+def _cpu_flags() -> set[str]:
+    try:
+        with open("/proc/cpuinfo") as f:
+            text = f.read()
+    except OSError:
+        return set()
+    line = next((line for line in text.splitlines() if line.startswith("flags")), "")
+    return set(line.partition(":")[2].split())
+
+
 def build_model(config: UNetConfig) -> RadarHDUNet:
     return RadarHDUNet(config)
 

@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from radarhd.data import HistorySamples, RadarHDDataset, parse_prediction_filename, prediction_filename, write_png
-from radarhd.models import RadarHDUNet
+from radarhd.models import RadarHDUNet, cpu_supports_bf16
 
 MANIFEST = "predict.json"  #: in every prediction folder: the checkpoint (path, sha256, epoch) and run
 
@@ -109,19 +109,42 @@ def cut_image(image: np.ndarray, probability: float | None) -> np.ndarray:
     return np.where(image > int(probability * 255), image, 0).astype(np.uint8)
 
 
+def use_fast_inference(device: torch.device | str, fast: bool | None = None) -> bool:
+    """Whether inference runs the CPU fast path (bf16 autocast, channels_last): ``fast`` if given,
+    else on a CPU with native bf16 (AVX-512-BF16 / AMX)."""
+    if fast is not None:
+        return fast
+    return torch.device(device).type == "cpu" and cpu_supports_bf16()
+
+
+def prepare_model(model: RadarHDUNet, device: torch.device | str, fast: bool | None = None) -> RadarHDUNet:
+    """The model on ``device`` in eval mode, in channels_last when the fast path is on."""
+    model = model.to(device).eval()
+    return model.to(memory_format=torch.channels_last) if use_fast_inference(device, fast) else model
+
+
 @torch.no_grad()
 def predict_images(model: RadarHDUNet, inputs: np.ndarray, device: torch.device | str = "cpu",
-                   probability_cut: float | None = None) -> np.ndarray:
+                   probability_cut: float | None = None, fast: bool | None = None) -> np.ndarray:
     """Network inputs ``[B, history+1, 256, 64]`` → prediction images ``[B, 256, 512]`` uint8
     (sigmoid × 255, pixels at or below ``probability_cut`` cleared). The model must already be on
-    ``device`` and in eval mode (subnormal floats are flushed, see ``radarhd.models``)."""
-    probabilities = torch.sigmoid(model(torch.from_numpy(inputs).to(device)).float())[:, 0].cpu().numpy()
+    ``device`` and in eval mode (``prepare_model``; subnormal floats are flushed, see
+    ``radarhd.models``). ``fast`` (default: on CPUs with native bf16) runs bf16 autocast on
+    channels_last inputs: ~3× faster here, outputs within a few levels of fp32's
+    (``tests/radarhd/test_fast_path.py``); ``fast=False`` is fp32 throughout."""
+    x = torch.from_numpy(inputs).to(device)
+    if use_fast_inference(device, fast):
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            logits = model(x.contiguous(memory_format=torch.channels_last))
+    else:
+        logits = model(x)
+    probabilities = torch.sigmoid(logits.float())[:, 0].cpu().numpy()
     return cut_image(probabilities_to_image(probabilities), probability_cut)
 
 
 def choose_probability_cut(model: RadarHDUNet, dataset: RadarHDDataset, keys: Sequence[tuple[str, int]],
                            cuts: Sequence[float] = PROBABILITY_CUTS, batch_size: int = 8,
-                           device: torch.device | str = "cpu") -> dict:
+                           device: torch.device | str = "cpu", fast: bool | None = None) -> dict:
     """The probability cut with the lowest sum of Chamfer and modified-Hausdorff medians (the
     published metric's two numbers, equal weight) on validation frames ``keys``. Returns
     ``{"probability_cut", "frames", "table": [{cut, chamfer_median_m, mhd_median_m}]}``."""
@@ -129,12 +152,12 @@ def choose_probability_cut(model: RadarHDUNet, dataset: RadarHDDataset, keys: Se
     from radarhd.geometry import polar_image_to_points
     from radarhd.metrics import label_image, point_cloud_distances
 
-    model = model.to(device).eval()
+    model = prepare_model(model, device, fast)
     scores = {cut: ([], []) for cut in cuts}
     for start in range(0, len(keys), batch_size):
         chunk = keys[start:start + batch_size]
         x = np.stack([history_stack(dataset.radar_stack(t), f, model.config.history) for t, f in chunk])
-        for (t, f), image in zip(chunk, predict_images(model, x, device), strict=True):
+        for (t, f), image in zip(chunk, predict_images(model, x, device, fast=fast), strict=True):
             label = polar_image_to_points(label_image(dataset.lidar(t, f)))
             for cut in cuts:
                 d = point_cloud_distances(label, polar_image_to_points(cut_image(image, cut)))
@@ -147,17 +170,18 @@ def choose_probability_cut(model: RadarHDUNet, dataset: RadarHDDataset, keys: Se
 
 
 def trajectory_images(model: RadarHDUNet, dataset: RadarHDDataset, traj: str, frames: Sequence[int],
-                      batch_size: int = 8, device: torch.device | str = "cpu") -> dict[int, np.ndarray]:
+                      batch_size: int = 8, device: torch.device | str = "cpu",
+                      fast: bool | None = None) -> dict[int, np.ndarray]:
     """Prediction images of ``frames`` of one trajectory, in memory: frame → ``[256, 512]`` uint8."""
     from radarhd.data import history_stack
 
-    model = model.to(device).eval()
+    model = prepare_model(model, device, fast)
     stack = dataset.radar_stack(traj)
     out: dict[int, np.ndarray] = {}
     for start in range(0, len(frames), batch_size):
         chunk = list(frames[start:start + batch_size])
         x = np.stack([history_stack(stack, f, model.config.history) for f in chunk])
-        out.update(zip(chunk, predict_images(model, x, device), strict=True))
+        out.update(zip(chunk, predict_images(model, x, device, fast=fast), strict=True))
     return out
 
 
@@ -166,14 +190,14 @@ def predict_dataset(model: RadarHDUNet, dataset: RadarHDDataset, out: Path, epoc
                     device: torch.device | str = "cpu", overwrite: bool = False,
                     progress: Callable[[int], None] | None = None,
                     frames: Sequence[tuple[str, int]] | None = None,
-                    probability_cut: float | None = None) -> list[Path]:
+                    probability_cut: float | None = None, fast: bool | None = None) -> list[Path]:
     """Write one prediction PNG per sample (frames ≥ history, every ``every``-th; or exactly
     ``frames``, ``(traj, frame)`` pairs); existing files are kept unless ``overwrite`` (so an
     interrupted run resumes). Returns the paths written or found."""
     from radarhd.data import history_stack
 
     device = torch.device(device)
-    model = model.to(device).eval()
+    model = prepare_model(model, device, fast)
     keys = list(frames) if frames is not None else HistorySamples(dataset, trajectories, model.config.history,
                                                                   every).index
     paths = [out / prediction_filename(epoch, t, f) for t, f in keys]
@@ -184,7 +208,7 @@ def predict_dataset(model: RadarHDUNet, dataset: RadarHDDataset, out: Path, epoc
         batch = todo[start:start + batch_size]
         x = np.stack([history_stack(dataset.radar_stack(keys[k][0]), keys[k][1], model.config.history)
                       for k in batch])
-        images = predict_images(model, x, device, probability_cut)  # (B, 256, 512)
+        images = predict_images(model, x, device, probability_cut, fast)  # (B, 256, 512)
         for k, image in zip(batch, images, strict=True):
             write_png(paths[k], image)
         if progress:

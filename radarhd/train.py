@@ -29,7 +29,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from radarhd.data import DatasetError, HistorySamples, InMemorySamples, RadarHDDataset, split_trajectories
 from radarhd.losses import BCE_WEIGHT, DICE_WEIGHT, radarhd_loss
-from radarhd.models import RadarHDUNet, UNetConfig, build_model, model_config
+from radarhd.models import RadarHDUNet, UNetConfig, build_model, cpu_supports_bf16, model_config
 
 
 class TrainConfig(BaseModel):
@@ -574,24 +574,6 @@ def _tensorboard(out: Path):
     except ImportError:
         return None
     return SummaryWriter(log_dir=str(out / "tensorboard"))
-
-
-def cpu_supports_bf16() -> bool:
-    """Whether this CPU runs bf16 matrix maths natively (AVX-512-BF16 or AMX-BF16, via oneDNN)."""
-    try:
-        native = bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
-    except (AttributeError, RuntimeError):
-        return False
-    return native and bool(_cpu_flags() & {"avx512_bf16", "amx_bf16"})
-
-
-def _cpu_flags() -> set[str]:
-    try:
-        text = Path("/proc/cpuinfo").read_text()
-    except OSError:
-        return set()
-    line = next((line for line in text.splitlines() if line.startswith("flags")), "")
-    return set(line.partition(":")[2].split())
 
 
 def onecycle_lr(step: int, total_steps: int, peak_lr: float, warmup: float = 0.3, start_div: float = 25.0,

@@ -13,12 +13,24 @@ to p of the pool (at least one); one held-out training trajectory validates ever
 real data (its ``best.pt`` is evaluated; synthetic-only arms use ``last.pt``). Every arm is
 evaluated on every ``every``-th real test frame with the common metric stack, beside the original
 model's predictions and CFAR, into ``OUT/sim2real.json``, ``OUT/sim2real.md`` and
-``OUT/sim2real_cdf.png``. Rerunning skips finished arms and predictions.
+``OUT/sim2real_cdf.png``.
+
+Each network is scored twice: its raw sigmoids (the published protocol) and with the probability
+cut its run chose on the validation trajectory (``<arm> cut``; synthetic-only arms have no real
+validation, so no cut). Every arm is trained once per seed; gains are per-frame paired differences
+with a bootstrap interval over test trajectories. One more run checks that the budget converges:
+the real-only arm of the largest fraction at ``convergence_factor`` × the budget, whose medians
+should move less than the seed-to-seed spread.
+
+In pieces: rerunning skips finished arms and predictions and resumes an interrupted run from its
+``last.pt``; ``session_minutes`` starts no new arm after that long, and the report then covers the
+finished arms and lists the pending ones (``complete: false``).
 """
 
 from __future__ import annotations
 
 import json
+import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,26 +54,29 @@ class Sim2RealConfig(BaseModel):
     real_test: str = DEFAULT_REAL_TEST
     synthetic: dict[str, str] = Field(description="name → synthetic dataset (one synthetic and one sim2real "
                                                   "arm family per entry)")
-    fractions: list[float] = Field([0.05, 0.25, 1.0], min_length=1)
+    fractions: list[float] = Field([0.05, 0.25], min_length=1)
     val_trajectories: list[str] = ["119"]
     model: str = "cpu"
-    lr: float = 1e-3
+    lr: float = Field(2e-3, gt=0, description="peak of the one-cycle schedule over each run's budget")
     batch_size: int = 6
-    budget_samples: int = Field(2400, ge=1, description="training samples per arm, pretraining included")
+    budget_samples: int = Field(7200, ge=1, description="training samples per arm, pretraining included")
     pretrain_share: float = Field(0.5, gt=0, lt=1)
     val_every: int = 20
     every: int = Field(10, ge=1, description="evaluate every n-th real test frame")
     original: str | None = DEFAULT_ORIGINAL_PREDICTIONS
     cfar_thresholds_db: list[float] = list(DEFAULT_THRESHOLDS_DB)
-    seed: int = 0
-    seeds: list[int] | None = Field(None, min_length=1, description="train every arm once per seed (None: [seed]); "
-                                                                    "gains average the seeds")
+    seeds: list[int] = Field([0, 1, 2], min_length=1, description="every arm is trained once per seed; gains "
+                                                                  "average the seeds per frame")
+    convergence_factor: float | None = Field(2.0, gt=1, description="also train the real-only arm of the largest "
+                                             "fraction (first seed) at this multiple of the budget (None: skip)")
+    session_minutes: float | None = Field(None, gt=0, description="start no new arm after this many minutes; "
+                                          "rerun the same command to go on")
     bootstrap: int = Field(2000, ge=100, description="bootstrap resamples of the test trajectories")
     workers: int = 2
     out: str = "runs/sim2real"
 
     def seed_list(self) -> list[int]:
-        return self.seeds or [self.seed]
+        return list(self.seeds)
 
 
 def fraction_trajectories(frames: dict[str, int], fraction: float) -> list[str]:
@@ -87,7 +102,7 @@ class Arm:
     pretraining it shares with its family), and which of the last run's checkpoints is scored."""
 
     name: str
-    kind: Literal["real", "synthetic", "sim2real"]
+    kind: Literal["real", "synthetic", "sim2real", "convergence"]
     fraction: float  #: real fraction asked for
     real_share: float  #: real training frames it sees, over the pool's
     real_trajectories: list[str]
@@ -110,21 +125,28 @@ class ArmResult:
     samples: int  #: training samples over all its runs, pretraining included
     train_minutes: float
     samples_per_s: float
-    predictions: str  #: folder of its predictions on the real test frames
+    predictions: str  #: folder of its predictions on the real test frames (raw sigmoids)
     wall_s: float
+    probability_cut: float | None = None  #: chosen on validation by its run (None: no real validation)
+    predictions_cut: str | None = None  #: the predictions with that cut applied
 
     def record(self, summary: dict[str, MethodSummary]) -> dict:
         """Its entry in ``sim2real.json``'s ``arms``."""
         scores = summary[self.arm.name]
-        return {"name": self.arm.name, "kind": self.arm.kind, "synthetic": self.arm.synthetic,
-                "fraction": self.arm.fraction, "real_share": self.arm.real_share,
-                "real_trajectories": self.arm.real_trajectories, "checkpoint": self.checkpoint,
-                "samples": self.samples, "train_minutes": self.train_minutes, "samples_per_s": self.samples_per_s,
-                "chamfer_median_m": scores.chamfer_median_m, "mhd_median_m": scores.mhd_median_m}
+        entry = {"name": self.arm.name, "kind": self.arm.kind, "synthetic": self.arm.synthetic,
+                 "fraction": self.arm.fraction, "real_share": self.arm.real_share,
+                 "real_trajectories": self.arm.real_trajectories, "checkpoint": self.checkpoint,
+                 "samples": self.samples, "train_minutes": self.train_minutes, "samples_per_s": self.samples_per_s,
+                 "chamfer_median_m": scores.chamfer_median_m, "mhd_median_m": scores.mhd_median_m,
+                 "probability_cut": self.probability_cut}
+        cut = summary.get(variant(self.arm.name, CUT))
+        if cut is not None:
+            entry.update(cut_chamfer_median_m=cut.chamfer_median_m, cut_mhd_median_m=cut.mhd_median_m)
+        return entry
 
 
-def plan_arms(config: Sim2RealConfig) -> list[Arm]:
-    """The arms in run order."""
+def plan_arms(config: Sim2RealConfig, seed: int | None = None) -> list[Arm]:
+    """The arms of one seed (default: the first of ``config.seeds``) in run order."""
     from radarhd.train import TrainConfig
 
     real = RadarHDDataset.open(config.real_train)
@@ -133,7 +155,8 @@ def plan_arms(config: Sim2RealConfig) -> list[Arm]:
     if missing:
         raise ValueError(f"validation trajectories {missing} are not in {config.real_train}")
     out = Path(config.out)
-    common = {"model": config.model, "lr": config.lr, "batch_size": config.batch_size, "seed": config.seed,
+    seed = config.seeds[0] if seed is None else seed
+    common = {"model": config.model, "lr": config.lr, "batch_size": config.batch_size, "seed": seed,
               "epochs": 10_000, "val_every": config.val_every}
     pre_samples = round(config.budget_samples * config.pretrain_share)
     subsets = {f: fraction_trajectories(pool, f) for f in config.fractions}
@@ -166,18 +189,39 @@ def plan_arms(config: Sim2RealConfig) -> list[Arm]:
 SEED_SUFFIX = " seed "
 
 
+CUT = " cut"  #: method-name variant: the arm's predictions with its validation-chosen probability cut
+
+
+def variant(name: str, suffix: str) -> str:
+    """``name`` with ``suffix`` before its seed: ``variant("real 5% seed 1", " cut")`` = "real 5% cut seed 1"."""
+    base, sep, seed = name.partition(SEED_SUFFIX)
+    return f"{base}{suffix}{sep}{seed}"
+
+
 def plan_seeded_arms(config: Sim2RealConfig) -> list[Arm]:
     """``plan_arms`` once per seed; with several seeds each seed's runs go to ``OUT/seed<s>/`` and
-    its arms are named ``<arm> seed <s>`` (one seed: the names and folders of ``plan_arms``)."""
+    its arms are named ``<arm> seed <s>`` (one seed: the names and folders of ``plan_arms``). With
+    ``convergence_factor`` the convergence run comes last: the first seed's real-only arm of the
+    largest fraction at that multiple of the budget, ``real <p> x<factor> budget``, in ``OUT/convergence``."""
     from dataclasses import replace
 
     seeds = config.seed_list()
     if len(seeds) == 1:
-        return plan_arms(config.model_copy(update={"seed": seeds[0]}))
-    arms = []
-    for seed in seeds:
-        seeded = config.model_copy(update={"seed": seed, "out": str(Path(config.out) / f"seed{seed}")})
-        arms += [replace(arm, name=f"{arm.name}{SEED_SUFFIX}{seed}") for arm in plan_arms(seeded)]
+        arms = plan_arms(config, seeds[0])
+    else:
+        arms = []
+        for seed in seeds:
+            seeded = config.model_copy(update={"out": str(Path(config.out) / f"seed{seed}")})
+            arms += [replace(arm, name=f"{arm.name}{SEED_SUFFIX}{seed}") for arm in plan_arms(seeded, seed)]
+    if config.convergence_factor:
+        longer = config.model_copy(update={
+            "synthetic": {}, "fractions": [max(config.fractions)],
+            "budget_samples": round(config.budget_samples * config.convergence_factor),
+            "out": str(Path(config.out) / "convergence")})
+        (arm,) = plan_arms(longer, seeds[0])
+        name = f"{arm.name} x{config.convergence_factor:g} budget"
+        arms.append(replace(arm, name=name + (f"{SEED_SUFFIX}{seeds[0]}" if len(seeds) > 1 else ""),
+                            kind="convergence"))
     return arms
 
 
@@ -216,11 +260,21 @@ def paired_gain(rows: list, base: list[str], arm: list[str], resamples: int, see
     return out
 
 
+def arm_finished(arm: Arm) -> bool:
+    """Every training run of ``arm`` has finished (its predictions may still be missing)."""
+    from radarhd.train import finished_summary
+
+    return all(finished_summary(run.out) is not None for run in arm.runs)
+
+
 def train_arm(arm: Arm, test: RadarHDDataset, test_frames: list[tuple[str, int]], progress: bool) -> ArmResult:
-    """Train (or reuse) every run of ``arm`` and predict the test frames with its checkpoint."""
+    """Train (or reuse) every run of ``arm`` and predict the test frames with its checkpoint: raw
+    sigmoids into ``pred_test``, and with the run's validation-chosen probability cut (when it has
+    one) into ``pred_test_cut``."""
     import torch
 
-    from radarhd.predict import predict_dataset
+    from radarhd.data import Predictions, write_png
+    from radarhd.predict import cut_image, predict_dataset
     from radarhd.train import load_checkpoint, model_from_checkpoint, run_or_resume
 
     started = time.perf_counter()
@@ -231,15 +285,31 @@ def train_arm(arm: Arm, test: RadarHDDataset, test_frames: list[tuple[str, int]]
     samples = sum(s["samples_seen"] for s in summaries)
     minutes = sum(s["elapsed_min"] for s in summaries)
     pred_dir = arm.out / "pred_test"
-    model = model_from_checkpoint(load_checkpoint(ckpt))
+    payload = load_checkpoint(ckpt)
+    model = model_from_checkpoint(payload)
     with torch.inference_mode():
-        predict_dataset(model, test, pred_dir, epoch=0, frames=test_frames, batch_size=8)
+        paths = predict_dataset(model, test, pred_dir, epoch=0, frames=test_frames, batch_size=8)
+    cut = payload.get("probability_cut") if arm.kind != "synthetic" else None
+    cut_dir = None
+    if cut is not None:
+        cut_dir = arm.out / "pred_test_cut"
+        record = {"probability_cut": cut, "raw": str(pred_dir), "checkpoint": str(ckpt)}
+        manifest = cut_dir / "cut.json"
+        if manifest.exists() and json.loads(manifest.read_text()) != record:
+            shutil.rmtree(cut_dir)  # made from another checkpoint or cut
+        cut_dir.mkdir(exist_ok=True)
+        manifest.write_text(json.dumps(record) + "\n")
+        raw = Predictions.open(pred_dir)
+        for (traj, frame), path in zip(test_frames, paths, strict=True):
+            if not (cut_dir / path.name).exists():
+                write_png(cut_dir / path.name, cut_image(raw.image(traj, frame), cut))
     return ArmResult(arm, str(ckpt), samples, minutes, samples / max(60 * minutes, 1e-9), str(pred_dir),
-                     time.perf_counter() - started)
+                     time.perf_counter() - started, cut, str(cut_dir) if cut_dir else None)
 
 
 def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
-    """Train every arm, predict the real test frames, evaluate all methods together, write the report."""
+    """Train every arm (or, with ``session_minutes``, as many as fit), predict the real test frames,
+    evaluate all finished methods together and write the report."""
     from radarhd.data import Predictions
     from radarhd.evaluate import EvalPlan, evaluate, select_frames
     from radarhd.report import cfar_comparison, plot_cdfs, summaries_json, summarise_rows, write_json, write_rows_csv
@@ -250,28 +320,43 @@ def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
     arms = plan_seeded_arms(config)
     test = RadarHDDataset.open(config.real_test)
     test_frames = select_frames(test, every=config.every)  # frames >= 40, as the published evaluation
-    results = []
+    session_start = time.monotonic()
+    results, pending = [], []
     for arm in arms:
+        over = config.session_minutes and (time.monotonic() - session_start) / 60 >= config.session_minutes
+        if over and not arm_finished(arm):
+            pending.append(arm.name)
+            continue
         result = train_arm(arm, test, test_frames, progress)
         results.append(result)
         print(f"{arm.name}: {result.samples} samples, {result.train_minutes:.1f} min", flush=True)
+    if pending:
+        print(f"session cap of {config.session_minutes:g} min reached: {len(pending)} arm(s) pending "
+              f"({', '.join(pending)}); rerun the same command to go on", flush=True)
 
-    predictions = {r.arm.name: Predictions.open(r.predictions) for r in results}
+    predictions = {}
+    for r in results:
+        predictions[r.arm.name] = Predictions.open(r.predictions)
+        if r.predictions_cut:
+            predictions[variant(r.arm.name, CUT)] = Predictions.open(r.predictions_cut)
     if config.original:
         predictions = {"original (paper)": Predictions.open(config.original), **predictions}
     frames = select_frames(test, list(predictions.values()), every=config.every)
     rows = evaluate(EvalPlan(test, frames, predictions, config.cfar_thresholds_db), workers=config.workers)
     summary = summarise_rows(rows)
     comparison = cfar_comparison(summary)
-    report = {"config": json.loads(config.model_dump_json()), "frames": len(frames),
-              "trajectories": sorted({t for t, _ in frames}), "arms": [r.record(summary) for r in results],
-              "methods": summaries_json(summary), "cfar_comparison": comparison,
-              "gains": sim2real_gains(arms, summary, rows, config.bootstrap),
-              "zero_shot": zero_shot(arms, summary, comparison)}
+    done = [r.arm for r in results]
+    report = {"config": json.loads(config.model_dump_json()), "complete": not pending, "pending": pending,
+              "frames": len(frames), "trajectories": sorted({t for t, _ in frames}),
+              "arms": [r.record(summary) for r in results], "methods": summaries_json(summary),
+              "cfar_comparison": comparison, "gains": sim2real_gains(done, summary, rows, config.bootstrap),
+              "convergence": convergence(done, summary), "zero_shot": zero_shot(done, summary, comparison)}
     write_json(report, out / "sim2real.json")
     write_rows_csv(rows, out / "sim2real_frames.csv")
     best = [m for m in (comparison.get("best_cfar_chamfer"), comparison.get("best_cfar_mhd")) if m]
-    plot_cdfs(rows, out / "sim2real_cdf.png", methods=list(predictions) + sorted(set(best)))
+    first = str(config.seeds[0])
+    shown = [m for m in predictions if SEED_SUFFIX not in m or m.endswith(SEED_SUFFIX + first)]
+    plot_cdfs(rows, out / "sim2real_cdf.png", methods=shown + sorted(set(best)))
     (out / "sim2real.md").write_text(markdown_table(report))
     return report
 
@@ -279,8 +364,9 @@ def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
 def sim2real_gains(arms: list[Arm], summary: dict[str, MethodSummary], rows: list | None = None,
                    resamples: int = 2000) -> list[dict]:
     """Gain of each sim2real arm family over the real-only family at its fraction (positive =
-    sim2real better): the difference of medians (averaged over seeds) in metres and percent of the
-    real-only median, and with ``rows`` the per-frame paired gain with its bootstrap interval."""
+    sim2real better), for the raw outputs and, where both have one, with the validation-chosen
+    cut: the difference of medians (averaged over seeds) in metres and percent of the real-only
+    median, and with ``rows`` the per-frame paired gain with its bootstrap interval."""
     import numpy as np
 
     families: dict[str, list[Arm]] = {}
@@ -289,19 +375,60 @@ def sim2real_gains(arms: list[Arm], summary: dict[str, MethodSummary], rows: lis
     real = {group[0].fraction: name for name, group in families.items() if group[0].kind == "real"}
     out = []
     for name, group in families.items():
-        if group[0].kind != "sim2real":
+        if group[0].kind != "sim2real" or group[0].fraction not in real:
             continue
         base_group = families[real[group[0].fraction]]
-        entry = {"arm": name, "against": real[group[0].fraction], "fraction": group[0].fraction,
-                 "real_share": group[0].real_share, "seeds": len(group)}
-        for metric in ("chamfer", "mhd"):
-            b = float(np.mean([getattr(summary[a.name], f"{metric}_median_m") for a in base_group]))
-            o = float(np.mean([getattr(summary[a.name], f"{metric}_median_m") for a in group]))
-            entry[f"{metric}_gain_m"] = b - o
-            entry[f"{metric}_gain_pct"] = 100 * (b - o) / b if b else None
-        if rows is not None:
-            entry.update(paired_gain(rows, [a.name for a in base_group], [a.name for a in group], resamples))
-        out.append(entry)
+        for suffix, label in (("", "raw"), (CUT, "cut")):
+            base = [variant(a.name, suffix) for a in base_group]
+            ours = [variant(a.name, suffix) for a in group]
+            if not all(m in summary for m in base + ours):
+                continue
+            entry = {"arm": variant(name, suffix), "against": variant(real[group[0].fraction], suffix),
+                     "output": label, "fraction": group[0].fraction, "real_share": group[0].real_share,
+                     "seeds": len(group), "seeds_against": len(base_group)}
+            for metric in ("chamfer", "mhd"):
+                b = float(np.mean([getattr(summary[m], f"{metric}_median_m") for m in base]))
+                o = float(np.mean([getattr(summary[m], f"{metric}_median_m") for m in ours]))
+                entry[f"{metric}_gain_m"] = b - o
+                entry[f"{metric}_gain_pct"] = 100 * (b - o) / b if b else None
+            if rows is not None:
+                entry.update(paired_gain(rows, base, ours, resamples))
+            out.append(entry)
+    return out
+
+
+def convergence(arms: list[Arm], summary: dict[str, MethodSummary]) -> list[dict]:
+    """The convergence run against the same-seed real-only arm at the normal budget: the change of
+    each median with the longer budget beside the seed-to-seed range of that arm's medians.
+    ``converged``: the change is within that range on both metrics (with one seed there is no
+    range and the verdict is None)."""
+    import numpy as np
+
+    out = []
+    for arm in arms:
+        if arm.kind != "convergence":
+            continue
+        same = [a for a in arms if a.kind == "real" and a.fraction == arm.fraction]
+        seed = arm.name.partition(SEED_SUFFIX)[2]
+        base = next((a for a in same if a.name.partition(SEED_SUFFIX)[2] == seed), None)
+        if base is None:
+            continue
+        for suffix, label in (("", "raw"), (CUT, "cut")):
+            names = [variant(a.name, suffix) for a in same]
+            longer, normal = variant(arm.name, suffix), variant(base.name, suffix)
+            if longer not in summary or not all(n in summary for n in names):
+                continue
+            entry = {"arm": longer, "against": normal, "output": label, "seeds_in_spread": len(names)}
+            verdicts = []
+            for metric in ("chamfer", "mhd"):
+                values = [getattr(summary[n], f"{metric}_median_m") for n in names]
+                change = getattr(summary[normal], f"{metric}_median_m") - getattr(summary[longer], f"{metric}_median_m")
+                spread = float(np.ptp(values)) if len(values) > 1 else None
+                entry[f"{metric}_change_m"] = change  # positive: the longer budget is better
+                entry[f"{metric}_seed_range_m"] = spread
+                verdicts.append(None if spread is None else abs(change) <= spread)
+            entry["converged"] = None if None in verdicts else all(verdicts)
+            out.append(entry)
     return out
 
 
@@ -323,18 +450,49 @@ def zero_shot(arms: list[Arm], summary: dict[str, MethodSummary], comparison: di
     return out
 
 
+def _interval(gain: dict, metric: str) -> str:
+    low, high = gain[f"{metric}_paired_gain_ci_m"]
+    return (f"{gain[f'{metric}_paired_gain_m']:+.3f} ({low:+.3f} … {high:+.3f})"
+            f"{' resolved' if gain[f'{metric}_resolved'] else ''}")
+
+
+def verdict(gain: dict) -> str:
+    """One sentence on a gain: resolved or not, per metric."""
+    words = []
+    for metric, label in (("chamfer", "Chamfer"), ("mhd", "MHD")):
+        if f"{metric}_paired_gain_m" not in gain:
+            return f"{gain['arm']}: no paired frames."
+        low, high = gain[f"{metric}_paired_gain_ci_m"]
+        if low > 0:
+            words.append(f"a {label} gain of {gain[f'{metric}_paired_gain_m']:+.3f} m is resolved "
+                         f"({low:+.3f} … {high:+.3f})")
+        elif high < 0:
+            words.append(f"a {label} loss of {gain[f'{metric}_paired_gain_m']:+.3f} m is resolved "
+                         f"({low:+.3f} … {high:+.3f})")
+        else:
+            words.append(f"no {label} gain is resolved ({low:+.3f} … {high:+.3f} m spans 0)")
+    seeds = f"{gain.get('seeds', 1)} vs {gain.get('seeds_against', gain.get('seeds', 1))} seeds"
+    return (f"**{gain['fraction'] * 100:g} % real, {gain['output']} outputs** ({gain['arm']} against "
+            f"{gain['against']}, {seeds}): {'; '.join(words)}.")
+
+
 def markdown_table(report: dict) -> str:
     c = report["config"]
     lines = [f"# Sim-to-real on real test data ({report['frames']} frames, every {c['every']}th, "
              f"{len(report['trajectories'])} trajectories)", "",
              f"Model `{c['model']}`, {c['budget_samples']} training samples per arm (sim2real: "
-             f"{c['pretrain_share'] * 100:g} % synthetic pretraining), batch {c['batch_size']}, lr {c['lr']:g}; "
-             f"validation on real training trajectories {', '.join(c['val_trajectories'])}.", "",
-             "| method | real share | samples | train min | Chamfer median [m] | MHD median [m] |",
-             "|---|---:|---:|---:|---:|---:|"]
+             f"{c['pretrain_share'] * 100:g} % synthetic pretraining), batch {c['batch_size']}, one-cycle to lr "
+             f"{c['lr']:g}, seeds {', '.join(map(str, c['seeds']))}; validation and probability cut on real "
+             f"training trajectories {', '.join(c['val_trajectories'])}. `… cut`: the arm's output with the cut "
+             "its run chose on validation; otherwise raw sigmoids scored as published.", ""]
+    if not report.get("complete", True):
+        lines += [f"**Partial report**: {len(report['arms'])} arms finished, {len(report['pending'])} pending "
+                  f"({', '.join(report['pending'])}); rerun the same command to go on.", ""]
+    lines += ["| method | real share | samples | train min | Chamfer median [m] | MHD median [m] |",
+              "|---|---:|---:|---:|---:|---:|"]
     arms = {a["name"]: a for a in report["arms"]}
     for name, s in report["methods"].items():
-        arm = arms.get(name)
+        arm = arms.get(name) or arms.get(name.replace(CUT, "", 1))
         share = f"{arm['real_share'] * 100:.1f} %" if arm else "–"
         samples = str(arm["samples"]) if arm else "–"
         minutes = f"{arm['train_minutes']:.1f}" if arm else "–"
@@ -342,18 +500,29 @@ def markdown_table(report: dict) -> str:
                      f"{s['mhd_median_m']:.3f} |")
     if report["gains"]:
         lines += ["", "Gain of sim2real over real-only at the same real fraction (positive = better): difference of "
-                  "medians, and the mean per-frame paired difference with its 95 % bootstrap interval over test "
-                  "trajectories (resolved = the interval excludes 0):", "",
+                  "medians (seeds averaged), and the mean per-frame paired difference (seeds averaged per frame) "
+                  "with its 95 % bootstrap interval over test trajectories (resolved = the interval excludes 0):", "",
                   "| arm | vs | seeds | Chamfer gain [m] | Chamfer gain [%] | MHD gain [m] | MHD gain [%] | "
                   "Chamfer paired [m] (95 % CI) | MHD paired [m] (95 % CI) |",
                   "|---|---|---:|---:|---:|---:|---:|---|---|"]
         for g in report["gains"]:
-            paired = [f"{g[f'{m}_paired_gain_m']:+.3f} ({g[f'{m}_paired_gain_ci_m'][0]:+.3f} … "
-                      f"{g[f'{m}_paired_gain_ci_m'][1]:+.3f}){' resolved' if g[f'{m}_resolved'] else ''}"
-                      if f"{m}_paired_gain_m" in g else "–" for m in ("chamfer", "mhd")]
+            paired = [_interval(g, m) if f"{m}_paired_gain_m" in g else "–" for m in ("chamfer", "mhd")]
             lines.append(f"| {g['arm']} | {g['against']} | {g.get('seeds', 1)} | {g['chamfer_gain_m']:+.3f} | "
                          f"{g['chamfer_gain_pct']:+.1f} | {g['mhd_gain_m']:+.3f} | {g['mhd_gain_pct']:+.1f} | "
                          f"{paired[0]} | {paired[1]} |")
+        lines += [""] + [f"- {verdict(g)}" for g in report["gains"]]
+    if report.get("convergence"):
+        lines += ["", "Convergence of the budget: the real-only arm at a longer budget against the same seed at the "
+                  "normal budget (change > 0: the longer budget is better), beside the seed-to-seed range of "
+                  "that arm's medians:", "",
+                  "| run | vs | Chamfer change [m] | seed range [m] | MHD change [m] | seed range [m] | converged |",
+                  "|---|---|---:|---:|---:|---:|---|"]
+        for v in report["convergence"]:
+            ranges = [f"{v[f'{m}_seed_range_m']:.3f}" if v[f"{m}_seed_range_m"] is not None else "–"
+                      for m in ("chamfer", "mhd")]
+            verdict_text = {True: "yes", False: "no", None: "– (one seed)"}[v["converged"]]
+            lines.append(f"| {v['arm']} | {v['against']} | {v['chamfer_change_m']:+.3f} | {ranges[0]} | "
+                         f"{v['mhd_change_m']:+.3f} | {ranges[1]} | {verdict_text} |")
     if report["zero_shot"]:
         lines += ["", "Zero-shot (synthetic only) against the best CFAR (ratio > 1: the network is better):", "",
                   "| arm | Chamfer [m] | best CFAR Chamfer [m] | ratio | MHD [m] | best CFAR MHD [m] | ratio |",

@@ -336,7 +336,7 @@ def test_original_pt_gen_checkpoint_loads_and_predicts_unchanged(tiny_dataset, t
 
     out = tmp_path / "pred"
     result = _invoke("predict", "--ckpt", ckpt, "--data", tiny_dataset, "--out", out, "--trajs", "7", "--every",
-                     "20", "--device", "cpu")
+                     "20", "--device", "cpu", "--fp32")  # fp32 throughout: bit-exact with the original's maths
     assert result.exit_code == 0, result.output
     assert sorted(p.name for p in out.glob("*.png")) == ["120_7_24_pred.png", "120_7_44_pred.png",
                                                          "120_7_4_pred.png"]

@@ -12,7 +12,7 @@ from radarhd.cli import app
 from radarhd.data import HistorySamples, InMemorySamples, RadarHDDataset, prediction_filename
 from radarhd.losses import radarhd_loss
 from radarhd.models import PRESETS, UNetConfig, WidthShuffle, build_model
-from radarhd.predict import PROBABILITY_CUTS, predict_images
+from radarhd.predict import PROBABILITY_CUTS, predict_images, prepare_model
 from radarhd.train import TrainConfig, cpu_supports_bf16, load_checkpoint, model_from_checkpoint, onecycle_lr, train
 
 #: bf16 keeps 8 bits of mantissa: a loss of O(1) agrees with fp32 to well under 1 %
@@ -56,6 +56,22 @@ def test_bf16_channels_last_loss_is_within_tolerance_of_fp32(np_rng):
             logits = fast(x.contiguous(memory_format=torch.channels_last))
         assert logits.dtype == torch.bfloat16
         assert float(radarhd_loss(logits, y)) == pytest.approx(reference, rel=BF16_LOSS_RTOL)
+
+
+@pytest.mark.skipif(not cpu_supports_bf16(), reason="this CPU has no native bf16 (AVX-512-BF16 / AMX)")
+def test_bf16_inference_images_are_within_two_levels_of_fp32(np_rng):
+    """predict's default on this CPU (bf16 autocast, channels_last) against fp32 throughout, on a
+    network whose output spans a range of levels (output weights ×30, bias 0)."""
+    torch.manual_seed(0)
+    model = build_model(PRESETS["cpu"])
+    torch.nn.init.zeros_(model.outc.bias)
+    model.outc.weight.data *= 30
+    x = np_rng.random((2, 41, 256, 64), dtype=np.float32)
+    reference = predict_images(prepare_model(model, "cpu", fast=False), x, fast=False)
+    fast = predict_images(prepare_model(model, "cpu", fast=True), x, fast=True)
+    assert int(reference.max()) - int(reference.min()) >= 10  # the comparison sees a range, not one level
+    diff = np.abs(reference.astype(int) - fast.astype(int))
+    assert diff.max() <= 2 and diff.mean() < 0.1
 
 
 def test_width_shuffle_lays_channel_groups_out_as_columns():

@@ -2,9 +2,11 @@
 
 import json
 
+import numpy as np
 import pytest
 
-from radarhd.experiments.sim2real import Sim2RealConfig, fraction_trajectories, run_sim2real
+from radarhd.data import Predictions
+from radarhd.experiments.sim2real import Sim2RealConfig, fraction_trajectories, run_sim2real, verdict
 from radarhd.train import TrainConfig, load_checkpoint, train
 from tests.conftest import write_tiny_dataset
 
@@ -46,10 +48,23 @@ def test_runner_trains_every_arm_on_one_budget_and_reports_gains(tmp_path):
     config = Sim2RealConfig(real_train=str(real), real_test=str(real), synthetic={"s": str(synthetic)},
                             fractions=[0.25, 1.0], val_trajectories=["9"], model="tiny", budget_samples=8,
                             batch_size=2, val_every=8, every=8, original=None, cfar_thresholds_db=[5.0],
-                            workers=1, out=str(tmp_path / "exp"))
+                            seeds=[0], convergence_factor=None, workers=1, out=str(tmp_path / "exp"))
     report = run_sim2real(config, progress=False)
     arms = {a["name"]: a for a in report["arms"]}
     assert set(arms) == {"real 25%", "real 100%", "synthetic s", "sim2real s 25%", "sim2real s 100%"}
+    # every arm with real validation is also scored with the cut its run chose there; zero-shot is not
+    assert arms["synthetic s"]["probability_cut"] is None and "synthetic s cut" not in report["methods"]
+    for name in ("real 25%", "sim2real s 100%"):
+        cut = arms[name]["probability_cut"]
+        assert cut == load_checkpoint(tmp_path / "exp" / name.replace(" ", "_") / "best.pt")["probability_cut"]
+        assert arms[name]["cut_mhd_median_m"] == report["methods"][f"{name} cut"]["mhd_median_m"]
+    folder = tmp_path / "exp" / "real_25%"
+    raw, cut_image = (Predictions.open(folder / d) for d in ("pred_test", "pred_test_cut"))
+    level = int(arms["real 25%"]["probability_cut"] * 255)
+    for key in raw.keys():
+        a, b = raw.image(*key), cut_image.image(*key)
+        assert np.array_equal(b, np.where(a > level, a, 0))
+    assert {g["output"] for g in report["gains"]} == {"raw", "cut"} and len(report["gains"]) == 4
     assert all(a["samples"] == 8 for a in arms.values())  # pretraining counts in the budget
     assert arms["real 25%"]["real_trajectories"] == ["1"] and arms["real 25%"]["real_share"] == pytest.approx(0.25)
     assert arms["real 100%"]["real_trajectories"] == ["1", "2", "3"]
@@ -166,6 +181,49 @@ def test_several_seeds_train_every_arm_per_seed(tmp_path):
                             every=8, original=None, cfar_thresholds_db=[], seeds=[0, 1], workers=1,
                             out=str(tmp_path / "exp"))
     report = run_sim2real(config, progress=False)
-    assert {a["name"] for a in report["arms"]} == {"real 100% seed 0", "real 100% seed 1"}
+    names = {"real 100% seed 0", "real 100% seed 1", "real 100% x2 budget seed 0"}
+    assert {a["name"] for a in report["arms"]} == names and report["complete"]
     assert (tmp_path / "exp" / "seed0" / "real_100%" / "last.pt").exists()
     assert (tmp_path / "exp" / "seed1" / "real_100%" / "last.pt").exists()
+    longer = {a["name"]: a for a in report["arms"]}["real 100% x2 budget seed 0"]
+    assert longer["samples"] == 8 and longer["kind"] == "convergence"
+    methods = report["methods"]
+    for check in report["convergence"]:  # raw and cut: the change against seed 0, the range over both seeds
+        suffix = "" if check["output"] == "raw" else " cut"
+        seeds = [methods[f"real 100%{suffix} seed {s}"]["chamfer_median_m"] for s in (0, 1)]
+        assert check["chamfer_change_m"] == pytest.approx(
+            seeds[0] - methods[f"real 100% x2 budget{suffix} seed 0"]["chamfer_median_m"])
+        assert check["chamfer_seed_range_m"] == pytest.approx(max(seeds) - min(seeds))
+        assert check["converged"] == (abs(check["chamfer_change_m"]) <= check["chamfer_seed_range_m"]
+                                      and abs(check["mhd_change_m"]) <= check["mhd_seed_range_m"])
+    assert {c["output"] for c in report["convergence"]} == {"raw", "cut"}
+
+
+def test_a_session_cap_reports_the_finished_arms_and_a_rerun_goes_on(tmp_path):
+    real = tmp_path / "real"
+    write_tiny_dataset(real, {"1": 44, "2": 44, "9": 44}, seed=1)
+    common = dict(real_train=str(real), real_test=str(real), synthetic={}, fractions=[0.5, 1.0],
+                  val_trajectories=["9"], model="tiny", budget_samples=4, batch_size=2, val_every=8, every=8,
+                  original=None, cfar_thresholds_db=[], seeds=[0], convergence_factor=None, workers=1,
+                  out=str(tmp_path / "exp"))
+    partial = run_sim2real(Sim2RealConfig(**common, session_minutes=1e-6), progress=False)
+    assert not partial["complete"] and partial["pending"] == ["real 100%"]
+    assert [a["name"] for a in partial["arms"]] == ["real 50%"]
+    text = (tmp_path / "exp" / "sim2real.md").read_text()
+    assert "**Partial report**: 1 arms finished, 1 pending (real 100%)" in text
+    first = (tmp_path / "exp" / "real_50%" / "last.pt").stat().st_mtime_ns
+    full = run_sim2real(Sim2RealConfig(**common), progress=False)
+    assert full["complete"] and [a["name"] for a in full["arms"]] == ["real 50%", "real 100%"]
+    assert (tmp_path / "exp" / "real_50%" / "last.pt").stat().st_mtime_ns == first  # reused, not retrained
+    assert full["methods"]["real 50%"] == partial["methods"]["real 50%"]
+
+
+def test_verdict_says_resolved_only_when_the_interval_excludes_zero():
+    gain = {"arm": "sim2real s 5%", "against": "real 5%", "output": "cut", "fraction": 0.05, "seeds": 3,
+            "seeds_against": 3, "chamfer_paired_gain_m": 0.05, "chamfer_paired_gain_ci_m": [0.01, 0.09],
+            "mhd_paired_gain_m": -0.02, "mhd_paired_gain_ci_m": [-0.06, 0.01]}
+    text = verdict(gain)
+    assert "a Chamfer gain of +0.050 m is resolved (+0.010 … +0.090)" in text
+    assert "no MHD gain is resolved (-0.060 … +0.010 m spans 0)" in text and text.startswith("**5 % real, cut")
+    gain["mhd_paired_gain_ci_m"] = [-0.06, -0.01]
+    assert "a MHD loss of -0.020 m is resolved" in verdict(gain)

@@ -1,0 +1,142 @@
+"""CPU model family at equal wall time: accuracy against training throughput on the shipped data.
+
+For each candidate: its training throughput (batch 6, bf16 autocast + channels_last, the fast path
+of ``radarhd train``) measured first, then a run of ``--minutes`` of wall time on the 13
+non-validation real training trajectories (sample budget = throughput × time, so the one-cycle
+schedule completes; the time is also the cap), validation and probability cut on trajectory 119,
+then every ``--every``-th real test frame scored raw and with the cut, with the common metric
+stack. Resumable: finished runs and predictions are reused.
+
+    .venv/bin/python benchmarks/model_family.py [--minutes 5] [--candidates cpu,cpu_shuffle,tiny,cpu:head_width=8]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import ROOT, environment, write_result  # noqa: E402
+
+OVERRIDES = ("width", "head_width", "head_convs", "history")
+
+
+def parse_candidate(spec: str) -> tuple[str, dict[str, int]]:
+    """``preset[:field=value,...]`` → (preset, overrides), e.g. ``cpu:head_width=8``."""
+    preset, _, rest = spec.partition(":")
+    overrides = {}
+    for item in filter(None, rest.split("+")):
+        name, sep, value = item.partition("=")
+        if not sep or name not in OVERRIDES:
+            raise SystemExit(f"candidate {spec!r}: expected preset[:field=value+...] with fields {OVERRIDES}")
+        overrides[name] = int(value)
+    return preset, overrides
+
+
+def throughput(preset: str, overrides: dict, batch: int, repeats: int) -> float:
+    """Training samples/s of one fast-path step (median of ``repeats``)."""
+    import torch
+
+    from common import time_repeated
+    from radarhd.losses import radarhd_loss
+    from radarhd.models import build_model, model_config
+
+    torch.manual_seed(0)
+    model = build_model(model_config(preset, **overrides)).to(memory_format=torch.channels_last)
+    xb = torch.rand(batch, model.config.in_channels, 256, 64).contiguous(memory_format=torch.channels_last)
+    yb = (torch.rand(batch, 1, 256, 512) > 0.99).float()
+    optimizer = torch.optim.Adam(model.parameters(), lr=1e-4)
+
+    def step():
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            logits = model(xb)
+        loss = radarhd_loss(logits, yb)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+
+    return batch / time_repeated(step, repeats, warmup=2)["median_s"]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--candidates", default="cpu,cpu_shuffle,tiny,cpu:head_width=8",
+                        help="comma-separated preset[:field=value+...] (fields: width, head_width, head_convs, "
+                             "history)")
+    parser.add_argument("--minutes", type=float, default=5.0, help="training wall time per candidate [min]")
+    parser.add_argument("--lr", type=float, default=2e-3, help="one-cycle peak learning rate")
+    parser.add_argument("--every", type=int, default=10, help="score every n-th real test frame")
+    parser.add_argument("--out", type=Path, default=ROOT / "runs" / "model_family")
+    parser.add_argument("--json", type=Path, default=ROOT / "runs" / "bench" / "model_family.json")
+    args = parser.parse_args()
+
+    import torch
+
+    from radarhd.data import Predictions, RadarHDDataset, write_png
+    from radarhd.evaluate import EvalPlan, evaluate, select_frames
+    from radarhd.models import build_model, conv_macs_per_frame, count_parameters, model_config
+    from radarhd.paths import DEFAULT_REAL_TEST, DEFAULT_REAL_TRAIN
+    from radarhd.predict import cut_image, predict_dataset
+    from radarhd.report import summarise_rows
+    from radarhd.train import TrainConfig, load_checkpoint, model_from_checkpoint, run_or_resume
+
+    test = RadarHDDataset.open(DEFAULT_REAL_TEST)
+    frames = select_frames(test, every=args.every)
+    entries, predictions = [], {}
+    for spec in args.candidates.split(","):
+        preset, overrides = parse_candidate(spec)
+        name = spec.replace(":", "_").replace("=", "").replace("+", "_")
+        out = args.out / name
+        record_path = out / "throughput.json"
+        if record_path.exists():
+            rate = json.loads(record_path.read_text())["samples_per_s"]
+        else:
+            print(f"{spec}: measuring throughput ...", flush=True)
+            rate = throughput(preset, overrides, 6, 5)
+            out.mkdir(parents=True, exist_ok=True)
+            record_path.write_text(json.dumps({"samples_per_s": rate}) + "\n")
+        budget = int(rate * args.minutes * 60 * 0.92) // 6 * 6  # ~8 % for data, validation and checkpoints
+        print(f"{spec}: {rate:.1f} samples/s → budget {budget} samples", flush=True)
+        config = TrainConfig(data=[DEFAULT_REAL_TRAIN], val_trajectories=["119"], model=preset, **overrides,
+                             lr=args.lr, max_samples=budget, max_minutes=args.minutes * 1.15, epochs=10_000,
+                             out=str(out))
+        summary = run_or_resume(config)
+        payload = load_checkpoint(out / "best.pt")
+        model = model_from_checkpoint(payload)
+        with torch.inference_mode():
+            paths = predict_dataset(model, test, out / "pred_test", epoch=0, frames=frames, batch_size=8)
+        cut = payload.get("probability_cut")
+        raw = Predictions.open(out / "pred_test")
+        (out / "pred_test_cut").mkdir(exist_ok=True)
+        for (traj, frame), path in zip(frames, paths, strict=True):
+            write_png(out / "pred_test_cut" / path.name, cut_image(raw.image(traj, frame), cut))
+        predictions[name] = raw
+        predictions[f"{name} cut"] = Predictions.open(out / "pred_test_cut")
+        net = build_model(model_config(preset, **overrides))
+        entries.append({"candidate": spec, "name": name, "config": net.config.to_dict(),
+                        "parameters": count_parameters(net), "gflop_per_frame": 2 * conv_macs_per_frame(net) / 1e9,
+                        "step_samples_per_s": rate, "budget_samples": budget,
+                        "samples_seen": summary["samples_seen"], "train_minutes": summary["elapsed_min"],
+                        "probability_cut": cut})
+    rows = evaluate(EvalPlan(test, frames, predictions, []), workers=2)
+    scores = summarise_rows(rows)
+    for e in entries:
+        for suffix, key in (("", "raw"), (" cut", "cut")):
+            s = scores[e["name"] + suffix]
+            e[f"{key}_chamfer_median_m"], e[f"{key}_mhd_median_m"] = s.chamfer_median_m, s.mhd_median_m
+    lines = [f"| candidate | GFLOP/frame | step samples/s | samples in {args.minutes:g} min | raw Chamfer / MHD [m] | "
+             "cut | Chamfer / MHD with cut [m] |", "|---|---:|---:|---:|---|---:|---|"]
+    for e in entries:
+        lines.append(f"| {e['candidate']} | {e['gflop_per_frame']:.2f} | {e['step_samples_per_s']:.1f} | "
+                     f"{e['samples_seen']} | {e['raw_chamfer_median_m']:.3f} / {e['raw_mhd_median_m']:.3f} | "
+                     f"{e['probability_cut']:.3g} | {e['cut_chamfer_median_m']:.3f} / {e['cut_mhd_median_m']:.3f} |")
+    print("\n".join(lines))
+    write_result({"benchmark": "model_family", "environment": environment(), "minutes": args.minutes,
+                  "lr": args.lr, "test_frames": len(frames), "every": args.every, "results": entries,
+                  "markdown": lines}, args.json)
+
+
+if __name__ == "__main__":
+    main()
