@@ -7,7 +7,7 @@ schedule completes; the time is also the cap), validation and probability cut on
 then every ``--every``-th real test frame scored raw and with the cut, with the common metric
 stack. Resumable: finished runs and predictions are reused.
 
-    .venv/bin/python benchmarks/model_family.py [--minutes 5] [--candidates cpu,cpu_shuffle,tiny,cpu:head_width=8]
+    .venv/bin/python benchmarks/model_family.py [--minutes 5] [--candidates cpu,cpu_shuffle,cpu:head_width=8,cpu_lite]
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import ROOT, environment, write_result  # noqa: E402
+from common import ROOT, environment, time_repeated, write_result  # noqa: E402
 
 OVERRIDES = ("width", "head_width", "head_convs", "history")
 
@@ -39,7 +39,6 @@ def throughput(preset: str, overrides: dict, batch: int, repeats: int) -> float:
     """Training samples/s of one fast-path step (median of ``repeats``)."""
     import torch
 
-    from common import time_repeated
     from radarhd.losses import radarhd_loss
     from radarhd.models import build_model, model_config
 
@@ -62,7 +61,7 @@ def throughput(preset: str, overrides: dict, batch: int, repeats: int) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--candidates", default="cpu,cpu_shuffle,tiny,cpu:head_width=8",
+    parser.add_argument("--candidates", default="cpu,cpu_shuffle,cpu:head_width=8,cpu_lite",
                         help="comma-separated preset[:field=value+...] (fields: width, head_width, head_convs, "
                              "history)")
     parser.add_argument("--minutes", type=float, default=5.0, help="training wall time per candidate [min]")

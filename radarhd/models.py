@@ -46,6 +46,9 @@ class UNetConfig:
     #: 128, 256 and 512 columns) or ``shuffle`` (one conv at 64 columns to 8× the channels, rearranged
     #: into 8 columns each — sub-pixel convolution in width — then one conv at 512 columns)
     head: str = "bilinear"
+    #: BatchNorm after the convolutions of the width-upsampling head (the original); False: conv +
+    #: ReLU only there, so no normalisation runs on the full-resolution tensors
+    head_norm: bool = True
     #: initialise the output bias to logit(prior), the label occupancy (≈ 0.009 in dataset_5);
     #: None keeps PyTorch's default init, as the original. Short CPU budgets need it: Adam moves a
     #: bias by about lr per step, so from logit 0 the output takes ~10⁵ steps to reach 1 %.
@@ -79,6 +82,7 @@ PRESETS: dict[str, UNetConfig] = {
     "half": UNetConfig(width=32),
     "cpu": UNetConfig(width=16, head_width=16, head_convs=1, output_prior=0.01),
     "cpu_shuffle": UNetConfig(width=16, head_width=8, head_convs=1, head="shuffle", output_prior=0.01),
+    "cpu_lite": UNetConfig(width=16, head_width=8, head_convs=1, head_norm=False, output_prior=0.01),
     "tiny": UNetConfig(history=20, width=8, head_width=8, head_convs=1, output_prior=0.01),
 }
 
@@ -93,17 +97,18 @@ def model_config(preset: str = "unet1", **overrides) -> UNetConfig:
 
 
 class DoubleConv(nn.Module):
-    """(3×3 conv → BatchNorm → ReLU) × ``convs``."""
+    """(3×3 conv → BatchNorm → ReLU) × ``convs``; ``norm=False`` drops the BatchNorm."""
 
     def __init__(self, in_channels: int, out_channels: int, mid_channels: int | None = None,
-                 convs: int = 2):
+                 convs: int = 2, norm: bool = True):
         super().__init__()
         mid_channels = mid_channels or out_channels
         layers: list[nn.Module] = []
         channels = [in_channels] + ([mid_channels] if convs == 2 else []) + [out_channels]
         for c_in, c_out in zip(channels[:-1], channels[1:], strict=True):
-            layers += [nn.Conv2d(c_in, c_out, kernel_size=3, padding=1), nn.BatchNorm2d(c_out),
-                       nn.ReLU(inplace=True)]
+            layers += [nn.Conv2d(c_in, c_out, kernel_size=3, padding=1)]
+            layers += [nn.BatchNorm2d(c_out)] if norm else []
+            layers += [nn.ReLU(inplace=True)]
         self.double_conv = nn.Sequential(*layers)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -145,10 +150,10 @@ class UpNoCat(nn.Module):
     """Bilinear ×2 in width only (range resolution is kept), then DoubleConv: the asymmetric head
     that turns 64 azimuth columns into 512. (The original's ``Up_nocat``.)"""
 
-    def __init__(self, in_channels: int, out_channels: int, convs: int = 2):
+    def __init__(self, in_channels: int, out_channels: int, convs: int = 2, norm: bool = True):
         super().__init__()
         self.up = nn.Upsample(scale_factor=(1, 2), mode="bilinear", align_corners=True)
-        self.conv = DoubleConv(in_channels, out_channels, in_channels, convs=convs)
+        self.conv = DoubleConv(in_channels, out_channels, in_channels, convs=convs, norm=norm)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.conv(self.up(x))
@@ -159,12 +164,13 @@ class WidthShuffle(nn.Module):
     columns, each group of ``factor`` channels laid out as ``factor`` neighbouring columns, then a
     3×3 conv (BatchNorm, ReLU) at the full width. Range resolution is kept."""
 
-    def __init__(self, in_channels: int, out_channels: int, factor: int = 8):
+    def __init__(self, in_channels: int, out_channels: int, factor: int = 8, norm: bool = True):
         super().__init__()
         self.factor = factor
         self.expand = nn.Sequential(nn.Conv2d(in_channels, out_channels * factor, kernel_size=3, padding=1),
-                                    nn.BatchNorm2d(out_channels * factor), nn.ReLU(inplace=True))
-        self.conv = DoubleConv(out_channels, out_channels, convs=1)
+                                    *([nn.BatchNorm2d(out_channels * factor)] if norm else []),
+                                    nn.ReLU(inplace=True))
+        self.conv = DoubleConv(out_channels, out_channels, convs=1, norm=norm)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         b, _, h, w = x.shape
@@ -192,11 +198,11 @@ class RadarHDUNet(nn.Module):
         self.up3 = Up(4 * w, 2 * w // factor, config.bilinear)
         self.up4 = Up(2 * w, w, config.bilinear)
         if config.head == "shuffle":
-            self.up5 = WidthShuffle(w, head, LIDAR_AZIMUTH_BINS // RADAR_AZIMUTH_BINS)
+            self.up5 = WidthShuffle(w, head, LIDAR_AZIMUTH_BINS // RADAR_AZIMUTH_BINS, config.head_norm)
         else:
-            self.up5 = UpNoCat(w, head, config.head_convs)
-            self.up6 = UpNoCat(head, head, config.head_convs)
-            self.up7 = UpNoCat(head, head, config.head_convs)
+            self.up5 = UpNoCat(w, head, config.head_convs, config.head_norm)
+            self.up6 = UpNoCat(head, head, config.head_convs, config.head_norm)
+            self.up7 = UpNoCat(head, head, config.head_convs, config.head_norm)
         self.outc = nn.Conv2d(head, 1, kernel_size=1)
         if config.output_prior is not None:
             nn.init.constant_(self.outc.bias, math.log(config.output_prior / (1 - config.output_prior)))

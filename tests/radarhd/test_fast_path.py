@@ -135,3 +135,12 @@ def test_metrics_also_go_to_tensorboard(tiny_dataset, tmp_path):
     logged = events.Scalars("loss/train")
     assert len(logged) == len(csv_rows)
     assert logged[0].value == pytest.approx(float(csv_rows[0][3]), rel=1e-5)
+
+
+def test_lite_preset_has_no_normalisation_in_the_width_head():
+    model = build_model(PRESETS["cpu_lite"])
+    head = [model.up5, model.up6, model.up7]
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for block in head for m in block.modules())
+    assert any(isinstance(m, torch.nn.BatchNorm2d) for m in model.up4.modules())  # the U-Net itself keeps it
+    assert model(torch.zeros(1, 41, 256, 64)).shape == (1, 1, 256, 512)
+    assert UNetConfig().head_norm and build_model(UNetConfig(width=4, history=2)).up7.conv.double_conv[1].eps > 0
