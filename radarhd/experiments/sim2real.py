@@ -288,7 +288,8 @@ def train_arm(arm: Arm, test: RadarHDDataset, test_frames: list[tuple[str, int]]
     payload = load_checkpoint(ckpt)
     model = model_from_checkpoint(payload)
     with torch.inference_mode():
-        paths = predict_dataset(model, test, pred_dir, epoch=0, frames=test_frames, batch_size=8)
+        paths = predict_dataset(model, test, pred_dir, epoch=0, frames=test_frames, batch_size=8,
+                                device="cuda" if torch.cuda.is_available() else "cpu")
     cut = payload.get("probability_cut") if arm.kind != "synthetic" else None
     cut_dir = None
     if cut is not None:
