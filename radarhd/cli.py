@@ -348,7 +348,8 @@ def predict_command(
 
 @app.command("odometry")
 def odometry_command(
-    data: Annotated[Path, typer.Argument(help="dataset with meta/<traj>/poses.tum (radarsim generate)", exists=True)],
+    data: Annotated[Path, typer.Argument(help="dataset with meta/<traj>/poses.tum (radarsim generate), or a "
+                                              "real capture with --reference lidar", exists=True)],
     ckpt: Annotated[Path | None, typer.Option(help="network checkpoint for the 'network' source", exists=True,
                                               dir_okay=False)] = None,
     trajs: TrajOpt = None,
@@ -359,32 +360,51 @@ def odometry_command(
     network_probability: Annotated[float | None, typer.Option(min=0.0, max=0.99, help="network pixels above "
                                                               "this probability become points (default: the cut "
                                                               "with the best median Chamfer)")] = None,
+    reference: Annotated[str, typer.Option(help="poses to score against: 'truth' (meta/<traj>/poses.tum), "
+                                                "'lidar' (KISS-ICP on the lidar images: real captures, which have "
+                                                "no ground truth) or 'auto' (truth where the file exists)")]
+    = "auto",
     out: Annotated[Path, typer.Option(help="TUM trajectories, maps and odometry.json")] = Path("runs/odometry"),
 ) -> None:
     """KISS-ICP odometry and occupancy mapping from lidar, network and CFAR point clouds; absolute
-    trajectory error (SE(3)-aligned) and relative pose error per metre [m] with evo."""
+    trajectory error (SE(3)-aligned) and relative pose error per metre [m] with evo. Without an
+    explicit --network-probability the network's points are the pixels above the checkpoint's
+    validation-chosen cut when it has one, else above the cut with the best median Chamfer on
+    the trajectory (as CFAR's best threshold)."""
     from rich.console import Console
     from rich.table import Table
 
     from radarhd.cfar import DEFAULT_THRESHOLDS_DB
     from radarhd.data import RadarHDDataset
-    from radarhd.experiments.odometry import run_odometry
+    from radarhd.experiments.odometry import lidar_reference_tum, run_odometry
     from radarhd.layout import POSES_FILE, meta_dir
     from radarhd.poses import read_tum_rows
     from radarhd.report import write_json
+    from radarhd.train import load_checkpoint, model_from_checkpoint
 
+    if reference not in ("auto", "truth", "lidar"):
+        raise CommandError(f"--reference {reference!r}: choose truth, lidar or auto")
+    check_writable(out, "--out", folder=True)
     dataset = RadarHDDataset.open(data, trajectories=_parse_list(trajs))
-    model = _load_model(ckpt)
+    checkpoint = load_checkpoint(ckpt) if ckpt else None
+    model = model_from_checkpoint(checkpoint) if checkpoint else None
+    if network_probability is None and checkpoint is not None and checkpoint.get("probability_cut"):
+        network_probability = float(checkpoint["probability_cut"])
+        typer.echo(f"network points: pixels above the checkpoint's validation-chosen cut {network_probability:.3g}")
     results = []
     for traj in dataset.trajectories:
         poses = meta_dir(data, traj) / POSES_FILE
-        if not poses.exists():
-            raise CommandError(f"{poses}: no ground-truth poses for trajectory {traj} (generated datasets carry them)")
-        typer.echo(f"trajectory {traj}")
-        results.append(run_odometry(dataset, traj, read_tum_rows(poses), model=model,
+        use_lidar = reference == "lidar" or (reference == "auto" and not poses.exists())
+        if not use_lidar and not poses.exists():
+            raise CommandError(f"{poses}: no ground-truth poses for trajectory {traj} (generated datasets carry "
+                               "them); --reference lidar scores against the lidar's own odometry")
+        typer.echo(f"trajectory {traj}" + (" (reference: lidar odometry)" if use_lidar else ""))
+        rows = lidar_reference_tum(dataset, traj) if use_lidar else read_tum_rows(poses)
+        results.append(run_odometry(dataset, traj, rows, model=model,
                                     cfar_threshold_db=cfar_threshold,
                                     cfar_sweep_db=list(DEFAULT_THRESHOLDS_DB) if cfar_sweep else (),
-                                    network_probability=network_probability, out=out))
+                                    network_probability=network_probability, out=out,
+                                    reference_is_lidar=use_lidar))
     table = Table(title="Odometry (KISS-ICP) and mapping: ATE after SE(3) alignment, RPE per 1 m, map Chamfer [m]")
     for column in ("trajectory", "path [m]", "source", "ATE rmse", "ATE median", "RPE rmse", "map Chamfer"):
         table.add_column(column, justify="left" if column in ("source", "trajectory") else "right")

@@ -186,13 +186,34 @@ def best_probability_cut(dataset: RadarHDDataset, traj: str, frames: Sequence[in
                             lambda frame: [cut_image(images[frame], c) for c in cuts])
 
 
+REAL_FRAME_PERIOD_S = 0.05  #: RadarHD's real captures: radar frames at 20 Hz (conventions doc)
+
+
+def lidar_reference_tum(dataset: RadarHDDataset, traj: str, settings: KissSettings = KissSettings()) -> np.ndarray:
+    """TUM rows of KISS-ICP on the lidar images of every frame of ``traj``, for captures without
+    ground-truth poses (the real RadarHD data): lidar odometry is the reference, as in the paper.
+    Times are frame index × 50 ms (evo pairs poses by time; RPE is per metre, so only order counts)."""
+    from scipy.spatial.transform import Rotation
+
+    frames = dataset.frames[traj]
+    poses = kiss_icp_poses([image_to_cloud(label_image(dataset.lidar(traj, f))) for f in frames], settings)
+    quat = Rotation.from_matrix(poses[:, :3, :3]).as_quat()  # x y z w
+    times = np.asarray(frames, dtype=float) * REAL_FRAME_PERIOD_S
+    rows = np.zeros((max(frames) + 1, 8))
+    rows[frames] = np.column_stack([times, poses[:, :3, 3], quat])
+    return rows
+
+
 def run_odometry(dataset: RadarHDDataset, traj: str, reference_tum: np.ndarray, model=None,
                  cfar_threshold_db: float | None = None, cfar_sweep_db: Sequence[float] = (),
                  network_probability: float | None = None,
                  start: int = DEFAULT_HISTORY,
-                 out: Path | None = None, progress: Callable[[str], None] | None = None) -> dict:
+                 out: Path | None = None, progress: Callable[[str], None] | None = None,
+                 reference_is_lidar: bool = False) -> dict:
     """Odometry and maps of one trajectory for every source; writes TUM files and a picture to
-    ``out`` when given. ``reference_tum``: the trajectory's ground-truth TUM rows (all frames).
+    ``out`` when given. ``reference_tum``: the trajectory's ground-truth TUM rows (all frames), or
+    with ``reference_is_lidar`` the lidar's own odometry (``lidar_reference_tum``; the lidar source
+    is then the reference itself and is not scored).
     ``network_probability``: a network pixel is a point when sigmoid > this; None picks, like the
     CFAR threshold, the cut with the lowest median Chamfer distance to lidar on these frames (the
     published metric's 1/255 turns a still-uncertain network's output into a blob)."""
@@ -200,7 +221,7 @@ def run_odometry(dataset: RadarHDDataset, traj: str, reference_tum: np.ndarray, 
     times = reference_tum[frames, 0]
     reference = poses_from_tum(reference_tum[frames])
     lidar_clouds = [image_to_cloud(label_image(dataset.lidar(traj, f))) for f in frames]
-    sources: dict[str, list[np.ndarray]] = {"lidar": lidar_clouds}
+    sources: dict[str, list[np.ndarray]] = {} if reference_is_lidar else {"lidar": lidar_clouds}
     if model is not None:
         from radarhd.predict import trajectory_images
 
@@ -216,7 +237,8 @@ def run_odometry(dataset: RadarHDDataset, traj: str, reference_tum: np.ndarray, 
     first_inv = np.linalg.inv(reference[0])
     reference_rel = np.einsum("ij,njk->nik", first_inv, reference)
     truth_map = accumulate_map(lidar_clouds, reference_rel)
-    results, maps = {}, {"ground truth (lidar, true poses)": truth_map}
+    label = "reference (lidar at lidar-odometry poses)" if reference_is_lidar else "ground truth (lidar, true poses)"
+    results, maps = {}, {label: truth_map}
     for name, clouds in sources.items():
         if progress:
             progress(name)
@@ -236,7 +258,7 @@ def run_odometry(dataset: RadarHDDataset, traj: str, reference_tum: np.ndarray, 
         plot_maps(maps, out / f"{traj}_maps.png", title=f"trajectory {traj}")
     path_length = float(np.sum(np.linalg.norm(np.diff(reference_rel[:, :3, 3], axis=0), axis=1)))
     return {"trajectory": traj, "frames": len(frames), "path_length_m": path_length, "cfar_threshold_db": threshold,
-            "sources": results}
+            "reference": "lidar odometry" if reference_is_lidar else "ground truth", "sources": results}
 
 
 def plot_maps(maps: dict[str, np.ndarray], path: Path, title: str = "") -> None:

@@ -86,3 +86,46 @@ def test_kiss_icp_follows_a_walk_through_a_room_from_radarhd_lidar_images():
     truth_map = accumulate_map(clouds, reference)
     assert map_error_m(accumulate_map(clouds, estimate, errors.alignment), truth_map) < 0.1
     assert map_error_m(truth_map, truth_map) == 0.0
+
+
+def test_real_capture_without_poses_is_scored_against_the_lidar_odometry(tmp_path):
+    """A capture with no meta/<traj>/poses.tum (the real data): --reference auto falls back to KISS-ICP
+    on its lidar images, which recovers the walk, and scores CFAR against it; lidar is not a source."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from radarhd.cli import app
+    from radarhd.data import RadarHDDataset, write_png
+    from radarhd.experiments.odometry import REAL_FRAME_PERIOD_S, lidar_reference_tum, poses_from_tum
+    from radarhd.layout import LIDAR_DIR, RADAR_DIR, frame_path
+
+    corners = np.array([[-1, -3], [9, -3], [9, 4], [4, 4], [4, 2], [-1, 2]], float)
+    walls = [(corners[i], corners[(i + 1) % len(corners)]) for i in range(len(corners))]
+    walls += [(np.array([2.0, -1.0]), np.array([2.5, -1.0])), (np.array([6.0, 0.5]), np.array([6.0, 1.5]))]
+    n = 90
+    t = np.arange(n) / 20
+    xy = np.column_stack([0.5 + 0.6 * t, 0.3 * np.sin(0.8 * t)])
+    yaw = 0.15 * np.sin(0.5 * t)
+    rng = np.random.default_rng(0)
+    root = tmp_path / "capture"
+    for k, (p, a) in enumerate(zip(xy, yaw, strict=True)):
+        local = room_scan(p, a, walls)
+        local = local[local[:, 0] > 0]
+        lidar = points_to_polar_image(local[:, 0], local[:, 1], np.ones(len(local)), 512)
+        write_png(frame_path(root, LIDAR_DIR, "5", k), (lidar > 0).astype(np.uint8) * 255)
+        write_png(frame_path(root, RADAR_DIR, "5", k), rng.integers(0, 40, (256, 64), dtype=np.uint8))
+    rows = lidar_reference_tum(RadarHDDataset.open(root), "5")
+    assert rows.shape == (n, 8) and np.allclose(rows[:, 0], np.arange(n) * REAL_FRAME_PERIOD_S)
+    first = np.linalg.inv(planar_poses(xy[:1], yaw[:1])[0])
+    truth = np.einsum("ij,njk->nik", first, planar_poses(xy, yaw))
+    assert trajectory_errors(t, truth, poses_from_tum(rows)).ate_rmse_m < 0.1  # as the test above
+
+    out = tmp_path / "odo"
+    result = CliRunner().invoke(app, ["odometry", str(root), "--cfar-threshold", "5", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "reference: lidar odometry" in result.output
+    (record,) = json.loads((out / "odometry.json").read_text())["trajectories"]
+    assert record["reference"] == "lidar odometry" and list(record["sources"]) == ["cfar_5dB (best)"]
+    result = CliRunner().invoke(app, ["odometry", str(root), "--reference", "truth", "--out", str(out)])
+    assert result.exit_code == 2 and "--reference lidar scores against the lidar's own odometry" in result.output
