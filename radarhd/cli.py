@@ -426,6 +426,8 @@ def stress_eval_command(
     cfar_threshold: Annotated[float, typer.Option(help="CFAR threshold [dB]")] = 5.0,
     every: Annotated[int, typer.Option(min=1, help=f"every n-th frame from frame {DEFAULT_HISTORY}")] = 2,
     out: Annotated[Path | None, typer.Option(help="JSON and plot (default: inside the sweep folder)")] = None,
+    raw: Annotated[bool, typer.Option(help="score the network's raw sigmoid, ignoring the probability cut its "
+                                           "run chose on validation (what radarhd predict applies)")] = False,
 ) -> None:
     """CFAR (and a checkpoint) across a stress sweep: Chamfer and modified Hausdorff medians [m],
     ghost rate (predicted points > 0.3 m from lidar), share of ghosts on multipath pixels, recall."""
@@ -434,10 +436,16 @@ def stress_eval_command(
 
     from radarhd.experiments.ghosts import METRICS, evaluate_sweep, plot_sweep
     from radarhd.report import write_json
+    from radarhd.train import load_checkpoint, model_from_checkpoint
 
-    model = _load_model(ckpt)
-    report = evaluate_sweep(sweep, cfar_threshold, model, every)
     out = out or sweep
+    check_writable(out, "--out", folder=True)
+    checkpoint = load_checkpoint(ckpt) if ckpt else None
+    model = model_from_checkpoint(checkpoint) if checkpoint else None
+    cut = None if raw or checkpoint is None else checkpoint.get("probability_cut")
+    if cut:
+        typer.echo(f"network: pixels above the checkpoint's validation-chosen cut {cut:.3g} (--raw: all)")
+    report = evaluate_sweep(sweep, cfar_threshold, model, every, cut)
     write_json(report, out / "stress_eval.json")
     plot_sweep(report, out / "stress_eval.png")
     table = Table(title=f"stress sweep over {report['parameter']}")

@@ -25,10 +25,17 @@ class FrameDistances:
     pred_points: int
 
 
+#: cKDTree is built with sliding-midpoint splits (``balanced_tree=False``; the nearest neighbours
+#: are exact either way): its median splits crash the process (SIGSEGV) on a full polar image's
+#: points (512 near-duplicates at range 0) once subnormals are flushed, which ``radarhd.models``
+#: turns on for the whole process (tests/radarhd/test_metrics.py guards it in a subprocess).
+KDTREE = {"balanced_tree": False}
+
+
 def nearest_distances(from_points: np.ndarray, to_points: np.ndarray) -> np.ndarray:
     """``[n]`` Euclidean distance [m] from each of ``from_points [n, d]`` to its nearest
     neighbour in ``to_points [m, d]``."""
-    distances, _ = cKDTree(to_points).query(from_points, k=1)
+    distances, _ = cKDTree(to_points, **KDTREE).query(from_points, k=1)
     return np.asarray(distances, dtype=np.float64)
 
 

@@ -23,7 +23,7 @@ from radarhd.data import DEFAULT_HISTORY, RadarHDDataset
 from radarhd.evaluate import cfar_method_name
 from radarhd.geometry import LIDAR_AZIMUTH_GRID_DEG, RANGE_GRID_M
 from radarhd.layout import MULTIPATH_DIR, frame_path
-from radarhd.metrics import frame_distances
+from radarhd.metrics import KDTREE, frame_distances
 
 GHOST_DISTANCE_M = 0.3
 MULTIPATH_SHARE = 0.5
@@ -48,10 +48,10 @@ def ghost_metrics(lidar_image: np.ndarray, pred_image: np.ndarray, multipath_lab
     if len(pred) == 0 or len(lidar) == 0:
         return {"ghost_rate": 0.0 if len(pred) == 0 else 1.0, "ghosts_on_multipath": 0.0,
                 "recall": 0.0, "pred_points": len(pred)}
-    to_lidar, _ = cKDTree(lidar).query(pred)
+    to_lidar, _ = cKDTree(lidar, **KDTREE).query(pred)
     ghosts = to_lidar > GHOST_DISTANCE_M
     share = multipath_label[rows, cols // (pred_image.shape[1] // multipath_label.shape[1])] / 255.0
-    to_pred, _ = cKDTree(pred).query(lidar)
+    to_pred, _ = cKDTree(pred, **KDTREE).query(lidar)
     return {"ghost_rate": float(ghosts.mean()),
             "ghosts_on_multipath": float((share[ghosts] > MULTIPATH_SHARE).mean()) if ghosts.any() else 0.0,
             "recall": float((to_pred <= GHOST_DISTANCE_M).mean()), "pred_points": len(pred)}
@@ -64,8 +64,10 @@ def multipath_label(root: Path, traj: str, frame: int) -> np.ndarray:
     return np.asarray(Image.open(path))
 
 
-def evaluate_dataset(root: Path, cfar_threshold_db: float, model=None, every: int = 2) -> dict:
-    """Medians / means of the metrics over frames ≥ history of a labelled dataset, per method."""
+def evaluate_dataset(root: Path, cfar_threshold_db: float, model=None, every: int = 2,
+                     probability_cut: float | None = None) -> dict:
+    """Medians / means of the metrics over frames ≥ history of a labelled dataset, per method; the
+    network's pixels at or below ``probability_cut`` are cleared (None: its raw output)."""
     dataset = RadarHDDataset.open(root)
     history = model.config.history if model is not None else DEFAULT_HISTORY
     rows: dict[str, list[dict]] = {}
@@ -73,9 +75,10 @@ def evaluate_dataset(root: Path, cfar_threshold_db: float, model=None, every: in
         picked = frames[history::every]
         images = {}
         if model is not None:
-            from radarhd.predict import trajectory_images
+            from radarhd.predict import cut_image, trajectory_images
 
-            images = trajectory_images(model, dataset, traj, picked)
+            images = {f: cut_image(image, probability_cut)
+                      for f, image in trajectory_images(model, dataset, traj, picked).items()}
         for frame in picked:
             lidar = dataset.lidar(traj, frame)
             label = multipath_label(root, traj, frame)
@@ -97,12 +100,13 @@ def evaluate_dataset(root: Path, cfar_threshold_db: float, model=None, every: in
     return summary
 
 
-def evaluate_sweep(sweep_dir: Path, cfar_threshold_db: float = 5.0, model=None, every: int = 2) -> dict:
+def evaluate_sweep(sweep_dir: Path, cfar_threshold_db: float = 5.0, model=None, every: int = 2,
+                   probability_cut: float | None = None) -> dict:
     manifest = json.loads((Path(sweep_dir) / "sweep.json").read_text())
     results = [{"value": entry["value"], "methods": evaluate_dataset(Path(entry["dataset"]), cfar_threshold_db,
-                                                                     model, every)}
+                                                                     model, every, probability_cut)}
                for entry in manifest["datasets"]]
-    return {"parameter": manifest["parameter"], "results": results}
+    return {"parameter": manifest["parameter"], "network_probability_cut": probability_cut, "results": results}
 
 
 METRICS = ("chamfer_median_m", "mhd_median_m", "ghost_rate", "ghosts_on_multipath", "recall")

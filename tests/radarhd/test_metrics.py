@@ -93,3 +93,32 @@ def test_label_is_binarised():
     # away and the empty prediction becomes the origin, 2.1 m from the label point
     assert d.label_points == 1 and d.pred_points == 1
     assert d.chamfer_m == pytest.approx(RANGE_GRID_M[50], abs=0.05)
+
+
+def test_a_full_image_is_scored_in_a_process_that_flushes_subnormals():
+    """Importing radarhd.models flushes subnormals process-wide; scipy's balanced cKDTree then
+    crashed (SIGSEGV) on the points of a fully lit polar image. Run in a subprocess so a crash
+    fails this test rather than the session; the distances must equal those of a plain process."""
+    import subprocess
+    import sys
+
+    script = """
+import sys
+import numpy as np
+if sys.argv[1] == "flush":
+    import radarhd.models  # noqa: F401  (flushes subnormals)
+from radarhd.experiments.ghosts import ghost_metrics
+from radarhd.metrics import frame_distances
+full = np.full((256, 512), 76, np.uint8)
+lidar = np.zeros((256, 512), np.uint8)
+lidar[100, 200:260] = 255
+d = frame_distances(lidar, full)
+g = ghost_metrics(lidar, full, np.zeros((256, 64), np.uint8))
+print(repr((d.chamfer_m, d.mhd_m, g["recall"], g["ghost_rate"])))
+"""
+    outputs = []
+    for mode in ("flush", "plain"):
+        result = subprocess.run([sys.executable, "-c", script, mode], capture_output=True, text=True, timeout=120)
+        assert result.returncode == 0, f"{mode}: exit {result.returncode}\n{result.stderr[-2000:]}"
+        outputs.append(result.stdout.strip())
+    assert outputs[0] == outputs[1]
