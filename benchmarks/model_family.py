@@ -5,9 +5,9 @@ of ``radarhd train``) measured first, then a run of ``--minutes`` of wall time o
 non-validation real training trajectories (sample budget = throughput × time, so the one-cycle
 schedule completes; the time is also the cap), validation and probability cut on trajectory 119,
 then every ``--every``-th real test frame scored raw and with the cut, with the common metric
-stack. Resumable: finished runs and predictions are reused.
+stack. Each candidate runs in its own process; resumable: finished runs and predictions are reused.
 
-    .venv/bin/python benchmarks/model_family.py [--minutes 5] [--candidates cpu,cpu_shuffle,cpu:head_width=8,cpu_lite]
+    .venv/bin/python benchmarks/model_family.py [--minutes 5] [--candidates cpu,cpu_shuffle,cpu_lite]
 """
 
 from __future__ import annotations
@@ -59,9 +59,58 @@ def throughput(preset: str, overrides: dict, batch: int, repeats: int) -> float:
     return batch / time_repeated(step, repeats, warmup=2)["median_s"]
 
 
+def train_candidate(spec: str, minutes: float, lr: float, every: int, out_root: Path) -> dict:
+    """Throughput, the run at equal wall time and its test predictions (raw and cut) of one candidate."""
+    import torch
+
+    from radarhd.data import Predictions, RadarHDDataset, write_png
+    from radarhd.evaluate import select_frames
+    from radarhd.models import build_model, conv_macs_per_frame, count_parameters, model_config
+    from radarhd.paths import DEFAULT_REAL_TEST, DEFAULT_REAL_TRAIN
+    from radarhd.predict import cut_image, predict_dataset
+    from radarhd.train import TrainConfig, load_checkpoint, model_from_checkpoint, run_or_resume
+
+    preset, overrides = parse_candidate(spec)
+    out = out_root / candidate_name(spec)
+    record_path = out / "throughput.json"
+    if record_path.exists():
+        rate = json.loads(record_path.read_text())["samples_per_s"]
+    else:
+        print(f"{spec}: measuring throughput ...", flush=True)
+        rate = throughput(preset, overrides, 6, 5)
+        out.mkdir(parents=True, exist_ok=True)
+        record_path.write_text(json.dumps({"samples_per_s": rate}) + "\n")
+    budget = int(rate * minutes * 60 * 0.92) // 6 * 6  # ~8 % for data, validation and checkpoints
+    print(f"{spec}: {rate:.1f} samples/s → budget {budget} samples", flush=True)
+    config = TrainConfig(data=[DEFAULT_REAL_TRAIN], val_trajectories=["119"], model=preset, **overrides,
+                         lr=lr, max_samples=budget, max_minutes=minutes * 1.15, epochs=10_000, out=str(out))
+    summary = run_or_resume(config)
+    payload = load_checkpoint(out / "best.pt")
+    model = model_from_checkpoint(payload)
+    test = RadarHDDataset.open(DEFAULT_REAL_TEST)
+    frames = select_frames(test, every=every)
+    with torch.inference_mode():
+        paths = predict_dataset(model, test, out / "pred_test", epoch=0, frames=frames, batch_size=8)
+    cut = payload.get("probability_cut")
+    raw = Predictions.open(out / "pred_test")
+    (out / "pred_test_cut").mkdir(exist_ok=True)
+    for (traj, frame), path in zip(frames, paths, strict=True):
+        write_png(out / "pred_test_cut" / path.name, cut_image(raw.image(traj, frame), cut))
+    net = build_model(model_config(preset, **overrides))
+    return {"candidate": spec, "name": candidate_name(spec), "config": net.config.to_dict(),
+            "parameters": count_parameters(net), "gflop_per_frame": 2 * conv_macs_per_frame(net) / 1e9,
+            "step_samples_per_s": rate, "budget_samples": budget, "samples_seen": summary["samples_seen"],
+            "train_minutes": summary["elapsed_min"], "train_samples_per_s": summary["samples_per_s"],
+            "stop_reason": summary["stop_reason"], "probability_cut": cut}
+
+
+def candidate_name(spec: str) -> str:
+    return spec.replace(":", "_").replace("=", "").replace("+", "_")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--candidates", default="cpu,cpu_shuffle,cpu:head_width=8,cpu_lite",
+    parser.add_argument("--candidates", default="cpu,cpu_shuffle,cpu_lite",
                         help="comma-separated preset[:field=value+...] (fields: width, head_width, head_convs, "
                              "history)")
     parser.add_argument("--minutes", type=float, default=5.0, help="training wall time per candidate [min]")
@@ -69,56 +118,31 @@ def main() -> None:
     parser.add_argument("--every", type=int, default=10, help="score every n-th real test frame")
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "model_family")
     parser.add_argument("--json", type=Path, default=ROOT / "runs" / "bench" / "model_family.json")
+    parser.add_argument("--worker", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.worker:  # one candidate in its own process, so that none inherits another's state
+        print("RESULT " + json.dumps(train_candidate(args.worker, args.minutes, args.lr, args.every, args.out)))
+        return
 
-    import torch
+    import subprocess
 
-    from radarhd.data import Predictions, RadarHDDataset, write_png
+    from radarhd.data import Predictions, RadarHDDataset
     from radarhd.evaluate import EvalPlan, evaluate, select_frames
-    from radarhd.models import build_model, conv_macs_per_frame, count_parameters, model_config
-    from radarhd.paths import DEFAULT_REAL_TEST, DEFAULT_REAL_TRAIN
-    from radarhd.predict import cut_image, predict_dataset
+    from radarhd.paths import DEFAULT_REAL_TEST
     from radarhd.report import summarise_rows
-    from radarhd.train import TrainConfig, load_checkpoint, model_from_checkpoint, run_or_resume
 
-    test = RadarHDDataset.open(DEFAULT_REAL_TEST)
-    frames = select_frames(test, every=args.every)
     entries, predictions = [], {}
     for spec in args.candidates.split(","):
-        preset, overrides = parse_candidate(spec)
-        name = spec.replace(":", "_").replace("=", "").replace("+", "_")
-        out = args.out / name
-        record_path = out / "throughput.json"
-        if record_path.exists():
-            rate = json.loads(record_path.read_text())["samples_per_s"]
-        else:
-            print(f"{spec}: measuring throughput ...", flush=True)
-            rate = throughput(preset, overrides, 6, 5)
-            out.mkdir(parents=True, exist_ok=True)
-            record_path.write_text(json.dumps({"samples_per_s": rate}) + "\n")
-        budget = int(rate * args.minutes * 60 * 0.92) // 6 * 6  # ~8 % for data, validation and checkpoints
-        print(f"{spec}: {rate:.1f} samples/s → budget {budget} samples", flush=True)
-        config = TrainConfig(data=[DEFAULT_REAL_TRAIN], val_trajectories=["119"], model=preset, **overrides,
-                             lr=args.lr, max_samples=budget, max_minutes=args.minutes * 1.15, epochs=10_000,
-                             out=str(out))
-        summary = run_or_resume(config)
-        payload = load_checkpoint(out / "best.pt")
-        model = model_from_checkpoint(payload)
-        with torch.inference_mode():
-            paths = predict_dataset(model, test, out / "pred_test", epoch=0, frames=frames, batch_size=8)
-        cut = payload.get("probability_cut")
-        raw = Predictions.open(out / "pred_test")
-        (out / "pred_test_cut").mkdir(exist_ok=True)
-        for (traj, frame), path in zip(frames, paths, strict=True):
-            write_png(out / "pred_test_cut" / path.name, cut_image(raw.image(traj, frame), cut))
-        predictions[name] = raw
-        predictions[f"{name} cut"] = Predictions.open(out / "pred_test_cut")
-        net = build_model(model_config(preset, **overrides))
-        entries.append({"candidate": spec, "name": name, "config": net.config.to_dict(),
-                        "parameters": count_parameters(net), "gflop_per_frame": 2 * conv_macs_per_frame(net) / 1e9,
-                        "step_samples_per_s": rate, "budget_samples": budget,
-                        "samples_seen": summary["samples_seen"], "train_minutes": summary["elapsed_min"],
-                        "probability_cut": cut})
+        proc = subprocess.run([sys.executable, __file__, "--worker", spec, "--minutes", str(args.minutes),
+                               "--lr", str(args.lr), "--every", str(args.every), "--out", str(args.out)],
+                              stdout=subprocess.PIPE, text=True, check=True)
+        entry = json.loads(next(line for line in proc.stdout.splitlines()[::-1] if line.startswith("RESULT "))[7:])
+        entries.append(entry)
+        out = args.out / entry["name"]
+        predictions[entry["name"]] = Predictions.open(out / "pred_test")
+        predictions[entry["name"] + " cut"] = Predictions.open(out / "pred_test_cut")
+    test = RadarHDDataset.open(DEFAULT_REAL_TEST)
+    frames = select_frames(test, every=args.every)
     rows = evaluate(EvalPlan(test, frames, predictions, []), workers=2)
     scores = summarise_rows(rows)
     for e in entries:
