@@ -1,13 +1,16 @@
 """CPU model family at equal wall time: accuracy against training throughput on the shipped data.
 
-For each candidate: its training throughput (batch 6, bf16 autocast + channels_last, the fast path
-of ``radarhd train``) measured first, then a run of ``--minutes`` of wall time on the 13
-non-validation real training trajectories (sample budget = throughput × time, so the one-cycle
-schedule completes; the time is also the cap), validation and probability cut on trajectory 119,
-then every ``--every``-th real test frame scored raw and with the cut, with the common metric
-stack. Each candidate runs in its own process; resumable: finished runs and predictions are reused.
+First the training throughput of every candidate (batch 6, bf16 autocast + channels_last, the fast
+path of ``radarhd train``), measured side by side: rounds that alternate the candidates in one
+process, median per candidate, so that a shared machine's swings (2x here within one session)
+hit all alike. Then each candidate trains, in its own process, for the number of samples it
+runs in the wall time the reference candidate (the first) needs for ``--samples``: budget =
+samples × its rate / the reference's rate, so the one-cycle schedule completes and a slow spell
+of the machine does not cut one candidate short. Validation and probability cut on trajectory
+119; every ``--every``-th real test frame scored raw and with the cut, with the common metric
+stack. Resumable: finished runs and predictions are reused.
 
-    .venv/bin/python benchmarks/model_family.py [--minutes 5] [--candidates cpu,cpu_shuffle,cpu_lite]
+    .venv/bin/python benchmarks/model_family.py [--samples 3600] [--candidates cpu,cpu_shuffle,cpu_lite]
 """
 
 from __future__ import annotations
@@ -59,8 +62,21 @@ def throughput(preset: str, overrides: dict, batch: int, repeats: int) -> float:
     return batch / time_repeated(step, repeats, warmup=2)["median_s"]
 
 
-def train_candidate(spec: str, minutes: float, lr: float, every: int, out_root: Path) -> dict:
-    """Throughput, the run at equal wall time and its test predictions (raw and cut) of one candidate."""
+def measure_side_by_side(specs: list[str], rounds: int = 3, repeats: int = 3) -> dict[str, float]:
+    """Training samples/s of each candidate: median over ``rounds`` that alternate the candidates."""
+    import statistics
+
+    rates: dict[str, list[float]] = {spec: [] for spec in specs}
+    for _ in range(rounds):
+        for spec in specs:
+            preset, overrides = parse_candidate(spec)
+            rates[spec].append(throughput(preset, overrides, 6, repeats))
+            print(f"  {spec}: {rates[spec][-1]:.1f} samples/s", flush=True)
+    return {spec: statistics.median(values) for spec, values in rates.items()}
+
+
+def train_candidate(spec: str, budget: int, lr: float, every: int, out_root: Path) -> dict:
+    """The run of one candidate on ``budget`` samples and its test predictions (raw and cut)."""
     import torch
 
     from radarhd.data import Predictions, RadarHDDataset, write_png
@@ -72,18 +88,8 @@ def train_candidate(spec: str, minutes: float, lr: float, every: int, out_root: 
 
     preset, overrides = parse_candidate(spec)
     out = out_root / candidate_name(spec)
-    record_path = out / "throughput.json"
-    if record_path.exists():
-        rate = json.loads(record_path.read_text())["samples_per_s"]
-    else:
-        print(f"{spec}: measuring throughput ...", flush=True)
-        rate = throughput(preset, overrides, 6, 5)
-        out.mkdir(parents=True, exist_ok=True)
-        record_path.write_text(json.dumps({"samples_per_s": rate}) + "\n")
-    budget = int(rate * minutes * 60 * 0.92) // 6 * 6  # ~8 % for data, validation and checkpoints
-    print(f"{spec}: {rate:.1f} samples/s → budget {budget} samples", flush=True)
     config = TrainConfig(data=[DEFAULT_REAL_TRAIN], val_trajectories=["119"], model=preset, **overrides,
-                         lr=lr, max_samples=budget, max_minutes=minutes * 1.15, epochs=10_000, out=str(out))
+                         lr=lr, max_samples=budget, epochs=10_000, out=str(out))
     summary = run_or_resume(config)
     payload = load_checkpoint(out / "best.pt")
     model = model_from_checkpoint(payload)
@@ -99,7 +105,7 @@ def train_candidate(spec: str, minutes: float, lr: float, every: int, out_root: 
     net = build_model(model_config(preset, **overrides))
     return {"candidate": spec, "name": candidate_name(spec), "config": net.config.to_dict(),
             "parameters": count_parameters(net), "gflop_per_frame": 2 * conv_macs_per_frame(net) / 1e9,
-            "step_samples_per_s": rate, "budget_samples": budget, "samples_seen": summary["samples_seen"],
+            "budget_samples": budget, "samples_seen": summary["samples_seen"],
             "train_minutes": summary["elapsed_min"], "train_samples_per_s": summary["samples_per_s"],
             "stop_reason": summary["stop_reason"], "probability_cut": cut}
 
@@ -113,7 +119,9 @@ def main() -> None:
     parser.add_argument("--candidates", default="cpu,cpu_shuffle,cpu_lite",
                         help="comma-separated preset[:field=value+...] (fields: width, head_width, head_convs, "
                              "history)")
-    parser.add_argument("--minutes", type=float, default=5.0, help="training wall time per candidate [min]")
+    parser.add_argument("--samples", type=int, default=3600, help="training samples of the reference candidate "
+                                                                  "(the first); the others get the same wall time")
+    parser.add_argument("--budget", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--lr", type=float, default=2e-3, help="one-cycle peak learning rate")
     parser.add_argument("--every", type=int, default=10, help="score every n-th real test frame")
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "model_family")
@@ -121,7 +129,7 @@ def main() -> None:
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:  # one candidate in its own process, so that none inherits another's state
-        print("RESULT " + json.dumps(train_candidate(args.worker, args.minutes, args.lr, args.every, args.out)))
+        print("RESULT " + json.dumps(train_candidate(args.worker, args.budget, args.lr, args.every, args.out)))
         return
 
     import subprocess
@@ -131,12 +139,24 @@ def main() -> None:
     from radarhd.paths import DEFAULT_REAL_TEST
     from radarhd.report import summarise_rows
 
+    specs = args.candidates.split(",")
+    rates_path = args.out / "throughput.json"
+    if rates_path.exists() and set(json.loads(rates_path.read_text())) == set(specs):
+        rates = json.loads(rates_path.read_text())
+    else:
+        print("training throughput, side by side:", flush=True)
+        rates = measure_side_by_side(specs)
+        args.out.mkdir(parents=True, exist_ok=True)
+        rates_path.write_text(json.dumps(rates) + "\n")
     entries, predictions = [], {}
-    for spec in args.candidates.split(","):
-        proc = subprocess.run([sys.executable, __file__, "--worker", spec, "--minutes", str(args.minutes),
+    for spec in specs:
+        budget = int(args.samples * rates[spec] / rates[specs[0]]) // 6 * 6
+        print(f"{spec}: {rates[spec]:.1f} samples/s → {budget} samples", flush=True)
+        proc = subprocess.run([sys.executable, __file__, "--worker", spec, "--budget", str(budget),
                                "--lr", str(args.lr), "--every", str(args.every), "--out", str(args.out)],
                               stdout=subprocess.PIPE, text=True, check=True)
         entry = json.loads(next(line for line in proc.stdout.splitlines()[::-1] if line.startswith("RESULT "))[7:])
+        entry["step_samples_per_s"] = rates[spec]
         entries.append(entry)
         out = args.out / entry["name"]
         predictions[entry["name"]] = Predictions.open(out / "pred_test")
@@ -149,14 +169,16 @@ def main() -> None:
         for suffix, key in (("", "raw"), (" cut", "cut")):
             s = scores[e["name"] + suffix]
             e[f"{key}_chamfer_median_m"], e[f"{key}_mhd_median_m"] = s.chamfer_median_m, s.mhd_median_m
-    lines = [f"| candidate | GFLOP/frame | step samples/s | samples in {args.minutes:g} min | raw Chamfer / MHD [m] | "
+    minutes = args.samples / rates[specs[0]] / 60
+    lines = [f"| candidate | GFLOP/frame | step samples/s | samples in {minutes:.1f} min | raw Chamfer / MHD [m] | "
              "cut | Chamfer / MHD with cut [m] |", "|---|---:|---:|---:|---|---:|---|"]
     for e in entries:
         lines.append(f"| {e['candidate']} | {e['gflop_per_frame']:.2f} | {e['step_samples_per_s']:.1f} | "
                      f"{e['samples_seen']} | {e['raw_chamfer_median_m']:.3f} / {e['raw_mhd_median_m']:.3f} | "
                      f"{e['probability_cut']:.3g} | {e['cut_chamfer_median_m']:.3f} / {e['cut_mhd_median_m']:.3f} |")
     print("\n".join(lines))
-    write_result({"benchmark": "model_family", "environment": environment(), "minutes": args.minutes,
+    write_result({"benchmark": "model_family", "environment": environment(), "reference_samples": args.samples,
+                  "equal_wall_time_min": minutes, "rates_side_by_side": rates,
                   "lr": args.lr, "test_frames": len(frames), "every": args.every, "results": entries,
                   "markdown": lines}, args.json)
 
