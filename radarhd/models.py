@@ -14,6 +14,7 @@ uses the numerically stable logits form of the same BCE).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import asdict, dataclass
 
@@ -224,8 +225,10 @@ class RadarHDUNet(nn.Module):
         return self.outc(x)  # (B, 1, 256, 512) logits
 
 
+@functools.cache
 def cpu_supports_bf16() -> bool:
-    """Whether this CPU runs bf16 matrix maths natively (AVX-512-BF16 or AMX-BF16, via oneDNN)."""
+    """Whether this CPU runs bf16 matrix maths natively (AVX-512-BF16 or AMX-BF16, via oneDNN);
+    asked once per process (``predict_images`` asks per batch)."""
     try:
         native = bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
     except (AttributeError, RuntimeError):
