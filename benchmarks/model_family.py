@@ -79,11 +79,11 @@ def train_candidate(spec: str, budget: int, lr: float, every: int, out_root: Pat
     """The run of one candidate on ``budget`` samples and its test predictions (raw and cut)."""
     import torch
 
-    from radarhd.data import Predictions, RadarHDDataset, write_png
+    from radarhd.data import RadarHDDataset
     from radarhd.evaluate import select_frames
     from radarhd.models import build_model, conv_macs_per_frame, count_parameters, model_config
     from radarhd.paths import DEFAULT_REAL_TEST, DEFAULT_REAL_TRAIN
-    from radarhd.predict import cut_image, predict_dataset
+    from radarhd.predict import predict_dataset, write_cut_predictions
     from radarhd.train import TrainConfig, load_checkpoint, model_from_checkpoint, run_or_resume
 
     preset, overrides = parse_candidate(spec)
@@ -96,12 +96,9 @@ def train_candidate(spec: str, budget: int, lr: float, every: int, out_root: Pat
     test = RadarHDDataset.open(DEFAULT_REAL_TEST)
     frames = select_frames(test, every=every)
     with torch.inference_mode():
-        paths = predict_dataset(model, test, out / "pred_test", epoch=0, frames=frames, batch_size=8)
+        predict_dataset(model, test, out / "pred_test", epoch=0, frames=frames, batch_size=8)
     cut = payload.get("probability_cut")
-    raw = Predictions.open(out / "pred_test")
-    (out / "pred_test_cut").mkdir(exist_ok=True)
-    for (traj, frame), path in zip(frames, paths, strict=True):
-        write_png(out / "pred_test_cut" / path.name, cut_image(raw.image(traj, frame), cut))
+    write_cut_predictions(out / "pred_test", out / "pred_test_cut", frames, cut, {"checkpoint": str(out / "best.pt")})
     net = build_model(model_config(preset, **overrides))
     return {"candidate": spec, "name": candidate_name(spec), "config": net.config.to_dict(),
             "parameters": count_parameters(net), "gflop_per_frame": 2 * conv_macs_per_frame(net) / 1e9,

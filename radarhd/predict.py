@@ -214,3 +214,26 @@ def predict_dataset(model: RadarHDUNet, dataset: RadarHDDataset, out: Path, epoc
         if progress:
             progress(len(batch))
     return paths
+
+
+def write_cut_predictions(raw_dir: Path, out: Path, keys: Sequence[tuple[str, int]], probability_cut: float,
+                          source: dict) -> Path:
+    """The predictions ``keys`` of ``raw_dir`` with pixels at or below ``probability_cut`` cleared,
+    into ``out`` (no second pass of the network). ``out/cut.json`` records the cut and ``source``;
+    a folder made from another cut or source is emptied first, existing files are kept otherwise."""
+    import shutil
+
+    from radarhd.data import Predictions
+
+    record = {"probability_cut": probability_cut, "raw": str(raw_dir), **source}
+    manifest = out / "cut.json"
+    if manifest.exists() and json.loads(manifest.read_text()) != record:
+        shutil.rmtree(out)
+    out.mkdir(parents=True, exist_ok=True)
+    manifest.write_text(json.dumps(record) + "\n")
+    raw = Predictions.open(raw_dir)
+    for traj, frame in keys:
+        path = out / prediction_filename(raw.epoch, traj, frame)
+        if not path.exists():
+            write_png(path, cut_image(raw.image(traj, frame), probability_cut))
+    return out

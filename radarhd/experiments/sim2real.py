@@ -30,7 +30,6 @@ finished arms and lists the pending ones (``complete: false``).
 from __future__ import annotations
 
 import json
-import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -273,8 +272,7 @@ def train_arm(arm: Arm, test: RadarHDDataset, test_frames: list[tuple[str, int]]
     one) into ``pred_test_cut``."""
     import torch
 
-    from radarhd.data import Predictions, write_png
-    from radarhd.predict import cut_image, predict_dataset
+    from radarhd.predict import predict_dataset, write_cut_predictions
     from radarhd.train import load_checkpoint, model_from_checkpoint, run_or_resume
 
     started = time.perf_counter()
@@ -288,22 +286,13 @@ def train_arm(arm: Arm, test: RadarHDDataset, test_frames: list[tuple[str, int]]
     payload = load_checkpoint(ckpt)
     model = model_from_checkpoint(payload)
     with torch.inference_mode():
-        paths = predict_dataset(model, test, pred_dir, epoch=0, frames=test_frames, batch_size=8,
-                                device="cuda" if torch.cuda.is_available() else "cpu")
+        predict_dataset(model, test, pred_dir, epoch=0, frames=test_frames, batch_size=8,
+                        device="cuda" if torch.cuda.is_available() else "cpu")
     cut = payload.get("probability_cut") if arm.kind != "synthetic" else None
     cut_dir = None
     if cut is not None:
-        cut_dir = arm.out / "pred_test_cut"
-        record = {"probability_cut": cut, "raw": str(pred_dir), "checkpoint": str(ckpt)}
-        manifest = cut_dir / "cut.json"
-        if manifest.exists() and json.loads(manifest.read_text()) != record:
-            shutil.rmtree(cut_dir)  # made from another checkpoint or cut
-        cut_dir.mkdir(exist_ok=True)
-        manifest.write_text(json.dumps(record) + "\n")
-        raw = Predictions.open(pred_dir)
-        for (traj, frame), path in zip(test_frames, paths, strict=True):
-            if not (cut_dir / path.name).exists():
-                write_png(cut_dir / path.name, cut_image(raw.image(traj, frame), cut))
+        cut_dir = write_cut_predictions(pred_dir, arm.out / "pred_test_cut", test_frames, cut,
+                                        {"checkpoint": str(ckpt)})
     return ArmResult(arm, str(ckpt), samples, minutes, samples / max(60 * minutes, 1e-9), str(pred_dir),
                      time.perf_counter() - started, cut, str(cut_dir) if cut_dir else None)
 
