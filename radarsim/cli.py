@@ -274,15 +274,24 @@ def inspect_command(
     dataset: Annotated[Path, typer.Argument(help="RadarHD dataset (folder or tars)", exists=True)],
     against: Annotated[Path | None, typer.Option(help="another dataset to compare with (e.g. the real one)",
                                                  exists=True)] = None,
-    every: Annotated[int, typer.Option(min=1, help="every n-th frame of each trajectory")] = 10,
+    reference: Annotated[Path | None, typer.Option(
+        help="a second real dataset: the same comparisons of it against --against are printed beside, as the "
+             "real-vs-real floor (default: the test/ beside an --against named train/, as in RadarHD's "
+             "dataset_5)", exists=True)] = None,
+    every: Annotated[int, typer.Option(min=1, help="every n-th frame of each trajectory (statistics)")] = 10,
     out: Annotated[Path, typer.Option(help="folder for inspect.json and frames.png")] = Path("runs/inspect"),
     two_sample: Annotated[bool, typer.Option(
-        help="with --against: also train a small CNN to tell the two datasets' radar frames apart "
-             "(held-out trajectories; accuracy near 50 % = indistinguishable); ~20-40 s on 2 cores")] = False,
+        help="with --against: also train classifiers to tell the two datasets' radar frames apart (trajectory "
+             "folds, bootstrap interval over trajectories; balanced accuracy 50 % = indistinguishable); "
+             "1-5 min on 2 cores")] = False,
+    classifier: Annotated[str, typer.Option(help="two-sample classifier: features (gradient-boosted trees on "
+                                                 "structure, profiles and history), cnn, or both")] = "features",
+    two_sample_every: Annotated[int, typer.Option(min=1, help="every n-th frame for the two-sample test")] = 5,
 ) -> None:
-    """Per-frame statistics of radar and lidar images (non-zero pixels, intensity histogram, range and
-    azimuth occupancy), distances to another dataset (and one realism distance, 0 = identical), an
-    optional classifier two-sample test, and a picture of a few frames side by side."""
+    """Per-frame statistics of radar and lidar images (non-zero pixels, blobs and their size, range bands,
+    background, peak-to-floor, intensity histogram, range and azimuth occupancy), distances to another
+    dataset (and one realism distance, 0 = identical), an optional two-sample test, each beside the
+    real-vs-real reference, and a picture of a few frames side by side."""
     import json
 
     from radarhd.data import RadarHDDataset
@@ -290,41 +299,67 @@ def inspect_command(
 
     if two_sample and not against:
         raise CommandError("--two-sample needs --against (the dataset to tell apart from)")
+    classifiers = ("features", "cnn") if classifier == "both" else (classifier,)
+    if any(c not in ("features", "cnn") for c in classifiers):
+        raise CommandError(f"--classifier {classifier!r}: choose features, cnn or both")
+    if against and reference is None and against.name == "train" and (against.parent / "test").is_dir():
+        reference = against.parent / "test"
+    if reference is not None and not against:
+        raise CommandError("--reference needs --against (the real dataset both are compared with)")
     datasets = {dataset.name: RadarHDDataset.open(dataset)}
     if against:
         datasets[f"{against.name} (against)"] = RadarHDDataset.open(against)
+    if reference is not None and reference.resolve() != dataset.resolve():
+        datasets[f"{reference.name} (reference)"] = RadarHDDataset.open(reference)
     stats = {name: frame_statistics(ds, every) for name, ds in datasets.items()}
     report = {name: summarise_statistics(s) for name, s in stats.items()}
     names = list(stats)
+    pairs = {}  # comparison → (dataset, against)
     if against:
+        pairs["dataset"] = (names[0], names[1])
+        if len(names) > 2:
+            pairs["reference"] = (names[2], names[1])
+    if pairs:
         from radarsim.analysis.realism import realism_distance, two_sample_test
 
-        report["distances"] = compare_statistics(stats[names[0]], stats[names[1]])
-        report["distances"]["realism_distance"] = realism_distance(report["distances"])
-        if two_sample:
-            report["two_sample"] = two_sample_test(datasets[names[1]], datasets[names[0]])
+        for label, (a, b) in pairs.items():
+            distances = compare_statistics(stats[a], stats[b])
+            distances["realism_distance"] = realism_distance(distances)
+            report["distances" if label == "dataset" else "reference_distances"] = distances
+            if two_sample:
+                report["two_sample" if label == "dataset" else "reference_two_sample"] = {
+                    c: two_sample_test(datasets[b], datasets[a], every=two_sample_every, classifier=c)
+                    for c in classifiers}
     out.mkdir(parents=True, exist_ok=True)
     (out / "inspect.json").write_text(json.dumps(report, indent=1) + "\n")
     side_by_side(datasets, out / "frames.png")
     from rich.console import Console
     from rich.table import Table
 
-    table = Table(title="dataset statistics (per frame)")
+    table = Table(title="dataset statistics (per frame; medians unless named)")
     table.add_column("statistic")
     for name in names:
         table.add_column(name, justify="right")
-    for key in ("frames", "radar_nonzero_mean", "radar_nonzero_median", "lidar_nonzero_mean", "lidar_nonzero_median",
-                "radar_mean_range_m", "lidar_mean_range_m"):
-        table.add_row(key, *[f"{report[n][key]:.1f}" if isinstance(report[n][key], float) else str(report[n][key])
+    for key in ("frames", "radar_nonzero_mean", "radar_nonzero_median", "blobs_median", "blob_area_px_median",
+                "blob_width_columns_median", "blob_range_extent_rows_median", "range_bands_median",
+                "background_fraction_median", "peak_to_floor_median", "lidar_nonzero_median", "radar_mean_range_m",
+                "lidar_mean_range_m"):
+        table.add_row(key, *[f"{report[n][key]:.3g}" if isinstance(report[n][key], float) else str(report[n][key])
                              for n in names])
-    Console(width=120).print(table)
+    Console(width=140).print(table)
     if against:
+        reference_distances = report.get("reference_distances", {})
+        typer.echo(f"{'distance to ' + names[1]:34s} {names[0]:>12s}" + (f" {names[2]:>22s}" if len(names) > 2 else ""))
         for key, value in report["distances"].items():
-            typer.echo(f"{key:34s} {value:.3f}")
-    if "two_sample" in report:
-        t = report["two_sample"]
-        typer.echo(f"two-sample classifier accuracy {t['accuracy'] * 100:.1f} % (95 % CI {t['interval'][0] * 100:.1f}"
-                   f"–{t['interval'][1] * 100:.1f} %) on {t['test_frames']} held-out frames; 50 % = indistinguishable")
+            beside = f" {reference_distances[key]:22.3f}" if key in reference_distances else ""
+            typer.echo(f"{key:34s} {value:12.3f}{beside}")
+    for c, t in report.get("two_sample", {}).items():
+        line = (f"two-sample ({c}) balanced accuracy {t['accuracy'] * 100:.1f} % (95 % CI {t['interval'][0] * 100:.1f}"
+                f"–{t['interval'][1] * 100:.1f} %, bootstrap over trajectories) on {t['test_frames']} frames")
+        ref = report.get("reference_two_sample", {}).get(c)
+        if ref:
+            line += f"; real vs real ({names[2]}): {ref['accuracy'] * 100:.1f} %"
+        typer.echo(line + "; 50 % = indistinguishable")
     typer.echo(f"wrote {out / 'inspect.json'}, {out / 'frames.png'}")
 
 

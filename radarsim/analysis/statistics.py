@@ -51,6 +51,44 @@ def orientation_check(dataset: RadarHDDataset, every: int = 40) -> OrientationCh
 
 HISTOGRAM_BINS = np.linspace(0, 256, 9)  # radar intensity histogram edges (8 bins over 1…255)
 
+#: a range band is a run of rows with at least this share of the 64 columns lit (conventions §10)
+BAND_ROW_SHARE = 0.25
+#: per-frame structure statistics (``frame_structure``), in the order of the tables
+STRUCTURE_KEYS = ("blobs", "blob_area_px", "blob_width_columns", "blob_range_extent_rows", "range_bands",
+                  "background_fraction", "peak_to_floor")
+
+
+def frame_structure(radar: np.ndarray) -> dict[str, float]:
+    """Structure of one ``[256, 64]`` radar image: what separates compact returns at discrete ranges
+    from a speckle carpet.
+
+    ``blobs``: 4-connected components of non-zero pixels; ``blob_area_px``, ``blob_width_columns``
+    (azimuth columns spanned) and ``blob_range_extent_rows`` (rows spanned): medians over the blobs;
+    ``range_bands``: runs of consecutive rows with ≥ 25 % of the columns lit; ``background_fraction``:
+    share of zero pixels; ``peak_to_floor``: 99th percentile over median of the non-zero levels (a
+    frame of a few strong returns above a dim floor scores high, a flat carpet near 1). Zeros where
+    the frame is empty (``peak_to_floor`` 1).
+    """
+    from scipy import ndimage
+
+    lit = radar > 0
+    labels, n = ndimage.label(lit)  # default structure: 4-connected
+    out = dict.fromkeys(STRUCTURE_KEYS, 0.0)
+    out["background_fraction"] = float(1 - lit.mean())
+    out["peak_to_floor"] = 1.0
+    rows = lit.mean(axis=1) >= BAND_ROW_SHARE
+    out["range_bands"] = float(np.count_nonzero(rows[1:] & ~rows[:-1]) + int(rows[0]))
+    if n == 0:
+        return out
+    boxes = ndimage.find_objects(labels)
+    out["blobs"] = float(n)
+    out["blob_area_px"] = float(np.median(np.bincount(labels.ravel())[1:]))
+    out["blob_width_columns"] = float(np.median([b[1].stop - b[1].start for b in boxes]))
+    out["blob_range_extent_rows"] = float(np.median([b[0].stop - b[0].start for b in boxes]))
+    values = radar[lit].astype(np.float64)
+    out["peak_to_floor"] = float(np.percentile(values, 99) / max(np.median(values), 1.0))
+    return out
+
 
 def frame_statistics(dataset: RadarHDDataset, every: int = 10) -> dict:
     """Per-frame statistics of radar and lidar images, every ``every``-th frame of each trajectory.
@@ -58,9 +96,11 @@ def frame_statistics(dataset: RadarHDDataset, every: int = 10) -> dict:
     Returns arrays: ``radar_nonzero [n]``, ``lidar_nonzero [n]``, ``radar_histogram [n, 8]``
     (share of non-zero pixels per intensity bin), ``radar_range_occupancy [256]``,
     ``radar_azimuth_occupancy [64]``, ``lidar_range_occupancy [256]``, ``lidar_azimuth_occupancy [512]``
-    (share of frames with a non-zero pixel in each row / column, averaged).
+    (share of frames with a non-zero pixel in each row / column, averaged), and ``structure``:
+    ``{key: [n]}`` of ``frame_structure`` for every ``STRUCTURE_KEYS`` entry.
     """
     radar_nz, lidar_nz, hist = [], [], []
+    structure: dict[str, list[float]] = {key: [] for key in STRUCTURE_KEYS}
     occ = {"radar_range": 0.0, "radar_azimuth": 0.0, "lidar_range": 0.0, "lidar_azimuth": 0.0}
     n = 0
     for traj, frames in dataset.frames.items():
@@ -71,6 +111,8 @@ def frame_statistics(dataset: RadarHDDataset, every: int = 10) -> dict:
             lidar_nz.append(int(np.count_nonzero(lidar)))
             counts, _ = np.histogram(values, HISTOGRAM_BINS)
             hist.append(counts / max(len(values), 1))
+            for key, value in frame_structure(radar).items():
+                structure[key].append(value)
             occ["radar_range"] = occ["radar_range"] + (radar > 0).mean(axis=1)
             occ["radar_azimuth"] = occ["radar_azimuth"] + (radar > 0).mean(axis=0)
             occ["lidar_range"] = occ["lidar_range"] + (lidar > 0).mean(axis=1)
@@ -79,7 +121,7 @@ def frame_statistics(dataset: RadarHDDataset, every: int = 10) -> dict:
     if n == 0:
         raise ValueError("no frames to inspect")
     out = {"frames": n, "radar_nonzero": np.array(radar_nz), "lidar_nonzero": np.array(lidar_nz),
-           "radar_histogram": np.array(hist)}
+           "radar_histogram": np.array(hist), "structure": {k: np.array(v) for k, v in structure.items()}}
     out.update({f"{k}_occupancy": v / n for k, v in occ.items()})
     return out
 
@@ -93,6 +135,7 @@ def summarise_statistics(stats: dict) -> dict:
         "lidar_nonzero_mean": float(stats["lidar_nonzero"].mean()),
         "lidar_nonzero_median": float(np.median(stats["lidar_nonzero"])),
         "radar_intensity_histogram": stats["radar_histogram"].mean(axis=0).round(4).tolist(),
+        **{f"{key}_median": float(np.median(values)) for key, values in stats["structure"].items()},
         "radar_mean_range_m": float(_mean_position(stats["radar_range_occupancy"], np.linspace(0, 10.8, 256))),
         "lidar_mean_range_m": float(_mean_position(stats["lidar_range_occupancy"], np.linspace(0, 10.8, 256))),
         "radar_range_occupancy": stats["radar_range_occupancy"].round(5).tolist(),
@@ -120,10 +163,24 @@ def _sample_emd(a: np.ndarray, b: np.ndarray) -> float:
     return float(wasserstein_distance(a, b))
 
 
+#: structure statistics compared on a log scale (counts and sizes: a factor 2 is a factor 2 anywhere)
+LOG_STRUCTURE_KEYS = ("blobs", "blob_area_px", "blob_width_columns", "blob_range_extent_rows", "range_bands",
+                      "peak_to_floor")
+
+
 def compare_statistics(a: dict, b: dict) -> dict:
-    """Distances between two datasets' statistics (``a`` − ``b``)."""
+    """Distances between two datasets' statistics (``a`` − ``b``): ratios of means, EMDs of the
+    per-frame distributions, ``<structure>_log10_emd`` for each of ``LOG_STRUCTURE_KEYS`` and their
+    mean ``structure_log10_emd``, ``background_fraction_emd``."""
     rng_grid = np.linspace(0, 10.8, 256)
+    structure = {f"{key}_log10_emd": _sample_emd(np.log10(a["structure"][key] + 1.0),
+                                                 np.log10(b["structure"][key] + 1.0))
+                 for key in LOG_STRUCTURE_KEYS}
     return {
+        **structure,
+        "structure_log10_emd": float(np.mean(list(structure.values()))),
+        "background_fraction_emd": _sample_emd(a["structure"]["background_fraction"],
+                                               b["structure"]["background_fraction"]),
         "radar_nonzero_mean_ratio": float(a["radar_nonzero"].mean() / max(b["radar_nonzero"].mean(), 1e-12)),
         # spread matters too: frames swamped by noise and frames with one dominant peak average out
         "radar_nonzero_log10_emd": _sample_emd(np.log10(a["radar_nonzero"] + 1.0), np.log10(b["radar_nonzero"] + 1.0)),

@@ -5,7 +5,15 @@ Rays leave the radar over its field of view (uniform in azimuth and in sin(eleva
 carries the solid angle dΩ = Ω_fov / n; the element pattern is applied by the FMCW synthesis from
 each path's departure and arrival directions). At every hit a shadow ray towards the radar adds
 the backscatter through the BRDF (next-event estimation); the ray then continues by sampling the
-BRDF, up to ``max_depth`` interactions.
+BRDF, or passes through a thin layer, up to ``max_depth`` interactions.
+
+Transmission (materials with ``thickness_m > 0``, see ``radarsim.scene.materials``): at a hit the
+ray goes on straight through with probability T/(R + T) (slab power transmittance and reflectance
+at the incidence angle), weighted so that the estimate stays unbiased; shadow rays pass through up
+to ``_SHADOW_LAYERS`` thin layers, each multiplying the return by T at its own incidence angle,
+and stop at an opaque face. A path's ``bounces`` are its reflections, transmissions not counted: a
+return from behind a glass pane is a direct return (it images where its scatterer is), a
+reflection off the pane and a wall is multipath.
 
 BRDF of a material: Fresnel power reflectance R (ITU-R P.2040 permittivity) split into a glossy
 lobe (1 − k_d)·R·D(α)/cos θ_o around the mirror direction, D(α) = (n+1)/(2π)·cos^n α a unit-mass
@@ -33,6 +41,7 @@ from radarsim.scene.meshes import Scene
 
 _FRESNEL_TABLE = 256  # cos θ samples of each material's Fresnel table
 _OFFSET_M = 1e-4  # ray origin offset along the normal [m]
+_SHADOW_LAYERS = 4  # thin layers a shadow ray may cross (a glass front and a stud wall: 2 boxes, 4 faces)
 
 
 @dataclass(frozen=True)
@@ -85,15 +94,18 @@ class TracedPaths:
     rays_cast: int  #: primary + continuation + shadow rays, for throughput figures
 
 
-def fresnel_tables(scene: Scene, frequency_hz: float) -> tuple[np.ndarray, np.ndarray]:
-    """Power reflectance and reflection phase of each material over cos θ = 0…1, ``[m, 256]``."""
+def fresnel_tables(scene: Scene, frequency_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Power reflectance, reflection phase, power transmittance and transmission phase of each
+    material over cos θ = 0…1, ``[m, 256]`` each (slab coefficients for thin layers)."""
     cos = np.linspace(0.0, 1.0, _FRESNEL_TABLE)
-    power, phase = [], []
+    tables = [], [], [], []
     for material in scene.materials:
-        te, tm = material.fresnel(cos, frequency_hz)
-        power.append(0.5 * (np.abs(te) ** 2 + np.abs(tm) ** 2))
-        phase.append(np.angle(te + tm))
-    return np.array(power), np.array(phase)
+        r_te, r_tm, t_te, t_tm = material.slab(cos, frequency_hz)
+        for table, value in zip(tables, (0.5 * (np.abs(r_te) ** 2 + np.abs(r_tm) ** 2), np.angle(r_te + r_tm),
+                                         0.5 * (np.abs(t_te) ** 2 + np.abs(t_tm) ** 2), np.angle(t_te + t_tm)),
+                                strict=True):
+            table.append(value)
+    return tuple(np.array(t) for t in tables)
 
 
 def trace(scene: Scene, pose: RadarPose, wavelength_m: float, settings: TracerSettings = TracerSettings(),
@@ -131,7 +143,7 @@ def trace(scene: Scene, pose: RadarPose, wavelength_m: float, settings: TracerSe
         wave = _continue(tables, rng, wave, hit)
         # evaluate the wavefront once per bounce, so later reads never recompute earlier bounces
         dr.eval(wave.ray.o, wave.ray.d, wave.throughput, wave.length_m, wave.phase, wave.active,
-                material_history[-1], *back.arrays(), *counts[-2:])
+                wave.transmissions, material_history[-1], *back.arrays(), *counts[-2:])
     rays_cast = sum(int(c[0] if hasattr(c, "__len__") else c) for c in counts)
     return _collect(returns, material_history, d_sensor, pose, settings.max_depth, rays_cast)
 
@@ -147,6 +159,9 @@ class _SceneTables:
     mi_scene: Any
     reflectance: Any  #: [m · 256] Fresnel power reflectance over cos θ
     reflection_phase: Any  #: [m · 256] reflection phase [rad]
+    transmittance: Any  #: [m · 256] slab power transmittance (0 for opaque materials)
+    transmission_phase: Any  #: [m · 256] transmission phase [rad]
+    transmissive: bool  #: some material in use transmits (else shadow rays stop at the first face)
     lobe_exponent: Any  #: [m] n of the cos^n glossy lobe
     diffuse_fraction: Any  #: [m] k_d
     face_material: Any  #: [faces] material index
@@ -157,26 +172,33 @@ class _SceneTables:
         import drjit as dr
 
         mi_scene = scene.mitsuba_scene()
-        power_table, phase_table = fresnel_tables(scene, frequency_hz)
-        return cls(mi, dr, mi_scene,
-                   mi.Float(power_table.ravel().astype(np.float32)),
-                   mi.Float(phase_table.ravel().astype(np.float32)),
+        tables = [mi.Float(t.ravel().astype(np.float32)) for t in fresnel_tables(scene, frequency_hz)]
+        used = np.zeros(len(scene.materials), bool)
+        used[np.unique(scene.face_material)] = True
+        transmissive = any(m.transmits and u for m, u in zip(scene.materials, used, strict=True))
+        return cls(mi, dr, mi_scene, *tables, transmissive,
                    mi.Float(np.array([m.lobe_exponent() for m in scene.materials], dtype=np.float32)),
                    mi.Float(np.array([m.diffuse_fraction for m in scene.materials], dtype=np.float32)),
                    mi.UInt32(scene.face_material.astype(np.uint32)),
                    mi.Float(scene.face_normals().astype(np.float32).ravel()))
 
-    def fresnel(self, material, cos_theta):
-        """Power reflectance and phase [rad] of ``material`` at ``cos_theta``, interpolated."""
+    def _lookup(self, power_table, phase_table, material, cos_theta):
         mi, dr = self.mi, self.dr
         x = dr.clip(cos_theta, 0.0, 1.0) * (_FRESNEL_TABLE - 1)
         i0 = mi.UInt32(dr.minimum(dr.floor(x), _FRESNEL_TABLE - 2))
         w = x - mi.Float(i0)
         base = material * _FRESNEL_TABLE + i0
-        r = dr.lerp(dr.gather(mi.Float, self.reflectance, base), dr.gather(mi.Float, self.reflectance, base + 1), w)
-        phi = dr.lerp(dr.gather(mi.Float, self.reflection_phase, base),
-                      dr.gather(mi.Float, self.reflection_phase, base + 1), w)
-        return r, phi
+        power = dr.lerp(dr.gather(mi.Float, power_table, base), dr.gather(mi.Float, power_table, base + 1), w)
+        phase = dr.lerp(dr.gather(mi.Float, phase_table, base), dr.gather(mi.Float, phase_table, base + 1), w)
+        return power, phase
+
+    def fresnel(self, material, cos_theta):
+        """Power reflectance and phase [rad] of ``material`` at ``cos_theta``, interpolated."""
+        return self._lookup(self.reflectance, self.reflection_phase, material, cos_theta)
+
+    def transmission(self, material, cos_theta):
+        """Power transmittance and phase [rad] of one layer of ``material`` at ``cos_theta``."""
+        return self._lookup(self.transmittance, self.transmission_phase, material, cos_theta)
 
 
 @dataclass(frozen=True)
@@ -186,8 +208,9 @@ class _Wavefront:
     ray: Any
     throughput: Any  #: β, product of f_r·cos/pdf of earlier bounces
     length_m: Any  #: path length so far [m]
-    phase: Any  #: sum of reflection phases so far [rad]
+    phase: Any  #: sum of reflection and transmission phases so far [rad]
     active: Any  #: still travelling
+    transmissions: Any  #: UInt32, thin layers passed so far
 
 
 @dataclass(frozen=True)
@@ -216,11 +239,12 @@ class _Return:
     power: Any  #: |a|²
     phase: Any  #: reflection phases [rad]
     towards_radar: Any  #: unit vector from the hit to the radar
-    depth: int  #: bounces of these paths
+    depth: int  #: interactions of these paths (reflections and transmissions)
     position: Any  #: the last hit [m]
+    reflections: Any  #: UInt32, interactions that were reflections (the path's ``bounces``)
 
     def arrays(self) -> tuple:
-        return self.visible, self.length_m, self.power, self.phase, self.towards_radar, self.position
+        return self.visible, self.length_m, self.power, self.phase, self.towards_radar, self.position, self.reflections
 
 
 def _glossy_lobe(dr, direction, mirror, exponent):
@@ -246,7 +270,8 @@ def _launch(mi, dr, rng, settings: TracerSettings, radar, rotation) -> tuple[Any
     direction = mi.Vector3f(rot[0][0] * d_sensor.x + rot[0][1] * d_sensor.y + rot[0][2] * d_sensor.z,
                             rot[1][0] * d_sensor.x + rot[1][1] * d_sensor.y + rot[1][2] * d_sensor.z,
                             rot[2][0] * d_sensor.x + rot[2][1] * d_sensor.y + rot[2][2] * d_sensor.z)
-    return d_sensor, _Wavefront(mi.Ray3f(radar, direction), mi.Float(1.0), mi.Float(0.0), mi.Float(0.0), mi.Bool(True))
+    return d_sensor, _Wavefront(mi.Ray3f(radar, direction), mi.Float(1.0), mi.Float(0.0), mi.Float(0.0), mi.Bool(True),
+                                mi.UInt32(0))
 
 
 def _intersect(tables: _SceneTables, wave: _Wavefront) -> _Hit:
@@ -282,14 +307,48 @@ def _shade(tables: _SceneTables, wave: _Wavefront, hit: _Hit, radar, scale: floa
     visible = hit.active & (cos_o > 0)
     shadow = mi.Ray3f(hit.origin, w_o)
     shadow.maxt = distance * (1 - 1e-5)
-    visible = visible & ~tables.mi_scene.ray_test(shadow, visible)
+    if tables.transmissive:
+        through, through_phase, visible = _shadow_through_layers(tables, shadow, visible)
+    else:
+        through, through_phase = mi.Float(1.0), mi.Float(0.0)
+        visible = visible & ~tables.mi_scene.ray_test(shadow, visible)
     half = dr.normalize(w_o - wave.ray.d)
     r_back, phi_back = tables.fresnel(hit.material, dr.dot(half, w_o))
     lobe = _glossy_lobe(dr, w_o, hit.mirror, hit.lobe_exponent)
     f_r = _brdf(dr, r_back, hit.diffuse_fraction, lobe, cos_o)
-    power = wave.throughput * scale * f_r * cos_o / (distance * distance)
+    power = wave.throughput * through * scale * f_r * cos_o / (distance * distance)
     visible = visible & (power > min_amplitude**2)
-    return _Return(visible, hit.length_m + distance, power, wave.phase + phi_back, w_o, depth, hit.position)
+    return _Return(visible, hit.length_m + distance, power, wave.phase + phi_back + through_phase, w_o, depth,
+                   hit.position, depth - wave.transmissions)
+
+
+def _shadow_through_layers(tables: _SceneTables, shadow, visible):
+    """Follow shadow rays through up to ``_SHADOW_LAYERS`` thin layers: the product of their power
+    transmittances, the sum of their phases, and which rays still reach the radar (not stopped by an
+    opaque face or by more layers)."""
+    mi, dr = tables.mi, tables.dr
+    through, phase, pending = mi.Float(1.0), mi.Float(0.0), mi.Bool(visible)
+    origin, remaining = mi.Point3f(shadow.o), mi.Float(shadow.maxt)
+    for layer in range(_SHADOW_LAYERS + 1):
+        ray = mi.Ray3f(origin, shadow.d)
+        ray.maxt = remaining
+        hit = tables.mi_scene.ray_intersect_preliminary(ray, pending)
+        blocked = pending & hit.is_valid()
+        if layer == _SHADOW_LAYERS:
+            return through, phase, visible & ~blocked
+        prim = dr.select(blocked, hit.prim_index, 0)
+        material = dr.gather(mi.UInt32, tables.face_material, prim, blocked)
+        normal = dr.gather(mi.Vector3f, tables.face_normals, prim, blocked)
+        t_power, t_phase = tables.transmission(material, dr.abs(dr.dot(normal, shadow.d)))
+        passes = blocked & (t_power > 0)
+        visible = visible & ~(blocked & ~passes)
+        through = dr.select(passes, through * t_power, through)
+        phase = dr.select(passes, phase + t_phase, phase)
+        step = dr.select(blocked, hit.t, 0.0) + _OFFSET_M
+        origin = dr.select(passes, origin + shadow.d * step, origin)
+        remaining = dr.select(passes, remaining - step, remaining)
+        pending = passes & (remaining > 0)
+    raise AssertionError("unreachable")
 
 
 def _continue(tables: _SceneTables, rng, wave: _Wavefront, hit: _Hit) -> _Wavefront:
@@ -309,8 +368,20 @@ def _continue(tables: _SceneTables, rng, wave: _Wavefront, hit: _Hit) -> _Wavefr
     lobe = _glossy_lobe(dr, new_d, hit.mirror, n_lobe)
     pdf = k_d * cos_new / np.pi + (1 - k_d) * lobe
     f_new = _brdf(dr, r_i, k_d, lobe, cos_new)
-    throughput = wave.throughput * dr.select(active & (pdf > 0), f_new * cos_new / pdf, 0.0)
-    return _Wavefront(mi.Ray3f(hit.origin, new_d), throughput, hit.length_m, wave.phase + phi_i, active)
+    weight = dr.select(active & (pdf > 0), f_new * cos_new / pdf, 0.0)
+    origin, phase, transmissions = hit.origin, wave.phase + phi_i, wave.transmissions
+    if tables.transmissive:  # pass a thin layer with probability T/(R + T), weights keep it unbiased
+        t_i, t_phase = tables.transmission(hit.material, hit.cos_i)
+        p_through = dr.select(t_i > 0, t_i / (t_i + r_i), 0.0)
+        through = hit.active & (rng.next_float32() < p_through)
+        weight = dr.select(through, t_i / p_through, weight / (1 - p_through))
+        active = dr.select(through, hit.active, active)
+        new_d = dr.select(through, wave.ray.d, new_d)
+        origin = dr.select(through, hit.position - hit.normal * _OFFSET_M, origin)
+        phase = dr.select(through, wave.phase + t_phase, phase)
+        transmissions = dr.select(through, transmissions + 1, transmissions)
+    throughput = wave.throughput * weight
+    return _Wavefront(mi.Ray3f(origin, new_d), throughput, hit.length_m, phase, active, transmissions)
 
 
 def _collect(returns: list[_Return], material_history: list, d_sensor, pose: RadarPose, max_depth: int,
@@ -321,6 +392,7 @@ def _collect(returns: list[_Return], material_history: list, d_sensor, pose: Rad
     v_sensor = None if pose.velocity_m_per_s is None else inverse @ pose.velocity_m_per_s
     history = np.stack([np.array(h) for h in material_history], axis=1)  # (n, depth)
     paths, materials, last_hits = [], [], []
+    n_rays = len(departure_sensor)
     for back in returns:
         idx = np.nonzero(np.array(back.visible))[0]
         if len(idx) == 0:
@@ -330,7 +402,7 @@ def _collect(returns: list[_Return], material_history: list, d_sensor, pose: Rad
         rate = None if v_sensor is None else -(departure @ v_sensor + arrival @ v_sensor)
         amplitude = np.sqrt(np.array(back.power)[idx]) * np.exp(1j * np.array(back.phase)[idx])
         paths.append(Paths(np.array(back.length_m)[idx], amplitude, departure, arrival, rate,
-                           np.full(len(idx), back.depth, np.int32)))
+                           np.broadcast_to(np.array(back.reflections), n_rays)[idx].astype(np.int32)))
         part_materials = np.full((len(idx), max_depth), -1, dtype=np.int32)
         part_materials[:, :back.depth] = history[idx, :back.depth]
         materials.append(part_materials)

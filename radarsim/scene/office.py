@@ -2,6 +2,12 @@
 open-plan areas with cubicles (partitions 1.2–1.6 m), desks, chairs, monitors, metal filing
 cabinets and lockers; pillars, floor and ceiling; a lobby. Every surface carries a radar material.
 
+Then the small metal parts that an indoor 77 GHz radar sees as compact returns at distinct ranges
+(``_details``, density ``OfficeConfig.details``): door frames, mullions and rails of glass fronts,
+desk legs, partition posts and top rails, radiators along the outer walls, ceiling lights and a
+cable tray along the corridor. Rooms behind plasterboard and glass stay visible to the radar
+because those materials transmit (``radarsim.scene.materials``).
+
 World frame: x along the floor's width, y along its depth, z up, floor at z = 0. Each object is a
 box (or a few), kept as a named group, so the scene exports to GLB/PLY with its material names
 and the walking-space map comes from the same boxes.
@@ -54,6 +60,7 @@ class OfficeConfig:
     clutter: float = 0.8  #: share of cubicles and rooms furnished, in [0, 1]
     metal_share: float = 0.4  #: share of cabinets, monitors and chair bases that are metal
     glass_share: float = 0.4  #: share of room fronts that are glass partitions
+    details: float = 1.0  #: share of the small metal parts placed (door frames, legs, lights …; 0 = none)
     roughness_scale: float = 1.0  #: multiplies every material's roughness
     diffuse_scale: float = 1.0  #: multiplies every material's diffuse (Lambertian) fraction, capped at 1
     seed: int = 0
@@ -61,7 +68,7 @@ class OfficeConfig:
     def __post_init__(self) -> None:
         if self.width_m < 3 or self.depth_m < 3 or self.height_m < 2:
             raise ValueError("an office needs width_m, depth_m >= 3 m and height_m >= 2 m")
-        for name in ("clutter", "metal_share", "glass_share"):
+        for name in ("clutter", "metal_share", "glass_share", "details"):
             if not 0 <= getattr(self, name) <= 1:
                 raise ValueError(f"{name} must be in [0, 1]")
         if self.roughness_scale <= 0:
@@ -194,7 +201,65 @@ def generate_office(config: OfficeConfig = OfficeConfig()) -> Office:
             for y in np.arange(config.pillar_spacing_m / 2, open_y1 - 1, config.pillar_spacing_m):
                 o.add("pillar", [x - 0.25, y - 0.25, 0], [x + 0.25, y + 0.25, H], "concrete")
     _open_plan(o, rng, config.lobby_length_m, 0.0, W, open_y1)
+    if config.details > 0:  # own stream: the layout above stays the same whatever the details
+        _details(o, np.random.default_rng([config.seed, 1]), open_y1, rooms_y0)
     return o
+
+
+def _details(o: Office, rng: np.random.Generator, open_y1: float, rooms_y0: float) -> None:
+    """Small metal parts on and around the boxes placed so far (each with probability ``details``)."""
+    c = o.config
+    H, post = c.height_m, 0.04
+
+    def maybe() -> bool:
+        return rng.random() < c.details
+
+    for name, lo, hi, material in list(o.boxes):
+        kind = name.rsplit("_", 1)[0]
+        if kind == "door_lintel" and maybe():  # a steel door frame: two jambs and a head
+            y0, y1 = lo[1] - 0.01, hi[1] + 0.01
+            o.add("door_frame", [lo[0] - 0.05, y0, 0], [lo[0], y1, 2.15], "metal")
+            o.add("door_frame", [hi[0], y0, 0], [hi[0] + 0.05, y1, 2.15], "metal")
+            o.add("door_frame", [lo[0], y0, 2.1], [hi[0], y1, 2.15], "metal")
+        elif kind == "room_front" and material == "glass" and maybe():  # mullions every 1.2 m, rails
+            y0, y1 = lo[1] - 0.01, hi[1] + 0.01
+            for x in np.arange(lo[0] + 1.2, hi[0] - 0.3, 1.2):
+                o.add("mullion", [x - 0.025, y0, 0], [x + 0.025, y1, H], "metal")
+            o.add("glass_rail", [lo[0], y0, 0], [hi[0], y1, 0.08], "metal")
+            o.add("glass_rail", [lo[0], y0, H - 0.08], [hi[0], y1, H], "metal")
+        elif kind == "desk" and maybe():  # four legs
+            for x in (lo[0] + 0.02, hi[0] - 0.02 - post):
+                for y in (lo[1] + 0.02, hi[1] - 0.02 - post):
+                    o.add("desk_leg", [x, y, 0], [x + post, y + post, lo[2]], "metal")
+        elif kind == "partition" and maybe():  # end posts and a top rail
+            top = hi[2]
+            along_x = hi[0] - lo[0] > hi[1] - lo[1]
+            ends = ((lo[0], hi[0]) if along_x else (lo[1], hi[1]))
+            for e in ends:
+                if along_x:
+                    o.add("partition_post", [e - post / 2, lo[1] - 0.01, 0], [e + post / 2, hi[1] + 0.01, top], "metal")
+                else:
+                    o.add("partition_post", [lo[0] - 0.01, e - post / 2, 0], [hi[0] + 0.01, e + post / 2, top], "metal")
+            o.add("partition_rail", [lo[0] - 0.01, lo[1] - 0.01, top], [hi[0] + 0.01, hi[1] + 0.01, top + 0.03],
+                  "metal")
+    for x in np.arange(1.0, c.width_m - 1.0, 3.0):  # radiators under the south and north windows
+        for y0, y1 in ((0.0, 0.1), (c.depth_m - 0.1, c.depth_m)):
+            if maybe() and not _overlaps(o, [x, y0, 0.15], [x + 1.0, y1, 0.75]):
+                o.add("radiator", [x, y0, 0.15], [x + 1.0, y1, 0.75], "metal")
+    for x in np.arange(1.2, c.width_m - 0.6, 2.4):  # recessed ceiling lights on a 2.4 m grid
+        for y in np.arange(1.2, c.depth_m - 0.6, 2.4):
+            if maybe():
+                o.add("ceiling_light", [x - 0.3, y - 0.3, H - 0.04], [x + 0.3, y + 0.3, H], "metal")
+    if rooms_y0 > open_y1 and maybe():  # a cable tray along the corridor
+        y = (open_y1 + rooms_y0) / 2
+        o.add("cable_tray", [0.0, y - 0.15, H - 0.35], [c.width_m, y + 0.15, H - 0.3], "metal")
+
+
+def _overlaps(o: Office, lo, hi) -> bool:
+    """Whether the box ``lo``…``hi`` intersects a placed box other than the floor, ceiling and walls."""
+    lo, hi = np.asarray(lo), np.asarray(hi)
+    return any(np.all(lo < b_hi) and np.all(b_lo < hi) for name, b_lo, b_hi, _ in o.boxes
+               if not name.startswith(("floor", "ceiling", "wall_")))
 
 
 def _rooms(o: Office, rng: np.random.Generator, y0: float, y1: float) -> None:

@@ -1,12 +1,10 @@
 """The realism measures: the two-sample classifier test and the knobs behind domain randomisation."""
 
-import math
-
 import numpy as np
 import pytest
 
 from radarhd.data import RadarHDDataset, write_png
-from radarsim.analysis.realism import realism_distance, two_sample_test, wilson_interval
+from radarsim.analysis.realism import bootstrap_over_trajectories, realism_distance, two_sample_test
 from radarsim.dataset.config import GenerateConfig
 
 
@@ -23,31 +21,38 @@ def _radar_dataset(root, trajectories, frames, row_of_blob, seed):
     return RadarHDDataset.open(root)
 
 
-def test_wilson_interval_closed_form():
-    low, high = wilson_interval(50, 100)
-    half = 1.96 * math.sqrt(0.25 / 100 + 1.96**2 / (4 * 100**2)) / (1 + 1.96**2 / 100)
-    assert (low, high) == pytest.approx((0.5 - half, 0.5 + half), abs=1e-12)
-
-
-def test_two_sample_test_separates_domains_and_not_one_domain(tmp_path):
-    real = _radar_dataset(tmp_path / "real", ["1", "2"], 60, None, seed=1)
-    same = _radar_dataset(tmp_path / "same", ["3", "4"], 60, None, seed=2)
-    other = _radar_dataset(tmp_path / "other", ["5", "6"], 60, 100, seed=3)
-    separated = two_sample_test(real, other, steps=150)
-    assert separated["accuracy"] > 0.95 and separated["test_frames"] == 120
-    assert separated["test_trajectories"] == {"real": ["2"], "synthetic": ["6"]}
-    null = two_sample_test(real, same, steps=150)
+@pytest.mark.parametrize("classifier", ["features", "cnn"])
+def test_two_sample_test_separates_domains_and_not_one_domain(tmp_path, classifier):
+    real = _radar_dataset(tmp_path / "real", ["1", "2", "3"], 40, None, seed=1)
+    same = _radar_dataset(tmp_path / "same", ["4", "5", "6"], 40, None, seed=2)
+    other = _radar_dataset(tmp_path / "other", ["7", "8", "9"], 40, 100, seed=3)
+    separated = two_sample_test(real, other, every=1, classifier=classifier, steps=80, bootstrap=300)
+    assert separated["accuracy"] > 0.95 and separated["folds"] == 3
+    assert separated["test_frames"] == 6 * 39  # every frame with a predecessor, each scored once
+    null = two_sample_test(real, same, every=1, classifier=classifier, steps=80, bootstrap=300)
     low, high = null["interval"]
-    assert low < 0.5 + 0.1 and null["accuracy"] < 0.65  # same distribution: no better than chance (±CI)
-    assert high - low < 0.25
+    assert low <= 0.5 <= high and null["accuracy"] < 0.65  # same distribution: no better than chance
     with pytest.raises(ValueError, match="two trajectories"):
-        two_sample_test(real, _radar_dataset(tmp_path / "one", ["7"], 10, None, seed=4))
+        two_sample_test(real, _radar_dataset(tmp_path / "one", ["10"], 10, None, seed=4))
+
+
+def test_bootstrap_interval_resamples_trajectories_not_frames():
+    """Two walks per class, one told apart perfectly and one never: 50 % balanced accuracy over
+    400 frames. A frame-level (Wilson) interval would be ±5 %; over trajectories it is [0, 1]."""
+    correct = {(1, "a"): np.ones(100, bool), (1, "b"): np.zeros(100, bool),
+               (0, "c"): np.ones(100, bool), (0, "d"): np.zeros(100, bool)}
+    low, high = bootstrap_over_trajectories(correct, {k: k[0] for k in correct}, 2000, seed=0)
+    assert low == pytest.approx(0.0, abs=1e-12) and high == pytest.approx(1.0, abs=1e-12)
+    uniform = {k: np.ones(100, bool) for k in correct}
+    assert bootstrap_over_trajectories(uniform, {k: k[0] for k in correct}, 200, seed=0) == (1.0, 1.0)
 
 
 def test_realism_distance_is_zero_for_identical_statistics():
-    same = {"radar_nonzero_log10_emd": 0.0, "radar_range_emd_m": 0.0, "radar_histogram_total_variation": 0.0}
+    same = {"radar_nonzero_log10_emd": 0.0, "radar_range_emd_m": 0.0, "radar_histogram_total_variation": 0.0,
+            "structure_log10_emd": 0.0}
     assert realism_distance(same) == 0.0
     assert realism_distance({**same, "radar_nonzero_log10_emd": 1.0}) == pytest.approx(2.0)
+    assert realism_distance({**same, "structure_log10_emd": 1.0}) == pytest.approx(2.0)
 
 
 def test_knobs_override_then_randomise_per_trajectory():

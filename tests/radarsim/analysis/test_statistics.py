@@ -39,3 +39,34 @@ def test_distances_are_zero_to_itself_and_grow_with_a_range_shift(tmp_path):
     same = compare_statistics(a, a)
     assert all(v == 1.0 if k.endswith("_ratio") else abs(v) < 1e-12 for k, v in same.items())
     assert compare_statistics(a, b)["radar_range_emd_m"] == pytest.approx(10 * RANGE_BIN_M, rel=1e-6)
+
+
+def test_frame_structure_of_a_drawn_image():
+    from radarsim.analysis.statistics import frame_structure
+
+    image = np.zeros((256, 64), np.uint8)
+    image[10:13, 5:9] = 100  # blob 1: 3 rows × 4 columns = 12 px
+    image[50, 20:24] = 200  # blob 2: 1 × 4 = 4 px
+    image[51, 30] = 250  # blob 3: a single pixel (diagonal neighbours are separate: 4-connected)
+    image[52, 31] = 250  # blob 4
+    image[100:103, :] = 50  # a band of 3 fully lit rows: one range band, one blob of 192 px
+    image[200, :12] = 50  # 12 of 64 columns: below the 25 % band share, a blob of 12 px
+    s = frame_structure(image)
+    assert s["blobs"] == 6
+    assert s["blob_area_px"] == np.median([12, 4, 1, 1, 192, 12])
+    assert s["blob_width_columns"] == np.median([4, 4, 1, 1, 64, 12])
+    assert s["blob_range_extent_rows"] == np.median([3, 1, 1, 1, 3, 1])
+    assert s["range_bands"] == 1
+    lit = 12 + 4 + 2 + 192 + 12
+    assert s["background_fraction"] == pytest.approx(1 - lit / (256 * 64))
+    values = image[image > 0].astype(float)
+    assert s["peak_to_floor"] == pytest.approx(np.percentile(values, 99) / np.median(values))
+    empty = frame_structure(np.zeros((256, 64), np.uint8))
+    assert empty["blobs"] == 0 and empty["background_fraction"] == 1.0 and empty["range_bands"] == 0
+
+
+def test_structure_distances_are_zero_to_itself_and_see_a_factor_of_two(tmp_path):
+    a = frame_statistics(_dataset(tmp_path / "a", radar_row=50))
+    assert compare_statistics(a, a)["structure_log10_emd"] == 0.0
+    b = {**a, "structure": {**a["structure"], "blobs": a["structure"]["blobs"] * 2 + 1}}
+    assert compare_statistics(b, a)["blobs_log10_emd"] == pytest.approx(np.log10(2), abs=1e-12)

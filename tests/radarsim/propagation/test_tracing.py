@@ -198,3 +198,27 @@ def test_lidar_sees_through_glass_and_radar_image_of_the_scan():
     rows, _ = np.nonzero(image)
     assert np.mean(rows >= np.searchsorted(np.linspace(0, 10.8, 256), 6.0) - 1) > 0.9  # the wall, not the glass
     assert set(np.unique(image)) == {0, 255}
+
+
+def test_a_plate_behind_a_stud_wall_returns_through_four_layers_and_not_through_concrete():
+    """A metal plate at 5 m behind a 0.1 m plasterboard box (two sheets): its return, alone at the
+    10 m path length, is the bare plate's times T⁴ (two layers each way, normal incidence), a
+    direct (single-bounce) return; a concrete wall blocks it."""
+
+    def scene(wall_material):
+        meshes = [("plate", *quad_mesh([5.0, -0.5, -0.5], [0, 0, 1.0], [0, 1.0, 0]), "metal")]
+        if wall_material:
+            meshes.append(("wall", *box_mesh([3.0, 0.0, 0.0], [0.1, 4.0, 4.0]), wall_material))
+        return build_scene(meshes, LIB)
+
+    fov = dict(azimuth_fov_deg=6.0, elevation_fov_deg=6.0, rays=400_000, max_depth=3)
+    power = {}
+    for wall in (None, "plasterboard", "concrete"):
+        paths = trace(scene(wall), ORIGIN, WAVELENGTH_M, TracerSettings(**fov)).paths
+        at_plate = np.abs(paths.length_m - 10.0) < 0.05
+        power[wall] = np.sum(np.abs(paths.amplitude[at_plate]) ** 2)
+        if wall != "concrete":
+            assert at_plate.sum() > 1000 and np.all(paths.bounces[at_plate] == 1)
+    transmittance = LIB["plasterboard"].transmittance(np.array([1.0]), 77e9)[0]
+    assert 10 * np.log10(power["plasterboard"] / power[None]) == pytest.approx(40 * np.log10(transmittance), abs=0.5)
+    assert power["concrete"] == 0.0

@@ -39,3 +39,19 @@ def test_obstacles_are_the_boxes_in_the_walking_band():
         np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]) for a, b in zip(obstacles, in_band, strict=True))
     names = {name.rsplit("_", 1)[0] for name, lo, hi, _ in office.boxes if blocks_walking(lo[2], hi[2])}
     assert {"floor", "ceiling", "door_lintel"}.isdisjoint(names) and {"wall_south", "desk"} <= names
+
+
+def test_small_metal_parts_are_added_on_their_own_stream():
+    """``details`` adds frames, legs, posts, radiators and lights without moving anything else: the
+    office without them is a prefix of the office with them."""
+    bare = generate_office(OfficeConfig(details=0.0))
+    full = generate_office(OfficeConfig(details=1.0))
+    assert [b[0] for b in full.boxes[:len(bare.boxes)]] == [b[0] for b in bare.boxes]
+    kinds = [name.rsplit("_", 1)[0] for name, *_ in full.boxes[len(bare.boxes):]]
+    doors = sum(name.startswith("door_lintel") for name, *_ in bare.boxes)
+    desks = sum(name.rsplit("_", 1)[0] == "desk" for name, *_ in bare.boxes)
+    assert kinds.count("door_frame") == 3 * doors and kinds.count("desk_leg") == 4 * desks
+    assert {"ceiling_light", "radiator", "partition_post"} <= set(kinds)
+    assert all(material == "metal" for *_, material in full.boxes[len(bare.boxes):])
+    with pytest.raises(ValueError, match="details"):
+        OfficeConfig(details=1.5)
