@@ -11,6 +11,11 @@ Sionna runs in its own virtual environment, never as a test dependency:
     python3 -m venv runs/sionna-venv && runs/sionna-venv/bin/pip install sionna-rt==2.2.0
     .venv/bin/python benchmarks/crosscheck_sionna.py --sionna-python runs/sionna-venv/bin/python
     .venv/bin/python benchmarks/crosscheck_sionna.py --office-only   # the export check alone
+    .venv/bin/python benchmarks/crosscheck_sionna.py --slab-only     # thin-layer coefficients alone
+
+Thin layers: the slab reflection and transmission coefficients (TE, TM, complex) of every material
+with a thickness, from ``RadarMaterial.slab`` and from Sionna RT's
+``itu_coefficients_single_layer_slab`` at the same ε, thickness, wavelength and incidence angles.
 """
 
 from __future__ import annotations
@@ -55,6 +60,56 @@ for k in np.nonzero(valid)[0]:
     out.append({"length_m": float(tau[k] * 299792458.0), "depth": depth})
 print(json.dumps({"version": rt.__version__ if hasattr(rt, "__version__") else "?", "paths": out}))
 """
+
+SIONNA_SLAB_SCRIPT = r"""
+import json, sys
+import numpy as np
+import mitsuba as mi
+mi.set_variant("llvm_ad_mono_polarized")
+from sionna.rt.utils import itu_coefficients_single_layer_slab
+request = json.loads(sys.argv[1])
+out = {}
+for name, m in request["materials"].items():
+    cos = mi.Float(request["cos"])
+    eta = mi.Complex2f(m["eps_real"], m["eps_imag"])
+    coefficients = itu_coefficients_single_layer_slab(cos, eta, mi.Float(m["thickness_m"]),
+                                                      mi.Float(request["wavelength_m"]))
+    out[name] = [[[float(v) for v in np.array(c.real)], [float(v) for v in np.array(c.imag)]] for c in coefficients]
+print(json.dumps(out))
+"""
+
+#: incidence angles of the slab check [cos θ]
+SLAB_COS = (1.0, 0.9, 0.7, 0.5, 0.3, 0.1)
+
+
+def check_slab(sionna_python: Path, frequency_hz: float = 77e9) -> dict:
+    """Largest |ours − Sionna| over R_TE, R_TM, T_TE, T_TM of every thin-layer material."""
+    from radarsim.scene.materials import default_library
+
+    materials = {n: m for n, m in default_library(frequency_hz).items() if m.transmits and not n.startswith("itu_")}
+    wavelength = 299_792_458.0 / frequency_hz
+    request = {"cos": list(SLAB_COS), "wavelength_m": wavelength,
+               "materials": {n: {"eps_real": m.permittivity(frequency_hz).real,
+                                 "eps_imag": m.permittivity(frequency_hz).imag, "thickness_m": m.thickness_m}
+                             for n, m in materials.items()}}
+    proc = subprocess.run([str(sionna_python), "-c", SIONNA_SLAB_SCRIPT, json.dumps(request)], capture_output=True,
+                          text=True)
+    if proc.returncode:
+        sys.exit(f"Sionna slab check failed:\n{proc.stderr[-3000:]}")
+    sionna = json.loads(proc.stdout.strip().splitlines()[-1])
+    rows = {}
+    for name, m in materials.items():
+        ours = m.slab(np.array(SLAB_COS), frequency_hz)
+        theirs = [np.array(re) + 1j * np.array(im) for re, im in sionna[name]]
+        diffs = [float(np.max(np.abs(o - t))) for o, t in zip(ours, theirs, strict=True)]
+        loss_db = float(-10 * np.log10(m.transmittance(np.array([1.0]), frequency_hz)[0]))
+        rows[name] = {"thickness_mm": 1e3 * m.thickness_m, "one_way_loss_db_normal": loss_db,
+                      "max_abs_difference": dict(zip(("r_te", "r_tm", "t_te", "t_tm"), diffs, strict=True))}
+        print(f"{name:14s} {1e3 * m.thickness_m:5.1f} mm  one-way {loss_db:5.2f} dB  max |ours − Sionna| "
+              + " ".join(f"{k} {v:.1e}" for k, v in rows[name]["max_abs_difference"].items()))
+    worst = max(v for r in rows.values() for v in r["max_abs_difference"].values())
+    return {"frequency_hz": frequency_hz, "cos_theta": list(SLAB_COS), "materials": rows, "max_abs_difference": worst}
+
 
 #: two seeds of the office_floor preset: one with a carpet floor, one with floorboards
 OFFICE_SEEDS = (0, 1)
@@ -184,13 +239,18 @@ def main() -> None:
     parser.add_argument("--rays", type=int, default=2_000_000)
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "bench" / "sionna_crosscheck.json")
     parser.add_argument("--office-only", action="store_true", help="only load the office export in Sionna")
+    parser.add_argument("--slab-only", action="store_true", help="only compare the thin-layer coefficients")
     args = parser.parse_args()
     if not args.sionna_python.exists():
         sys.exit(f"{args.sionna_python} not found; create it as the module docstring says")
+    slab = check_slab(args.sionna_python)
+    if args.slab_only:
+        write_result({"benchmark": "sionna_crosscheck", "environment": environment(), "slab": slab}, args.out)
+        return
     office_export = check_office_export(args.sionna_python, ROOT / "runs" / "sionna_check" / "office")
     if args.office_only:
-        write_result({"benchmark": "sionna_crosscheck", "environment": environment(), "office_export": office_export},
-                     args.out)
+        write_result({"benchmark": "sionna_crosscheck", "environment": environment(), "office_export": office_export,
+                      "slab": slab}, args.out)
         return
     xml = write_scene(ROOT / "runs" / "sionna_check")
     proc = subprocess.run([str(args.sionna_python), "-c", SIONNA_SCRIPT, str(xml), json.dumps(list(RADAR))],
@@ -216,7 +276,8 @@ def main() -> None:
     matched = [abs(r["difference_mm"]) for r in rows if r["difference_mm"] is not None]
     result = {"benchmark": "sionna_crosscheck", "environment": environment(), "sionna": sionna.get("version"),
               "radar_m": RADAR, "rays": args.rays, "rows": rows, "unmatched_ours": len(ours) - len(matched),
-              "max_abs_difference_mm": max(matched) if matched else None, "office_export": office_export}
+              "max_abs_difference_mm": max(matched) if matched else None, "office_export": office_export,
+              "slab": slab}
     print(f"max |difference| {result['max_abs_difference_mm']} mm over {len(matched)} Sionna paths")
     write_result(result, args.out)
 

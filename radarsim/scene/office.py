@@ -38,6 +38,10 @@ PRESETS_DIR = _presets_dir()
 
 #: frequency whose material values the XML export writes [Hz]
 EXPORT_FREQUENCY_HZ = 77e9
+#: thickness the XML export gives opaque (half-space) materials: Sionna RT treats every material as a
+#: slab (its default is 0.1 m, and 0 would be transparent); 0.1 m of our opaque materials costs ≥ 10 dB
+#: one way (carpet) to ~100 dB (concrete), and nothing lies behind a floor
+OPAQUE_EXPORT_THICKNESS_M = 0.1
 #: ITU-R P.2040-3 types that Sionna RT 2.2 evaluates from the same rows as
 #: ``radarsim.scene.materials.ITU_P2040`` both where ``load_scene`` sets them up (3.5 GHz) and at 77 GHz.
 #: Its floorboard row starts at 50 GHz (loading fails), brick, plywood and marble end at 40–60 GHz.
@@ -153,16 +157,19 @@ class Office:
                          "(radarsim/materials.py), fixed whatever the scene frequency. -->")
         bsdf_ids = {}
         for material in sorted(by_material):
+            m = library[material]
+            # Sionna: a slab of `thickness`; |S|² of the reflected power scatters diffusely (our k_d)
+            slab = (f'<float name="thickness" value="{m.thickness_m or OPAQUE_EXPORT_THICKNESS_M!r}"/>'
+                    f'<float name="scattering_coefficient" value="{float(np.sqrt(m.diffuse_fraction))!r}"/>')
             if material in SIONNA_ITU_TYPES:
                 bsdf_ids[material] = f"mat-itu_{material}"
                 lines.append(f'  <bsdf type="itu-radio-material" id="{bsdf_ids[material]}">'
-                             f'<string name="type" value="{material}"/></bsdf>')
+                             f'<string name="type" value="{material}"/>{slab}</bsdf>')
             else:
-                m = library[material]
                 bsdf_ids[material] = f"mat-{OWN_RADIO_MATERIAL_PREFIX}{material}"
                 lines.append(f'  <bsdf type="radio-material" id="{bsdf_ids[material]}">'
                              f'<float name="relative_permittivity" value="{m.relative_permittivity!r}"/>'
-                             f'<float name="conductivity" value="{m.conductivity_s_per_m!r}"/></bsdf>')
+                             f'<float name="conductivity" value="{m.conductivity_s_per_m!r}"/>{slab}</bsdf>')
         for material, meshes in sorted(by_material.items()):
             trimesh.util.concatenate(meshes).export(folder / f"{material}.ply")
             # Sionna names objects and materials from one namespace (ids less "mesh-" / "mat-")

@@ -9,7 +9,7 @@ import pytest
 
 from radarsim.scene.materials import default_library
 from radarsim.scene.meshes import load_scene
-from radarsim.scene.office import generate_office, load_preset
+from radarsim.scene.office import OPAQUE_EXPORT_THICKNESS_M, generate_office, load_preset
 
 #: Sionna RT 2.2.0 ``ITU_MATERIALS_PROPERTIES`` (radio_materials/itu.py): frequency rows [GHz]
 SIONNA_ITU_ROWS_GHZ = {
@@ -30,6 +30,7 @@ OFFICE_MATERIALS = {"carpet", "ceiling_board", "chipboard", "concrete", "fabric"
 #: radarsim's 77 GHz values of the non-ITU materials (materials.py) and ITU-R P.2040-3 floorboard
 CUSTOM_PERMITTIVITY = {"carpet": (2.5, 0.1), "fabric": (2.0, 0.05), "floorboard": (3.66, 0.0044 * 77**1.3515)}
 REL_TOL = 1e-12
+LIBRARY = default_library()
 
 
 def _covers(itu_type: str, f_ghz: float) -> bool:
@@ -52,6 +53,11 @@ def test_office_xml_uses_only_materials_sionna_loads(office_xmls):
         for bsdf in root.iter("bsdf"):
             name = bsdf.get("id").removeprefix("mat-")
             material_names.add(name)
+            ours = LIBRARY[name.removeprefix("itu_").removeprefix("radarsim_")]
+            params = {f.get("name"): float(f.get("value")) for f in bsdf.iter("float")}
+            # Sionna's slab and scattering: our layer (opaque ones as 0.1 m) and |S|² = k_d
+            assert params["thickness"] == (ours.thickness_m or OPAQUE_EXPORT_THICKNESS_M)
+            assert params["scattering_coefficient"] ** 2 == pytest.approx(ours.diffuse_fraction, rel=1e-12)
             if bsdf.get("type") == "itu-radio-material":
                 itu_type = bsdf.find("string[@name='type']").get("value")
                 assert name == f"itu_{itu_type}"
@@ -62,10 +68,10 @@ def test_office_xml_uses_only_materials_sionna_loads(office_xmls):
                 assert bsdf.get("type") == "radio-material"
                 assert not name.startswith(("itu_", "itu-")) and name not in SIONNA_ITU_ROWS_GHZ
                 material = name.removeprefix("radarsim_")
-                params = {f.get("name"): float(f.get("value")) for f in bsdf.iter("float")}
                 eps_r, sigma = CUSTOM_PERMITTIVITY[material]
-                assert params == {"relative_permittivity": pytest.approx(eps_r, rel=REL_TOL),
-                                  "conductivity": pytest.approx(sigma, rel=REL_TOL)}
+                assert {k: params[k] for k in ("relative_permittivity", "conductivity")} == {
+                    "relative_permittivity": pytest.approx(eps_r, rel=REL_TOL),
+                    "conductivity": pytest.approx(sigma, rel=REL_TOL)}
                 assert re.search(rf"<!-- radarsim: [a-z_, ]*\b{material}\b[^>]*radio-material", text)
                 seen[material] = "custom"
         # Sionna names objects (shape ids less "mesh-") and materials from one namespace
