@@ -8,6 +8,15 @@ simulator settings, each scored against real radar images with ``radarsim inspec
     .venv/bin/python benchmarks/realism_sweep.py --candidates my.json   # {"name": {"office.clutter": 1}, …}
 
 Resumable: finished candidate datasets are reused. Writes ``OUT/sweep.json`` and prints a table.
+
+Calibration with a maintained optimiser instead of hand rounds (``--optuna N``): Optuna's TPE
+sampler proposes N settings of the knobs in ``SEARCH_SPACE`` (relative to the datasheet physics),
+each scored against the *fit* half of the real training trajectories (every other one, sorted;
+``--real-half``), and the best is then scored against the other half and the real test set, which
+never steered it. The study is a journal file in OUT, so an interrupted calibration goes on where
+it stopped:
+
+    .venv/bin/python benchmarks/realism_sweep.py --optuna 30 --out runs/calibration
 """
 
 from __future__ import annotations
@@ -43,6 +52,83 @@ CANDIDATES: dict[str, dict[str, float]] = {
 }
 
 
+#: what ``--optuna`` searches: knob → (low, high, log scale)
+SEARCH_SPACE: dict[str, tuple[float, float, bool]] = {
+    "office.roughness_scale": (0.5, 4.0, True),
+    "office.diffuse_scale": (0.25, 4.0, True),
+    "office.details": (0.0, 1.0, False),
+    "office.clutter": (0.4, 1.0, False),
+    "receiver.channel_phase_rms_deg": (0.0, 60.0, False),
+    "receiver.channel_gain_rms_db": (0.0, 3.0, False),
+    "radar.noise_figure_db": (12.0, 30.0, False),
+}
+
+
+def real_halves(real: str) -> tuple[list[Path], list[Path]]:
+    """The real training trajectories' files, sorted, dealt into (fit, held-out) halves."""
+    files = sorted(Path(real).glob("*.tar.gz")) or sorted(p for p in Path(real).iterdir() if p.is_dir())
+    if len(files) < 2:
+        raise SystemExit(f"{real}: need at least two trajectory tars to split into halves")
+    return files[0::2], files[1::2]
+
+
+def score(folder: Path, real_stats: dict) -> dict:
+    """Realism distance and its terms of a generated dataset against real statistics."""
+    stats = frame_statistics(RadarHDDataset.open(folder), 1)
+    distances = compare_statistics(stats, real_stats)
+    return {"distance": realism_distance(distances), "radar_nonzero_median": float(np.median(stats["radar_nonzero"])),
+            "blobs_median": float(np.median(stats["structure"]["blobs"])),
+            "range_bands_median": float(np.median(stats["structure"]["range_bands"])), **distances}
+
+
+def calibrate(args) -> None:
+    """``--optuna``: TPE over ``SEARCH_SPACE`` on the fit half, the best reported on the held-out half and test."""
+    import optuna
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    fit, held_out = real_halves(args.real)
+    if args.real_half == "odd":
+        fit, held_out = held_out, fit
+    fit_stats = frame_statistics(RadarHDDataset.open(fit), args.real_every)
+
+    def objective(trial) -> float:
+        overrides = {knob: trial.suggest_float(knob, low, high, log=log)
+                     for knob, (low, high, log) in SEARCH_SPACE.items()}
+        folder = out / f"trial{trial.number}"
+        generate(GenerateConfig(out=str(folder), trajectories=args.trajectories, frames=args.frames, rays=args.rays,
+                                seed=args.seed, realism_defaults=False, overrides=overrides), progress=False)
+        result = score(folder, fit_stats)
+        for key in ("radar_nonzero_median", "blobs_median", "range_bands_median", "structure_log10_emd"):
+            trial.set_user_attr(key, result[key])
+        print(f"trial {trial.number}: distance {result['distance']:.3f}  nonzero {result['radar_nonzero_median']:.0f}  "
+              f"blobs {result['blobs_median']:.0f}  bands {result['range_bands_median']:.0f}  "
+              + " ".join(f"{k.split('.')[-1]}={v:.3g}" for k, v in overrides.items()), flush=True)
+        return result["distance"]
+
+    study = optuna.create_study(study_name="realism", direction="minimize", load_if_exists=True,
+                                storage=JournalStorage(JournalFileBackend(str(out / "study.journal"))),
+                                sampler=optuna.samplers.TPESampler(seed=args.seed))
+    done = len([t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE])
+    if done < args.optuna:
+        study.optimize(objective, n_trials=args.optuna - done)
+    best = study.best_trial
+    held_stats = frame_statistics(RadarHDDataset.open(held_out), args.real_every)
+    test_stats = frame_statistics(RadarHDDataset.open(args.real_test), args.real_every)
+    folder = out / f"trial{best.number}"
+    report = {"fit_trajectories": [p.name for p in fit], "held_out_trajectories": [p.name for p in held_out],
+              "trials": len(study.trials),
+              "best_trial": best.number, "best_overrides": best.params, "fit_distance": best.value,
+              "held_out": score(folder, held_stats), "test": score(folder, test_stats),
+              "trials_table": [{"number": t.number, "distance": t.value, **t.params, **t.user_attrs}
+                               for t in study.trials if t.value is not None]}
+    (out / "calibration.json").write_text(json.dumps(report, indent=1) + "\n")
+    print(f"best trial {best.number}: fit {best.value:.3f}, held-out half {report['held_out']['distance']:.3f}, "
+          f"test {report['test']['distance']:.3f}; {best.params}; wrote {out / 'calibration.json'}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--real", default="../shared/data/radarhd_dataset5/train", help="real RadarHD dataset")
@@ -53,7 +139,16 @@ def main() -> None:
     parser.add_argument("--rays", type=int, default=100_000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--real-every", type=int, default=10, help="every n-th real frame")
+    parser.add_argument("--optuna", type=int, default=0, metavar="N",
+                        help="calibrate: N Optuna trials over SEARCH_SPACE instead of the candidate list")
+    parser.add_argument("--real-half", choices=("even", "odd"), default="even",
+                        help="--optuna: which half of the sorted real training trajectories steers the search")
+    parser.add_argument("--real-test", default="../shared/data/radarhd_dataset5/test",
+                        help="--optuna: real test set, for the final report only")
     args = parser.parse_args()
+    if args.optuna:
+        calibrate(args)
+        return
 
     candidates = json.loads(Path(args.candidates).read_text()) if args.candidates else CANDIDATES
     if REALISM_DEFAULTS and REALISM_DEFAULTS not in candidates.values():

@@ -286,7 +286,8 @@ def inspect_command(
              "1-5 min on 2 cores")] = False,
     classifier: Annotated[str, typer.Option(help="two-sample classifier: features (gradient-boosted trees on "
                                                  "structure, profiles and history), cnn, or both")] = "features",
-    two_sample_every: Annotated[int, typer.Option(min=1, help="every n-th frame for the two-sample test")] = 5,
+    two_sample_every: Annotated[int, typer.Option(min=1, help="every n-th frame for the two-sample test (then at "
+                                                             "most 200 per trajectory, evenly spread)")] = 1,
 ) -> None:
     """Per-frame statistics of radar and lidar images (non-zero pixels, blobs and their size, range bands,
     background, peak-to-floor, intensity histogram, range and azimuth occupancy), distances to another

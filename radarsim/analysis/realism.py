@@ -156,7 +156,7 @@ def bootstrap_over_trajectories(correct: dict, classes: dict, draws: int, seed: 
     return float(low), float(high)
 
 
-def two_sample_test(real: RadarHDDataset, synthetic: RadarHDDataset, every: int = 5, classifier: str = "features",
+def two_sample_test(real: RadarHDDataset, synthetic: RadarHDDataset, every: int = 1, classifier: str = "features",
                     folds: int = 4, max_frames_per_trajectory: int = 200, seed: int = 0, steps: int = 600,
                     bootstrap: int = 2000) -> dict:
     """Tell real (label 1) from synthetic (0) radar frames, each frame scored by a classifier fitted

@@ -65,6 +65,7 @@ class OfficeConfig:
     metal_share: float = 0.4  #: share of cabinets, monitors and chair bases that are metal
     glass_share: float = 0.4  #: share of room fronts that are glass partitions
     details: float = 1.0  #: share of the small metal parts placed (door frames, legs, lights …; 0 = none)
+    transmission: bool = True  #: thin layers transmit (False: every material an opaque half-space, for ablations)
     roughness_scale: float = 1.0  #: multiplies every material's roughness
     diffuse_scale: float = 1.0  #: multiplies every material's diffuse (Lambertian) fraction, capped at 1
     seed: int = 0
@@ -101,7 +102,8 @@ class Office:
         library = default_library()
         rough, diffuse = self.config.roughness_scale, self.config.diffuse_scale
         library = {k: replace(m, roughness_deg=float(np.clip(m.roughness_deg * rough, 0.05, 60)),
-                              diffuse_fraction=float(min(m.diffuse_fraction * diffuse, 1.0)))
+                              diffuse_fraction=float(min(m.diffuse_fraction * diffuse, 1.0)),
+                              thickness_m=m.thickness_m if self.config.transmission else 0.0)
                    for k, m in library.items()}
         meshes = [(name, *box_mesh((lo + hi) / 2, hi - lo), material) for name, lo, hi, material in self.boxes]
         return build_scene(meshes, library)

@@ -1,6 +1,8 @@
 """Procedural offices: presets and knobs, exports that keep material names, and the obstacles the
 walker avoids."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -55,3 +57,9 @@ def test_small_metal_parts_are_added_on_their_own_stream():
     assert all(material == "metal" for *_, material in full.boxes[len(bare.boxes):])
     with pytest.raises(ValueError, match="details"):
         OfficeConfig(details=1.5)
+
+
+def test_transmission_knob_makes_every_material_opaque():
+    config = OfficeConfig(details=0.0)
+    assert any(m.transmits for m in generate_office(config).scene().materials)
+    assert not any(m.transmits for m in generate_office(replace(config, transmission=False)).scene().materials)
