@@ -122,8 +122,10 @@ def trace(scene: Scene, pose: RadarPose, wavelength_m: float, settings: TracerSe
     tables = _SceneTables.build(mi, scene, frequency_hz)
     dr = tables.dr
     rng = mi.PCG32(size=settings.rays,
-                   initstate=mi.UInt64((0x853C49E6748FEA9B + 0x9E3779B97F4A7C15 * settings.seed) % 2**64))
-    radar = mi.Point3f(*(float(v) for v in pose.position_m))
+                   initstate=dr.opaque(mi.UInt64, (0x853C49E6748FEA9B + 0x9E3779B97F4A7C15 * settings.seed) % 2**64))
+    # per-frame values enter the kernels as opaque variables, not as constants: a new pose or seed
+    # reuses the compiled kernels instead of recompiling them every frame
+    radar = dr.opaque(mi.Point3f, [float(v) for v in pose.position_m])
     d_sensor, wave = _launch(mi, dr, rng, settings, radar, pose.rotation)
     d_omega = settings.solid_angle_sr / settings.rays
     scale = d_omega * wavelength_m**2 / (4 * np.pi) ** 2
@@ -266,7 +268,7 @@ def _launch(mi, dr, rng, settings: TracerSettings, radar, rotation) -> tuple[Any
     cos_el = dr.safe_sqrt(1 - sin_el * sin_el)
     s_az, c_az = dr.sincos(az)
     d_sensor = mi.Vector3f(cos_el * c_az, cos_el * s_az, sin_el)
-    rot = [[float(v) for v in row] for row in np.asarray(rotation, dtype=np.float64)]
+    rot = [[dr.opaque(mi.Float, float(v)) for v in row] for row in np.asarray(rotation, dtype=np.float64)]
     direction = mi.Vector3f(rot[0][0] * d_sensor.x + rot[0][1] * d_sensor.y + rot[0][2] * d_sensor.z,
                             rot[1][0] * d_sensor.x + rot[1][1] * d_sensor.y + rot[1][2] * d_sensor.z,
                             rot[2][0] * d_sensor.x + rot[2][1] * d_sensor.y + rot[2][2] * d_sensor.z)
@@ -307,7 +309,7 @@ def _shade(tables: _SceneTables, wave: _Wavefront, hit: _Hit, radar, scale: floa
     visible = hit.active & (cos_o > 0)
     shadow = mi.Ray3f(hit.origin, w_o)
     shadow.maxt = distance * (1 - 1e-5)
-    if tables.transmissive:
+    if tables.transmissive and depth > 1:  # a first hit's shadow ray retraces a clear primary ray
         through, through_phase, visible = _shadow_through_layers(tables, shadow, visible)
     else:
         through, through_phase = mi.Float(1.0), mi.Float(0.0)
@@ -327,7 +329,9 @@ def _shadow_through_layers(tables: _SceneTables, shadow, visible):
     transmittances, the sum of their phases, and which rays still reach the radar (not stopped by an
     opaque face or by more layers)."""
     mi, dr = tables.mi, tables.dr
-    through, phase, pending = mi.Float(1.0), mi.Float(0.0), mi.Bool(visible)
+    through, phase = mi.Float(1.0), mi.Float(0.0)
+    # an any-hit test first: only the shadow rays that meet something look for the nearest face
+    pending = visible & tables.mi_scene.ray_test(shadow, visible)
     origin, remaining = mi.Point3f(shadow.o), mi.Float(shadow.maxt)
     for layer in range(_SHADOW_LAYERS + 1):
         ray = mi.Ray3f(origin, shadow.d)

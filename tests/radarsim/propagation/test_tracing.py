@@ -222,3 +222,25 @@ def test_a_plate_behind_a_stud_wall_returns_through_four_layers_and_not_through_
     transmittance = LIB["plasterboard"].transmittance(np.array([1.0]), 77e9)[0]
     assert 10 * np.log10(power["plasterboard"] / power[None]) == pytest.approx(40 * np.log10(transmittance), abs=0.5)
     assert power["concrete"] == 0.0
+
+
+def test_new_poses_and_seeds_reuse_the_compiled_kernels():
+    """Per-frame values (pose, seed) are opaque: after the first frame no kernel is compiled again."""
+    import drjit as dr
+
+    scene = ghost_scene()
+    settings = dict(rays=5_000, max_depth=2)
+    trace(scene, ORIGIN, WAVELENGTH_M, TracerSettings(**settings))
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        compiled = []
+        for k in range(1, 4):
+            dr.kernel_history()  # clears it
+            pose = RadarPose.looking([0.1 * k, -0.05 * k, 0.02 * k], yaw_deg=3.0 * k)
+            paths = trace(scene, pose, WAVELENGTH_M, TracerSettings(**settings, seed=k)).paths
+            assert len(paths) > 0
+            compiled.append(sum(1 for h in dr.kernel_history()
+                                if h.get("type") == dr.KernelType.JIT and not h.get("cache_hit", False)))
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    assert compiled == [0, 0, 0]
