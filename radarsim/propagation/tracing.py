@@ -333,13 +333,11 @@ def _shadow_through_layers(tables: _SceneTables, shadow, visible):
     # an any-hit test first: only the shadow rays that meet something look for the nearest face
     pending = visible & tables.mi_scene.ray_test(shadow, visible)
     origin, remaining = mi.Point3f(shadow.o), mi.Float(shadow.maxt)
-    for layer in range(_SHADOW_LAYERS + 1):
+    for _ in range(_SHADOW_LAYERS):
         ray = mi.Ray3f(origin, shadow.d)
         ray.maxt = remaining
         hit = tables.mi_scene.ray_intersect_preliminary(ray, pending)
         blocked = pending & hit.is_valid()
-        if layer == _SHADOW_LAYERS:
-            return through, phase, visible & ~blocked
         prim = dr.select(blocked, hit.prim_index, 0)
         material = dr.gather(mi.UInt32, tables.face_material, prim, blocked)
         normal = dr.gather(mi.Vector3f, tables.face_normals, prim, blocked)
@@ -352,7 +350,9 @@ def _shadow_through_layers(tables: _SceneTables, shadow, visible):
         origin = dr.select(passes, origin + shadow.d * step, origin)
         remaining = dr.select(passes, remaining - step, remaining)
         pending = passes & (remaining > 0)
-    raise AssertionError("unreachable")
+    ray = mi.Ray3f(origin, shadow.d)  # still more faces beyond the last layer allowed: blocked
+    ray.maxt = remaining
+    return through, phase, visible & ~(pending & tables.mi_scene.ray_test(ray, pending))
 
 
 def _continue(tables: _SceneTables, rng, wave: _Wavefront, hit: _Hit) -> _Wavefront:
