@@ -383,6 +383,55 @@ def office_command(
     typer.echo(f"{len(office.boxes)} objects, {config.area_m2:.0f} m² → {export}")
 
 
+@app.command("twin", interrupted="interrupted: finished twins are kept; rerun the same command to continue")
+def twin_command(
+    real: Annotated[Path, typer.Argument(help="real RadarHD dataset: a folder or a trajectory's .tar.gz", exists=True)],
+    out: Annotated[Path, typer.Option(help="twin folder: meshes/, poses/, maps/, dataset/, agreement.*")],
+    trajs: Annotated[str | None, typer.Option(help="comma-separated real trajectories (default: all in REAL)")] = None,
+    first: Annotated[int, typer.Option(min=0, help="first real frame re-simulated")] = 0,
+    frames: Annotated[int | None, typer.Option(min=1, help="frames re-simulated per trajectory (default: all)")
+                      ] = None,
+    stride: Annotated[int, typer.Option(min=1, help="re-simulate every n-th real frame (1: a 20 Hz dataset that "
+                                                    "trains like a real one)")] = 1,
+    sensor_height: Annotated[float, typer.Option(help="radar height above the floor [m] (not in the capture)")
+                             ] = 1.0,
+    ceiling: Annotated[float, typer.Option(min=2.0, help="floor to ceiling [m] (not in the capture)")] = 2.7,
+    wall_material: Annotated[str, typer.Option(help="radar material of the fitted walls")] = "plasterboard",
+    rays: Annotated[int, typer.Option(min=1000, help="radar rays per frame")] = _default("rays"),
+    knob: Annotated[list[str] | None, typer.Option(
+        "--set", help="override a realism knob, NAME=VALUE (as in generate; office.roughness_scale, "
+                      "office.diffuse_scale, office.transmission act on a mesh)")] = None,
+    realism_defaults: Annotated[bool, typer.Option(help="start from the tuned realism knobs")] = True,
+    seed: int = 0,
+) -> None:
+    """Real-to-sim twins: each real trajectory's poses (KISS-ICP on its lidar), a floor plan fitted to
+    its lidar map (walls, furniture, obstacles) extruded to a mesh, every chosen frame re-simulated at
+    its pose, and the paired agreement of each real radar frame with its twin (CFAR Chamfer / MHD,
+    image and range-profile correlation) beside the twin of another pose and the next real frame.
+    Needs kiss-icp and scikit-image: pip install 'radarsim-radarhd[twin]'."""
+    from dataclasses import replace
+
+    from radarhd.data import RadarHDDataset
+    from radarhd.experiments.twin import TwinSettings, agreement_table, run_twins
+
+    names = [t.strip() for t in trajs.split(",") if t.strip()] if trajs else RadarHDDataset.open(real).trajectories
+    settings = TwinSettings(sensor_height_m=sensor_height)
+    settings = replace(settings, floorplan=replace(settings.floorplan, height_m=ceiling, wall_material=wall_material,
+                                                   furniture_height_m=sensor_height + 0.3))
+    summary = run_twins(real, names, out, first=first, count=frames, stride=stride, rays=rays, seed=seed,
+                        overrides=parse_knobs(knob or []), realism_defaults=realism_defaults, settings=settings,
+                        progress=lambda message: typer.echo(message))
+    typer.echo(agreement_table({"all": summary["all"]}))
+    for traj, record in summary["trajectories"].items():
+        loop = record["loop"]
+        drift = (f"loop drift {loop['drift_m']:.2f} m / {loop['drift_deg']:.1f} deg" if loop["drift_m"] is not None
+                 else f"does not return (end {loop['gap_m']:.1f} m from start)")
+        typer.echo(f"{traj}: {record['path_length_m']:.1f} m walked, {drift}, {record['walls']} walls, "
+                   f"{record['furniture']} furniture, {record['obstacles']} obstacles; twin lidar vs real "
+                   f"{record['agreement']['lidar']['chamfer_m']:.3f} m Chamfer")
+    typer.echo(f"→ {out}/agreement.md, maps in {out}/maps/")
+
+
 @app.command("demo")
 def demo_command(
     out: Annotated[Path, typer.Option(help="output folder (reruns resume)")] = Path("runs/demo_e2e"),

@@ -50,20 +50,29 @@ def build_world(config: GenerateConfig, k: int) -> World:
     from radarsim.scene.office import generate_office, load_preset
 
     if config.mesh:
-        return _mesh_world(config)
+        return _mesh_world(config, k)
     office_config = replace(load_preset(config.preset), **config.knobs(k)["office"])
     office = generate_office(replace(office_config, seed=office_seed(config, k)))
     return World(office.scene(), office.obstacles_2d(), (office.config.width_m, office.config.depth_m), np.zeros(3))
 
 
-def _mesh_world(config: GenerateConfig) -> World:
-    """A user mesh: the floor is its bounding box's bottom; every named mesh whose height span
-    reaches into the walking band is an obstacle, except one spanning nearly the whole floor (a
-    floor or ceiling slab, a room shell)."""
+#: the ``office.*`` knobs that act on a user mesh (its materials); the others shape procedural offices
+MESH_OFFICE_KNOBS = ("roughness_scale", "diffuse_scale", "transmission")
+
+
+def _mesh_world(config: GenerateConfig, k: int) -> World:
+    """A user mesh, its materials under trajectory ``k``'s ``MESH_OFFICE_KNOBS``: the floor is its
+    bounding box's bottom; every named mesh whose height span reaches into the walking band is an
+    obstacle, except one spanning nearly the whole floor (a floor or ceiling slab, a room shell)."""
+    from radarsim.scene.materials import scaled_material
     from radarsim.scene.meshes import load_scene
     from radarsim.scene.trajectory import blocks_walking
 
     scene = load_scene(config.mesh, config.materials)
+    knobs = {name: v for name, v in config.knobs(k)["office"].items() if name in MESH_OFFICE_KNOBS}
+    if knobs:
+        scene.materials = [scaled_material(m, knobs.get("roughness_scale", 1.0), knobs.get("diffuse_scale", 1.0),
+                                           bool(knobs.get("transmission", True))) for m in scene.materials]
     lo, hi = scene.vertices_m.min(axis=0), scene.vertices_m.max(axis=0)
     obstacles = []
     for m in range(len(scene.mesh_names)):

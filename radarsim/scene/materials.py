@@ -219,3 +219,13 @@ def load_library(path: str | Path | None = None, frequency_hz: float = 77e9) -> 
         except (TypeError, ValueError) as exc:
             raise ValueError(f"{path}: [materials.{name}]: {exc}") from exc
     return lib
+
+
+def scaled_material(material: RadarMaterial, roughness_scale: float = 1.0, diffuse_scale: float = 1.0,
+                    transmission: bool = True) -> RadarMaterial:
+    """``material`` with its lobe width × ``roughness_scale`` (kept in 0.05–60°), its diffuse
+    fraction × ``diffuse_scale`` (capped at 1) and, without ``transmission``, as an opaque half-space:
+    the realism knobs ``office.roughness_scale``, ``office.diffuse_scale``, ``office.transmission``."""
+    return replace(material, roughness_deg=float(np.clip(material.roughness_deg * roughness_scale, 0.05, 60)),
+                   diffuse_fraction=float(min(material.diffuse_fraction * diffuse_scale, 1.0)),
+                   thickness_m=material.thickness_m if transmission else 0.0)

@@ -92,6 +92,28 @@ def build_scene(meshes: list[tuple[str, np.ndarray, np.ndarray, str]], library: 
                  names, np.concatenate(face_mesh))
 
 
+def write_meshes(path: str | Path, meshes: list[tuple[str, np.ndarray, np.ndarray, str]]) -> Path:
+    """Write ``(name, vertices [v, 3] m, faces [f, 3], material)`` groups as a GLB / glTF / OBJ file
+    (trimesh; one node per group, a PBR material named after its radar material), so that
+    ``load_scene`` reads the materials back without a map."""
+    import trimesh
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # trimesh's OBJ writer merges materials whose properties are equal whatever their names: a
+    # distinct colour per material keeps every name
+    colours = {name: [40 + (97 * k) % 180, 40 + (53 * k) % 180, 40 + (29 * k) % 180, 255]  # 29k mod 180: distinct
+               for k, name in enumerate(sorted({material for *_, material in meshes}))}
+    scene = trimesh.Scene()
+    for name, vertices, faces, material in meshes:
+        mesh = trimesh.Trimesh(np.asarray(vertices, dtype=np.float64), np.asarray(faces), process=False)
+        pbr = trimesh.visual.material.PBRMaterial(name=material, baseColorFactor=colours[material])
+        mesh.visual = trimesh.visual.TextureVisuals(material=pbr)
+        scene.add_geometry(mesh, node_name=name, geom_name=name)
+    scene.export(path)
+    return path
+
+
 def read_material_map(path: str | Path | None) -> dict[str, str]:
     """``[materials]`` entries of a TOML whose values are strings: mesh/node name glob → material."""
     if path is None:

@@ -16,13 +16,13 @@ and the walking-space map comes from the same boxes.
 from __future__ import annotations
 
 import tomllib
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from radarsim.scene.materials import default_library
-from radarsim.scene.meshes import OWN_RADIO_MATERIAL_PREFIX, Scene, box_mesh, build_scene
+from radarsim.scene.materials import default_library, scaled_material
+from radarsim.scene.meshes import OWN_RADIO_MATERIAL_PREFIX, Scene, box_mesh, build_scene, write_meshes
 from radarsim.scene.trajectory import blocks_walking
 
 
@@ -99,12 +99,9 @@ class Office:
             self.boxes.append((f"{name}_{len(self.boxes)}", lo, hi, material))
 
     def scene(self) -> Scene:
-        library = default_library()
-        rough, diffuse = self.config.roughness_scale, self.config.diffuse_scale
-        library = {k: replace(m, roughness_deg=float(np.clip(m.roughness_deg * rough, 0.05, 60)),
-                              diffuse_fraction=float(min(m.diffuse_fraction * diffuse, 1.0)),
-                              thickness_m=m.thickness_m if self.config.transmission else 0.0)
-                   for k, m in library.items()}
+        c = self.config
+        library = {k: scaled_material(m, c.roughness_scale, c.diffuse_scale, c.transmission)
+                   for k, m in default_library().items()}
         meshes = [(name, *box_mesh((lo + hi) / 2, hi - lo), material) for name, lo, hi, material in self.boxes]
         return build_scene(meshes, library)
 
@@ -117,22 +114,12 @@ class Office:
         """Write the office keeping its material names: ``.glb``/``.gltf``/``.obj`` (one node and
         material per box), or ``.xml`` (a Sionna RT 2.2 / Mitsuba scene with one PLY per material;
         see ``_export_xml``)."""
-        import trimesh
-
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         if path.suffix.lower() == ".xml":
             return self._export_xml(path)
-        colours = _display_colours({material for *_, material in self.boxes})
-        scene = trimesh.Scene()
-        for name, lo, hi, material in self.boxes:
-            mesh = trimesh.creation.box(extents=hi - lo)
-            mesh.apply_translation((lo + hi) / 2)
-            pbr = trimesh.visual.material.PBRMaterial(name=material, baseColorFactor=colours[material])
-            mesh.visual = trimesh.visual.TextureVisuals(material=pbr)
-            scene.add_geometry(mesh, node_name=name, geom_name=name)
-        scene.export(path)
-        return path
+        return write_meshes(path, [(name, *box_mesh((lo + hi) / 2, hi - lo), material)
+                                   for name, lo, hi, material in self.boxes])
 
     def _export_xml(self, path: Path) -> Path:
         """Sionna RT 2.2 scene (also read by ``radarsim.scene.meshes.load_scene``). Materials that Sionna
@@ -180,13 +167,6 @@ class Office:
         lines.append("</scene>")
         path.write_text("\n".join(lines) + "\n")
         return path
-
-
-def _display_colours(materials: set[str]) -> dict[str, list[int]]:
-    """A distinct RGBA colour per material name. trimesh's OBJ writer merges materials whose
-    properties are equal whatever their names, which wrote every box with the first one's name."""
-    return {name: [40 + (97 * k) % 180, 40 + (53 * k) % 180, 40 + (29 * k) % 180, 255]  # 29k mod 180: distinct
-            for k, name in enumerate(sorted(materials))}
 
 
 def generate_office(config: OfficeConfig = OfficeConfig()) -> Office:

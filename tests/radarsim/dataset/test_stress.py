@@ -50,3 +50,21 @@ def test_bad_sweeps():
         run_stress(base, "colour", [1.0], progress=False)
     with pytest.raises(ValueError, match="office knob"):
         run_stress(base.model_copy(update={"mesh": "x.glb"}), "metal_share", [0.5], progress=False)
+
+
+def test_material_knobs_act_on_a_user_mesh(tmp_path):
+    """office.roughness_scale, diffuse_scale and transmission scale a mesh's materials exactly as an
+    office's (radarsim.scene.materials.scaled_material); realism defaults included."""
+    from radarsim.scene.materials import default_library
+    from radarsim.scene.meshes import box_mesh, write_meshes
+
+    write_meshes(tmp_path / "wall.glb", [("wall", *box_mesh([3, 0, 1], [0.1, 4, 2]), "plasterboard")])
+    base = GenerateConfig(out=str(tmp_path / "out"), mesh=str(tmp_path / "wall.glb"), realism_defaults=False)
+    plasterboard = default_library()["plasterboard"]
+    (plain,) = build_world(base, 0).scene.materials
+    assert plain == plasterboard
+    knobs = {"office.roughness_scale": 2.0, "office.diffuse_scale": 3.0, "office.transmission": 0.0}
+    (scaled,) = build_world(base.model_copy(update={"overrides": knobs}), 0).scene.materials
+    assert scaled.roughness_deg == pytest.approx(2 * plasterboard.roughness_deg)
+    assert scaled.diffuse_fraction == pytest.approx(min(3 * plasterboard.diffuse_fraction, 1.0))
+    assert plasterboard.thickness_m > 0 and scaled.thickness_m == 0.0

@@ -1,0 +1,288 @@
+"""Real-to-sim twins (``radarsim twin``): every real trajectory re-simulated frame by frame at its
+own poses, in geometry rebuilt from its own lidar.
+
+Per trajectory: KISS-ICP on the lidar images gives the poses (``odometry.lidar_reference_tum``);
+where the walk returns to its start, registering the last scan on the first (KISS-ICP again)
+measures the drift that odometry left; every scan placed at its pose gives the 2-D occupancy, which
+``radarsim.scene.floorplan`` turns into walls and obstacles, extruded into a mesh; then the normal
+pipeline (``radarsim generate`` with that mesh and those poses) simulates the frames. The twin frame
+``j`` is the real frame ``frames[j]`` (``twin.json``).
+
+Output (``OUT``)::
+
+    OUT/meshes/<traj>.glb   OUT/poses/<traj>.tum   OUT/maps/<traj>.png   OUT/twin/<traj>.json
+    OUT/dataset/<traj>/radar|lidar|multipath|meta/...   (RadarHD format; OUT/dataset reads as one set)
+    OUT/agreement.json, agreement.md   (``run_twins``: paired agreement with both baselines)
+
+The lidar slice is 0.6 m tall around the sensor: heights, materials and anything the lidar saw
+through (glass) are priors, not measurements (``radarsim.scene.floorplan``).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from radarhd.data import RadarHDDataset
+from radarhd.experiments.odometry import (
+    REAL_FRAME_PERIOD_S,
+    KissSettings,
+    image_to_cloud,
+    kiss_icp_poses,
+)
+from radarhd.metrics import label_image, point_cloud_distances
+from radarsim.analysis.agreement import AGREEMENT_KEYS, AgreementSummary, frame_agreement
+from radarsim.scene.floorplan import Floorplan, FloorplanSettings, fit_floorplan
+
+#: the baselines every twin is read beside
+COMPARISONS = ("twin", "other_pose", "next_real")
+
+
+@dataclass(frozen=True)
+class TwinSettings:
+    """How a real trajectory becomes a twin."""
+
+    sensor_height_m: float = 1.0  #: not in the capture; the radar's height above the floor
+    loop_radius_m: float = 1.5  #: a walk "returns" when its last pose is this close to its first
+    floorplan: FloorplanSettings = field(default_factory=FloorplanSettings)
+    kiss: KissSettings = field(default_factory=KissSettings)
+
+
+@dataclass
+class TwinGeometry:
+    """A trajectory's poses (``[n, 4, 4]``, in the first pose's frame), plan and loop check."""
+
+    traj: str
+    times_s: np.ndarray
+    poses: np.ndarray
+    plan: Floorplan
+    loop: dict  #: returns (bool), gap_m (odometry), drift_m and drift_deg (against the scan match)
+
+    @property
+    def path_length_m(self) -> float:
+        return float(np.sum(np.linalg.norm(np.diff(self.poses[:, :2, 3], axis=0), axis=1)))
+
+    def yaw_rad(self) -> np.ndarray:
+        return np.arctan2(self.poses[:, 1, 0], self.poses[:, 0, 0])
+
+
+def lidar_clouds(dataset: RadarHDDataset, traj: str) -> list[np.ndarray]:
+    """Every frame's lidar image as sensor-frame points ``[n, 3]`` (z = 0) [m]."""
+    return [image_to_cloud(label_image(dataset.lidar(traj, f))) for f in dataset.frames[traj]]
+
+
+def loop_drift(clouds: Sequence[np.ndarray], poses: np.ndarray, radius_m: float,
+               kiss: KissSettings | None = None) -> dict:
+    """Whether the walk returns (last pose within ``radius_m`` of the first) and, if it does, the
+    odometry's drift: the last scan, placed at its odometry pose, registered by KISS-ICP on the first
+    scan; the correction it needs is the drift (translation [m], yaw [deg])."""
+    gap = float(np.linalg.norm(poses[-1][:2, 3] - poses[0][:2, 3]))
+    out = {"returns": gap <= radius_m, "gap_m": gap, "drift_m": None, "drift_deg": None}
+    if not out["returns"] or len(clouds[0]) < 3 or len(clouds[-1]) < 3:
+        return out
+    relative = np.linalg.inv(poses[0]) @ poses[-1]
+    placed = clouds[-1] @ relative[:3, :3].T + relative[:3, 3]
+    correction = kiss_icp_poses([clouds[0], placed], kiss or KissSettings())[1]
+    out["drift_m"] = float(np.linalg.norm(correction[:2, 3]))
+    out["drift_deg"] = float(np.degrees(abs(np.arctan2(correction[1, 0], correction[0, 0]))))
+    return out
+
+
+def twin_geometry(dataset: RadarHDDataset, traj: str, settings: TwinSettings = TwinSettings()) -> TwinGeometry:
+    """Poses, loop check and floor plan of a real trajectory, from its lidar alone."""
+    clouds = lidar_clouds(dataset, traj)
+    poses = kiss_icp_poses(clouds, settings.kiss)
+    world = [cloud @ pose[:3, :3].T + pose[:3, 3] for cloud, pose in zip(clouds, poses, strict=True) if len(cloud)]
+    points = np.concatenate(world)[:, :2] if world else np.zeros((0, 2))
+    plan = fit_floorplan(points, poses[:, :2, 3], settings.floorplan)
+    times = np.asarray(dataset.frames[traj], dtype=np.float64) * REAL_FRAME_PERIOD_S
+    return TwinGeometry(traj, times, poses, plan, loop_drift(clouds, poses, settings.loop_radius_m, settings.kiss))
+
+
+def twin_frames(n: int, first: int = 0, count: int | None = None, stride: int = 1) -> list[int]:
+    """The real frames a twin re-simulates: ``first``, ``first + stride`` … (at most ``count``)."""
+    frames = list(range(first, n, stride))
+    return frames[:count] if count is not None else frames
+
+
+def write_twin_files(geometry: TwinGeometry, out: Path, frames: Sequence[int],
+                     settings: TwinSettings = TwinSettings()) -> dict[str, Path]:
+    """The mesh (GLB), the poses of ``frames`` (TUM, sensor at ``sensor_height_m``, level), the
+    picture of map and path, and ``twin/<traj>.json``; returns their paths."""
+    from radarsim.scene.meshes import write_meshes
+    from radarsim.scene.trajectory import Trajectory
+
+    traj = geometry.traj
+    paths = {"mesh": out / "meshes" / f"{traj}.glb", "poses": out / "poses" / f"{traj}.tum",
+             "map": out / "maps" / f"{traj}.png", "record": out / "twin" / f"{traj}.json"}
+    for path in paths.values():
+        path.parent.mkdir(parents=True, exist_ok=True)
+    write_meshes(paths["mesh"], geometry.plan.meshes())
+    index = np.asarray(frames)
+    positions = np.column_stack([geometry.poses[index, :2, 3], np.full(len(index), settings.sensor_height_m)])
+    Trajectory(geometry.times_s[index], positions, geometry.yaw_rad()[index]).write_tum(paths["poses"])
+    plot_twin(geometry, paths["map"])
+    plan = geometry.plan
+    record = {"trajectory": traj, "frames": [int(f) for f in frames], "real_frames": len(geometry.poses),
+              "path_length_m": geometry.path_length_m, "loop": geometry.loop,
+              "walls": sum(s.length_m >= plan.settings.long_wall_m for s in plan.segments),
+              "furniture": sum(s.length_m < plan.settings.long_wall_m for s in plan.segments),
+              "obstacles": len(plan.objects), "occupied_cells": len(plan.cells_m),
+              "explained_share": plan.explained_share,
+              "settings": json.loads(json.dumps(asdict(settings), default=str))}
+    paths["record"].write_text(json.dumps(record, indent=1))
+    return paths
+
+
+def plot_twin(geometry: TwinGeometry, path: Path) -> None:
+    """Occupied cells, the fitted walls (blue), furniture (orange), obstacles (red) and the path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plan = geometry.plan
+    fig, ax = plt.subplots(figsize=(6, 6), dpi=100)
+    if len(plan.cells_m):
+        ax.scatter(plan.cells_m[:, 0], plan.cells_m[:, 1], s=0.4, c="0.6", label="occupied cells", zorder=1)
+    for k, s in enumerate(plan.segments):
+        wall = s.length_m >= plan.settings.long_wall_m
+        ax.plot([s.start[0], s.end[0]], [s.start[1], s.end[1]], color="tab:blue" if wall else "tab:orange",
+                lw=2 if wall else 1.5, zorder=2, label=("walls" if wall else "furniture") if k < 2 else None)
+    for lo, hi in plan.objects:
+        ax.add_patch(plt.Rectangle(lo, *np.maximum(hi - lo, plan.settings.cell_m), color="tab:red", zorder=2))
+    xy = geometry.poses[:, :2, 3]
+    ax.plot(xy[:, 0], xy[:, 1], color="k", lw=1, zorder=3, label="path (lidar odometry)")
+    ax.plot(*xy[0], "go", ms=5, zorder=4, label="start")
+    ax.plot(*xy[-1], "rs", ms=5, zorder=4, label="end")
+    loop = geometry.loop
+    drift = (f", loop drift {loop['drift_m']:.2f} m / {loop['drift_deg']:.1f}°" if loop.get("drift_m") is not None
+             else ", does not return")
+    ax.set_title(f"twin of {geometry.traj}: {geometry.path_length_m:.1f} m walked{drift}", fontsize=9)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m] (first pose forward)")
+    ax.set_ylabel("y [m]")
+    handles, labels = ax.get_legend_handles_labels()
+    unique = dict(zip(labels, handles, strict=True))
+    ax.legend(unique.values(), unique.keys(), fontsize=7, loc="best")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def simulate_twin(paths: dict[str, Path], traj: str, frames: int, out: Path, *, rays: int = 100_000,
+                  seed: int = 0, overrides: dict[str, float] | None = None, realism_defaults: bool = True,
+                  progress: bool = True) -> Path:
+    """Re-simulate a twin through ``radarsim generate`` (its mesh, its poses, one trajectory named
+    like the real one) into ``out``; resumable like any generated dataset."""
+    from radarsim.dataset.config import GenerateConfig
+    from radarsim.dataset.generate import generate
+
+    if not traj.isdigit():
+        raise ValueError(f"trajectory {traj!r}: twins keep the real trajectory's name, which must be a number "
+                         "(generated datasets number their trajectories)")
+    config = GenerateConfig(out=str(out), mesh=str(paths["mesh"]), poses=[str(paths["poses"])], trajectories=1,
+                            frames=frames, first_name=int(traj), seed=seed, rays=rays, workers=1,
+                            overrides=overrides or None, realism_defaults=realism_defaults)
+    generate(config, progress=progress)
+    return out
+
+
+def agreement_rows(real: RadarHDDataset, twin: RadarHDDataset, traj: str, frames: Sequence[int],
+                   other_offset: int | None = None) -> list[dict]:
+    """Per twin frame ``j`` (real frame ``frames[j]``): agreement of the real radar frame with its
+    twin, with the twin of another pose (``j + other_offset``, half the frames by default) and with
+    the next real frame; and the twin's lidar against the real lidar (the geometry's own check)."""
+    n = len(frames)
+    offset = other_offset if other_offset is not None else max(n // 2, 1)
+    last = real.frames[traj][-1]
+    rows = []
+    for j, f in enumerate(frames):
+        real_radar = real.radar(traj, f)
+        row = {"trajectory": traj, "twin_frame": j, "real_frame": int(f)}
+        comparisons = {"twin": twin.radar(traj, j), "other_pose": twin.radar(traj, (j + offset) % n),
+                       "next_real": real.radar(traj, f + 1) if f + 1 <= last else None}
+        for name, image in comparisons.items():
+            values = frame_agreement(real_radar, image) if image is not None else dict.fromkeys(AGREEMENT_KEYS, np.nan)
+            row.update({f"{name}.{k}": v for k, v in values.items()})
+        lidar = point_cloud_distances(_points(real.lidar(traj, f)), _points(twin.lidar(traj, j)))
+        row["lidar_chamfer_m"], row["lidar_mhd_m"] = lidar.chamfer_m, lidar.mhd_m
+        rows.append(row)
+    return rows
+
+
+def _points(lidar_image: np.ndarray) -> np.ndarray:
+    from radarhd.geometry import polar_image_to_points
+
+    return polar_image_to_points(label_image(lidar_image))
+
+
+def summarise_agreement(rows: list[dict]) -> dict:
+    """Median and IQR of every agreement key per comparison, and of the lidar check."""
+    out = {name: AgreementSummary.of([{k: r[f"{name}.{k}"] for k in AGREEMENT_KEYS} for r in rows]).as_dict()
+           for name in COMPARISONS}
+    lidar = np.array([[r["lidar_chamfer_m"], r["lidar_mhd_m"]] for r in rows])
+    out["lidar"] = {"chamfer_m": float(np.median(lidar[:, 0])), "mhd_m": float(np.median(lidar[:, 1]))}
+    return out
+
+
+def agreement_table(summaries: dict[str, dict]) -> str:
+    """Markdown: one row per (trajectory set, comparison), medians with IQR."""
+    lines = ["| frames | comparison | CFAR Chamfer [m] | CFAR MHD [m] | image corr. | range-profile corr. |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    labels = {"twin": "real vs its twin", "other_pose": "real vs twin of another pose",
+              "next_real": "real vs next real frame"}
+    for group, summary in summaries.items():
+        for name in COMPARISONS:
+            s = summary[name]
+            cells = [f"{s['median'][k]:.3f} ({s['iqr'][k][0]:.3f}–{s['iqr'][k][1]:.3f})" for k in AGREEMENT_KEYS]
+            lines.append(f"| {group} ({s['frames']}) | {labels[name]} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def run_twins(real_path: Path | str, trajectories: Sequence[str], out: Path, *, first: int = 0,
+              count: int | None = None, stride: int = 1, rays: int = 100_000, seed: int = 0,
+              overrides: dict[str, float] | None = None, realism_defaults: bool = True,
+              settings: TwinSettings = TwinSettings(), progress: Callable[[str], None] | None = None) -> dict:
+    """Twins of ``trajectories`` of the real dataset at ``real_path``: geometry, files, simulation
+    (resumable: a finished twin is reused) and paired agreement; writes ``agreement.json`` and
+    ``agreement.md``; returns the summary."""
+    out = Path(out)
+    real = RadarHDDataset.open(real_path, trajectories)
+    records, rows = {}, []
+    for traj in trajectories:
+        if progress:
+            progress(f"{traj}: poses (KISS-ICP), loop check, floor plan")
+        geometry = twin_geometry(real, traj, settings)
+        frames = twin_frames(len(geometry.poses) - 1, first, count, stride)  # the last has no next real frame
+        paths = write_twin_files(geometry, out, frames, settings)
+        if progress:
+            progress(f"{traj}: simulating {len(frames)} frames")
+        simulate_twin(paths, traj, len(frames), out / "dataset" / traj, rays=rays, seed=seed, overrides=overrides,
+                      realism_defaults=realism_defaults, progress=progress is not None)
+        twin = RadarHDDataset.open(out / "dataset" / traj)
+        traj_rows = agreement_rows(real, twin, traj, frames)
+        rows.extend(traj_rows)
+        records[traj] = {**json.loads(paths["record"].read_text()), "agreement": summarise_agreement(traj_rows)}
+    summary = {"real": str(real_path), "trajectories": records, "all": summarise_agreement(rows),
+               "overrides": overrides or {}, "realism_defaults": realism_defaults, "rays": rays, "seed": seed}
+    (out / "agreement.json").write_text(json.dumps(summary, indent=1))
+    table = agreement_table({**{t: r["agreement"] for t, r in records.items()}, "all": summary["all"]})
+    (out / "agreement.md").write_text(table + "\n")
+    _write_rows(out / "agreement_frames.csv", rows)
+    return summary
+
+
+def _write_rows(path: Path, rows: list[dict]) -> None:
+    import csv
+
+    if not rows:
+        return
+    with path.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)

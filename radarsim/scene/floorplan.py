@@ -1,0 +1,264 @@
+"""Floor plans from 2-D scans: a walk's lidar points in one frame → occupied cells → straight walls
+(sequential RANSAC line fits, scikit-image) and small obstacles (the connected cells no wall
+explains) → extruded meshes with radar materials, for re-simulating a real capture (``radarsim
+twin``).
+
+What a horizontal lidar slice cannot know, and what stands in for it (``FloorplanSettings``):
+- heights: walls run floor to ceiling (``height_m``); anything shorter than ``long_wall_m`` is
+  furniture, as tall as the slice proves (``furniture_height_m``: the sensor height plus the
+  slice's half height); floor and ceiling span the map.
+- materials: walls are ``wall_material`` (plasterboard: the common office partition, thin and
+  transmissive); furniture and small obstacles are metal with probability ``metal_share``, wood
+  otherwise (the procedural office's prior), drawn with ``seed``; floor ``floor_material``, ceiling
+  ceiling board.
+- thickness and what lies behind a wall: a wall is a ``wall_thickness_m`` slab whose face sits on
+  the fitted line, on the side the walk saw it from; rooms the lidar never saw are not there.
+- glass: the lidar sees through it, so glass fronts are missing or appear as their frames.
+
+World frame: the walk's first pose (x forward, y left), floor at z = 0.
+
+Sequential RANSAC (``skimage.measure.ransac`` with ``LineModelND``) rather than a Hough transform:
+the fit is to cell centres with sub-cell accuracy, not to a quantised accumulator, and each
+accepted line is re-fitted by total least squares to its inliers.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from radarsim.scene.materials import default_library
+from radarsim.scene.meshes import box_mesh
+
+
+@dataclass(frozen=True)
+class FloorplanSettings:
+    """How scans become a plan; lengths in metres."""
+
+    cell_m: float = 0.05  #: occupancy cell
+    min_hits: int = 3  #: a cell is occupied when at least this many scan points fall in it
+    residual_m: float = 0.06  #: RANSAC inlier distance from a line
+    min_line_cells: int = 12  #: the search ends when the best line has fewer inlier cells
+    gap_m: float = 0.35  #: inliers further apart along a line start a new segment
+    min_segment_m: float = 0.4  #: shorter runs of inliers stay for other lines or obstacles
+    min_fill: float = 0.5  #: a segment's cells per cell of its length, at least
+    max_lines: int = 150
+    ransac_trials: int = 200  #: pairs drawn per line (only pairs 0.2 m … ``pair_max_m`` apart are fitted)
+    ransac_cells: int = 3000  #: each line is drawn from at most this many remaining cells, then scored on all
+    pair_max_m: float = 2.0
+    long_wall_m: float = 1.5  #: segments at least this long are walls, shorter ones furniture
+    wall_thickness_m: float = 0.1
+    furniture_depth_m: float = 0.3  #: how deep a short segment's furniture box is, behind its face
+    height_m: float = 2.7  #: floor to ceiling
+    furniture_height_m: float = 1.3  #: furniture and obstacles: sensor height 1.0 m + the slice's 0.3 m
+    min_object_cells: int = 2  #: smaller leftovers are noise
+    object_max_m: float = 0.5  #: leftover groups wider than this are boxed on a grid of this size
+    wall_material: str = "plasterboard"
+    floor_material: str = "carpet"
+    metal_share: float = 0.4
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A fitted straight run of occupied cells: ``start``, ``end`` [m] (xy), its inlier count and
+    the RMS distance of those cells from the line [m]."""
+
+    start: np.ndarray
+    end: np.ndarray
+    cells: int
+    rms_m: float
+
+    @property
+    def length_m(self) -> float:
+        return float(np.linalg.norm(self.end - self.start))
+
+
+@dataclass
+class Floorplan:
+    """Walls and furniture (segments), small obstacles (``objects``: min xy, max xy [m]), the
+    occupied cells it came from and the side each segment was seen from (+1: its left normal)."""
+
+    segments: list[Segment]
+    objects: list[tuple[np.ndarray, np.ndarray]]
+    cells_m: np.ndarray  #: [n, 2] centres of the occupied cells
+    seen_side: list[int]
+    settings: FloorplanSettings = field(default_factory=FloorplanSettings)
+
+    @property
+    def explained_share(self) -> float:
+        """Share of occupied cells within ``residual_m`` of a segment or inside an object box."""
+        if len(self.cells_m) == 0:
+            return float("nan")
+        near = np.zeros(len(self.cells_m), dtype=bool)
+        for s in self.segments:
+            near |= _distance_to_segment(self.cells_m, s.start, s.end) <= self.settings.residual_m
+        for lo, hi in self.objects:
+            near |= np.all((self.cells_m >= lo - 1e-9) & (self.cells_m <= hi + 1e-9), axis=1)
+        return float(near.mean())
+
+    def meshes(self) -> list[tuple[str, np.ndarray, np.ndarray, str]]:
+        """``(name, vertices, faces, material)`` groups: walls, furniture, obstacles, floor, ceiling."""
+        s = self.settings
+        rng = np.random.default_rng(s.seed)
+        out = []
+        for k, (seg, side) in enumerate(zip(self.segments, self.seen_side, strict=True)):
+            wall = seg.length_m >= s.long_wall_m
+            depth, top = (s.wall_thickness_m, s.height_m) if wall else (s.furniture_depth_m, s.furniture_height_m)
+            material = s.wall_material if wall else _prior_material(rng, s.metal_share)
+            out.append((f"{'wall' if wall else 'furniture'}_{k}", *_slab_mesh(seg, side, depth, top), material))
+        for k, (lo, hi) in enumerate(self.objects):
+            size = np.maximum(hi - lo + s.cell_m, s.cell_m)
+            centre = (lo + hi) / 2
+            out.append((f"obstacle_{k}", *box_mesh([*centre, s.furniture_height_m / 2], [*size, s.furniture_height_m]),
+                        _prior_material(rng, s.metal_share)))
+        lo, hi = self.bounds()
+        centre, size = (lo + hi) / 2, hi - lo
+        out.append(("floor", *box_mesh([*centre, -0.025], [*size, 0.05]), s.floor_material))
+        out.append(("ceiling", *box_mesh([*centre, s.height_m + 0.025], [*size, 0.05]), "ceiling_board"))
+        return out
+
+    def bounds(self, margin_m: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """(min xy, max xy) [m] of the occupied cells plus ``margin_m``."""
+        if len(self.cells_m) == 0:
+            return np.full(2, -margin_m), np.full(2, margin_m)
+        return self.cells_m.min(axis=0) - margin_m, self.cells_m.max(axis=0) + margin_m
+
+
+def occupied_cells(points_xy: np.ndarray, cell_m: float, min_hits: int) -> np.ndarray:
+    """Centres ``[n, 2]`` [m] of the cells that at least ``min_hits`` of ``points_xy`` fall in."""
+    if len(points_xy) == 0:
+        return np.zeros((0, 2))
+    cells, hits = np.unique(np.floor(np.asarray(points_xy)[:, :2] / cell_m).astype(np.int64), axis=0,
+                            return_counts=True)
+    return (cells[hits >= min_hits] + 0.5) * cell_m
+
+
+def fit_floorplan(points_xy: np.ndarray, viewpoints_xy: np.ndarray,
+                  settings: FloorplanSettings = FloorplanSettings()) -> Floorplan:
+    """The plan of scan points ``points_xy`` ``[n, 2]`` [m] (every scan, in one frame) seen from
+    ``viewpoints_xy`` ``[m, 2]`` (the sensor positions, to tell which side of a wall faces the walk)."""
+    try:
+        from skimage.measure import LineModelND, ransac
+    except ImportError as exc:
+        raise ImportError("floor plans need scikit-image: pip install 'radarsim-radarhd[twin]'") from exc
+
+    s = settings
+    unknown = [m for m in (s.wall_material, s.floor_material) if m not in default_library()]
+    if unknown:
+        raise ValueError(f"unknown radar material {unknown[0]!r} for the floor plan; known: "
+                         f"{', '.join(sorted(default_library()))}")
+    cells = occupied_cells(points_xy, s.cell_m, s.min_hits)
+    remaining = np.ones(len(cells), dtype=bool)
+    segments: list[Segment] = []
+    rng = np.random.default_rng(s.seed)
+    failures = 0
+    def near_pair(pair: np.ndarray) -> bool:  # two cells of one wall lie close together: draw those
+        return 0.2 <= float(np.linalg.norm(pair[1] - pair[0])) <= s.pair_max_m
+
+    while len(segments) < s.max_lines and remaining.sum() >= s.min_line_cells and failures < 3:
+        index = np.flatnonzero(remaining)
+        sample = index if len(index) <= s.ransac_cells else rng.choice(index, s.ransac_cells, replace=False)
+        with warnings.catch_warnings():  # no valid pair drawn: "No inliers found", then None
+            warnings.filterwarnings("ignore", message="No inliers found", category=UserWarning)
+            model, _ = ransac(cells[sample], LineModelND, min_samples=2, residual_threshold=s.residual_m,
+                              max_trials=s.ransac_trials, is_data_valid=near_pair, rng=rng)
+        if model is None:
+            break
+        inliers = model.residuals(cells[index]) < s.residual_m
+        if inliers.sum() < s.min_line_cells:
+            break
+        accepted = _segments_on_line(cells[index[inliers]], model.origin, model.direction, s)
+        if not accepted:
+            failures += 1  # a line of scattered runs only: try another draw, then give up
+            continue
+        failures = 0
+        for run, segment in accepted:
+            segments.append(segment)
+            remaining[index[inliers][run]] = False
+    objects = _objects(cells[remaining], s)
+    sides = [_seen_side(seg, viewpoints_xy) for seg in segments]
+    return Floorplan(segments, objects, cells, sides, s)
+
+
+def _segments_on_line(points: np.ndarray, origin: np.ndarray, direction: np.ndarray,
+                      s: FloorplanSettings) -> list[tuple[np.ndarray, Segment]]:
+    """The runs of ``points`` along a line (split at gaps > ``gap_m``) that are long and dense
+    enough, each re-fitted by total least squares: (indices into ``points``, segment)."""
+    from skimage.measure import LineModelND
+
+    t = (points - origin) @ direction
+    order = np.argsort(t)
+    breaks = np.flatnonzero(np.diff(t[order]) > s.gap_m) + 1
+    out = []
+    for run in np.split(order, breaks):
+        span = t[run].max() - t[run].min() + s.cell_m
+        if span < s.min_segment_m or len(run) < s.min_fill * span / s.cell_m:
+            continue
+        fit = LineModelND.from_estimate(points[run])
+        o, d = (fit.origin, fit.direction) if fit else (origin, direction)
+        tt = (points[run] - o) @ d
+        rms = float(np.sqrt(np.mean(np.sum((points[run] - o - np.outer(tt, d)) ** 2, axis=1))))
+        half = s.cell_m / 2
+        out.append((run, Segment(o + (tt.min() - half) * d, o + (tt.max() + half) * d, len(run), rms)))
+    return out
+
+
+def _objects(cells: np.ndarray, s: FloorplanSettings) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Bounding boxes (min xy, max xy of cell centres) of the 8-connected groups of ``cells``."""
+    from scipy import ndimage
+
+    if len(cells) == 0:
+        return []
+    ij = np.round(cells / s.cell_m - 0.5).astype(np.int64)
+    lo = ij.min(axis=0)
+    grid = np.zeros(ij.max(axis=0) - lo + 1, dtype=bool)
+    grid[tuple((ij - lo).T)] = True
+    labels, _ = ndimage.label(grid, structure=np.ones((3, 3)))
+    out = []
+    tile = max(int(round(s.object_max_m / s.cell_m)), 1)
+    for k, sl in enumerate(ndimage.find_objects(labels), start=1):
+        members = np.argwhere(labels[sl] == k) + np.array([sl[0].start, sl[1].start])
+        if len(members) < s.min_object_cells:
+            continue
+        # a group larger than object_max_m (clutter no line explains) is boxed tile by tile
+        pieces = members // tile if np.ptp(members, axis=0).max() >= tile else np.zeros_like(members)
+        for key in np.unique(pieces, axis=0):
+            cells_in = members[np.all(pieces == key, axis=1)] + lo
+            if len(cells_in) >= s.min_object_cells:
+                out.append(((cells_in.min(axis=0) + 0.5) * s.cell_m, (cells_in.max(axis=0) + 0.5) * s.cell_m))
+    return out
+
+
+def _seen_side(seg: Segment, viewpoints_xy: np.ndarray) -> int:
+    """+1 when most viewpoints within 10.8 m lie on the segment's left (normal (−dy, dx)), else −1."""
+    d = (seg.end - seg.start) / max(seg.length_m, 1e-9)
+    normal = np.array([-d[1], d[0]])
+    mid = (seg.start + seg.end) / 2
+    near = viewpoints_xy[np.linalg.norm(viewpoints_xy - mid, axis=1) <= 10.8] if len(viewpoints_xy) else viewpoints_xy
+    if len(near) == 0:
+        return 1
+    return 1 if np.sum(np.sign((near - mid) @ normal)) >= 0 else -1
+
+
+def _slab_mesh(seg: Segment, side: int, depth_m: float, height_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """A box on ``seg`` from the floor to ``height_m``, its face on the line and ``depth_m`` deep
+    away from the side it was seen from."""
+    d = (seg.end - seg.start) / max(seg.length_m, 1e-9)
+    normal = np.array([-d[1], d[0]]) * side
+    centre = (seg.start + seg.end) / 2 - normal * depth_m / 2
+    vertices, faces = box_mesh([0.0, 0.0, height_m / 2], [seg.length_m, depth_m, height_m])
+    rotation = np.array([[d[0], -d[1], 0.0], [d[1], d[0], 0.0], [0.0, 0.0, 1.0]])
+    return vertices @ rotation.T + np.array([*centre, 0.0]), faces
+
+
+def _prior_material(rng: np.random.Generator, metal_share: float) -> str:
+    return "metal" if rng.random() < metal_share else "wood"
+
+
+def _distance_to_segment(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ab = b - a
+    t = np.clip((points - a) @ ab / max(float(ab @ ab), 1e-18), 0.0, 1.0)
+    return np.linalg.norm(points - a - np.outer(t, ab), axis=1)

@@ -1,0 +1,79 @@
+"""Real-to-sim twins end to end on a capture whose room and walk are known: lidar images of a 2-D
+room along a returning walk → poses, loop check, floor plan, mesh, re-simulated frames, agreement."""
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("kiss_icp")
+pytest.importorskip("skimage")
+
+from radarhd.data import RadarHDDataset, write_png  # noqa: E402
+from radarhd.geometry import points_to_polar_image  # noqa: E402
+from radarhd.layout import LIDAR_DIR, RADAR_DIR, frame_path  # noqa: E402
+from tests.radarhd.experiments.test_odometry import planar_poses, room_scan  # noqa: E402
+
+CORNERS = np.array([[-1, -3], [9, -3], [9, 4], [-1, 4]], float)
+WALLS = [(CORNERS[i], CORNERS[(i + 1) % 4]) for i in range(4)] + [(np.array([4.0, 0.5]), np.array([4.0, 1.5]))]
+#: KISS-ICP on RadarHD lidar images: a few 4.2 cm range bins (tests/radarhd/experiments/test_odometry.py)
+POSE_TOL_M = 0.1
+
+
+def write_capture(root, traj="7", n=100):
+    """A walk out and back (it returns to its start) with lidar images of the room; radar images
+    are noise (the real radar is what the twin is compared with, not what builds it). Returns the
+    true poses relative to the first, and the first pose in the room."""
+    s = np.concatenate([np.linspace(0, 1, n // 2), np.linspace(1, 0, n - n // 2)])
+    xy = np.column_stack([0.5 + 5.0 * s, -1.5 + 0.5 * np.sin(np.pi * s)])
+    yaw = 0.2 * np.sin(2 * np.pi * s)
+    rng = np.random.default_rng(0)
+    for k, (p, a) in enumerate(zip(xy, yaw, strict=True)):
+        local = room_scan(p, a, WALLS, n_rays=1440)
+        local = local[local[:, 0] > 0]
+        lidar = points_to_polar_image(local[:, 0], local[:, 1], np.ones(len(local)), 512)
+        write_png(frame_path(root, LIDAR_DIR, traj, k), (lidar > 0).astype(np.uint8) * 255)
+        write_png(frame_path(root, RADAR_DIR, traj, k), rng.integers(0, 60, (256, 64), dtype=np.uint8))
+    first = planar_poses(xy[:1], yaw[:1])[0]
+    return np.einsum("ij,njk->nik", np.linalg.inv(first), planar_poses(xy, yaw)), first
+
+
+def test_twin_geometry_recovers_the_walk_the_loop_and_the_walls(tmp_path):
+    from radarhd.experiments.twin import twin_geometry
+
+    truth, first = write_capture(tmp_path / "capture")
+    geometry = twin_geometry(RadarHDDataset.open(tmp_path / "capture"), "7")
+    assert np.abs(geometry.poses[:, :2, 3] - truth[:, :2, 3]).max() < POSE_TOL_M
+    assert geometry.loop["returns"] and geometry.loop["drift_m"] < POSE_TOL_M
+    walls = [s for s in geometry.plan.segments if s.length_m >= geometry.plan.settings.long_wall_m]
+    # the room's walls in the first pose's frame: a fitted wall lies on (within 0.1 m of) each seen one
+    to_first = np.linalg.inv(first)
+    seen = 0
+    for a, b in WALLS[:4]:
+        a1, b1 = (to_first[:2, :2] @ p + to_first[:2, 3] for p in (a, b))
+        normal = np.array([-(b1 - a1)[1], (b1 - a1)[0]]) / np.linalg.norm(b1 - a1)
+        on = [w for w in walls if abs((w.start - a1) @ normal) < 0.1 and abs((w.end - a1) @ normal) < 0.1]
+        seen += bool(on)
+    assert seen >= 3  # the wall behind the start is outside the forward half-scan for most of the walk
+    assert geometry.plan.explained_share > 0.9
+
+
+def test_twins_are_simulated_and_scored_against_both_baselines(tmp_path):
+    from radarhd.experiments.twin import COMPARISONS, run_twins
+
+    write_capture(tmp_path / "capture")
+    out = tmp_path / "twins"
+    summary = run_twins(tmp_path / "capture", ["7"], out, count=3, stride=40, rays=4000)
+    record = json.loads((out / "twin" / "7.json").read_text())
+    assert record["frames"] == [0, 40, 80]
+    for path in (out / "meshes" / "7.glb", out / "poses" / "7.tum", out / "maps" / "7.png", out / "agreement.md"):
+        assert path.stat().st_size > 0
+    twin = RadarHDDataset.open(out / "dataset")
+    assert twin.frames == {"7": [0, 1, 2]}
+    assert set(summary["all"]) == {*COMPARISONS, "lidar"}
+    assert summary["all"]["twin"]["frames"] == 3
+    # the simulated lidar of the fitted mesh lands on the capture's lidar: the geometry is right
+    assert summary["all"]["lidar"]["chamfer_m"] < 0.15
+    # a rerun reuses the simulated twins (resumable) and gives the same figures
+    again = run_twins(tmp_path / "capture", ["7"], out, count=3, stride=40, rays=4000)
+    assert again["all"] == summary["all"]
