@@ -402,6 +402,9 @@ def twin_command(
         "--set", help="override a realism knob, NAME=VALUE (as in generate; office.roughness_scale, "
                       "office.diffuse_scale, office.transmission act on a mesh)")] = None,
     realism_defaults: Annotated[bool, typer.Option(help="start from the tuned realism knobs")] = True,
+    calibration: Annotated[Path | None, typer.Option(
+        help="calibration.json of `radarsim twin-calibrate`: its best knobs (on the datasheet physics, "
+             "replacing the realism defaults) and wall material", exists=True, dir_okay=False)] = None,
     seed: int = 0,
 ) -> None:
     """Real-to-sim twins: each real trajectory's poses (KISS-ICP on its lidar), a floor plan fitted to
@@ -414,12 +417,20 @@ def twin_command(
     from radarhd.data import RadarHDDataset
     from radarhd.experiments.twin import TwinSettings, agreement_table, run_twins
 
-    names = [t.strip() for t in trajs.split(",") if t.strip()] if trajs else RadarHDDataset.open(real).trajectories
+    names = _trajectory_list(trajs) or RadarHDDataset.open(real).trajectories
+    overrides = parse_knobs(knob or []) or {}
+    if calibration is not None:
+        import json
+
+        from radarhd.experiments.twin import split_calibration
+
+        fitted, wall_material = split_calibration(json.loads(calibration.read_text())["best"])
+        overrides, realism_defaults = {**fitted, **overrides}, False
     settings = TwinSettings(sensor_height_m=sensor_height)
     settings = replace(settings, floorplan=replace(settings.floorplan, height_m=ceiling, wall_material=wall_material,
                                                    furniture_height_m=sensor_height + 0.3))
     summary = run_twins(real, names, out, first=first, count=frames, stride=stride, rays=rays, seed=seed,
-                        overrides=parse_knobs(knob or []), realism_defaults=realism_defaults, settings=settings,
+                        overrides=overrides, realism_defaults=realism_defaults, settings=settings,
                         progress=lambda message: typer.echo(message))
     typer.echo(agreement_table({"all": summary["all"]}))
     for traj, record in summary["trajectories"].items():
@@ -430,6 +441,40 @@ def twin_command(
                    f"{record['furniture']} furniture, {record['obstacles']} obstacles; twin lidar vs real "
                    f"{record['agreement']['lidar']['chamfer_m']:.3f} m Chamfer")
     typer.echo(f"→ {out}/agreement.md, maps in {out}/maps/")
+
+
+def _trajectory_list(text: str | None) -> list[str]:
+    return [t.strip() for t in text.split(",") if t.strip()] if text else []
+
+
+@app.command("twin-calibrate", interrupted="interrupted: finished trials are kept; rerun the same command to go on")
+def twin_calibrate_command(
+    real: Annotated[Path, typer.Argument(help="real RadarHD dataset (folder or .tar.gz) holding the fit trajectories",
+                                         exists=True)],
+    fit: Annotated[str, typer.Option(help="comma-separated real trajectories whose twins steer the fit")],
+    out: Annotated[Path, typer.Option(help="calibration folder (Optuna journal, trials, calibration.json)")],
+    trials: Annotated[int, typer.Option(min=1, help="Optuna trials (a rerun adds the missing ones)")] = 12,
+    frames: Annotated[int, typer.Option(min=1, help="frames re-simulated per trajectory and trial")] = 12,
+    stride: Annotated[int, typer.Option(min=1, help="every n-th real frame")] = 50,
+    rays: Annotated[int, typer.Option(min=1000, help="radar rays per frame")] = _default("rays"),
+    seed: int = 0,
+) -> None:
+    """Calibrate the simulator on twins: Optuna (TPE) over roughness and diffuse scales, transmission,
+    wall material, noise figure [dB] and channel mismatch [deg, dB], on the datasheet physics, each
+    trial scored by the median CFAR Chamfer distance [m] between real frames and their twins. Apply
+    the result with `radarsim twin --calibration OUT/calibration.json` on other trajectories."""
+    from radarhd.experiments.twin import calibrate_twins
+
+    result = calibrate_twins(real, _trajectory_list(fit), out, trials=trials, count=frames, stride=stride, rays=rays,
+                             seed=seed, progress=lambda message: typer.echo(message))
+    typer.echo(f"best of {result['trials']} trials (#{result['best_trial']}): median Chamfer "
+               f"{result['objective']:.3f} ± {result['objective_se']:.3f} m")
+    for name, value in result["best"].items():
+        spread = result["uncertainty"][name]
+        shown = f"{value:.3g} (trials within 2 SE: {spread[0]:.3g} … {spread[1]:.3g})" if isinstance(value, float) \
+            else f"{value} (within 2 SE: {', '.join(spread)})"
+        typer.echo(f"  {name} = {shown}")
+    typer.echo(f"→ {out}/calibration.json")
 
 
 @app.command("demo")

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -121,7 +121,7 @@ def write_twin_files(geometry: TwinGeometry, out: Path, frames: Sequence[int],
              "map": out / "maps" / f"{traj}.png", "record": out / "twin" / f"{traj}.json"}
     for path in paths.values():
         path.parent.mkdir(parents=True, exist_ok=True)
-    write_meshes(paths["mesh"], geometry.plan.meshes())
+    write_meshes(paths["mesh"], geometry.plan.meshes(settings.floorplan.wall_material))
     index = np.asarray(frames)
     positions = np.column_stack([geometry.poses[index, :2, 3], np.full(len(index), settings.sensor_height_m)])
     Trajectory(geometry.times_s[index], positions, geometry.yaw_rad()[index]).write_tum(paths["poses"])
@@ -242,6 +242,109 @@ def agreement_table(summaries: dict[str, dict]) -> str:
             cells = [f"{s['median'][k]:.3f} ({s['iqr'][k][0]:.3f}–{s['iqr'][k][1]:.3f})" for k in AGREEMENT_KEYS]
             lines.append(f"| {group} ({s['frames']}) | {labels[name]} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+#: what ``calibrate_twins`` fits: knob → (low, high, log scale), relative to the datasheet physics
+CALIBRATION_SPACE: dict[str, tuple[float, float, bool]] = {
+    "office.roughness_scale": (0.3, 5.0, True),
+    "office.diffuse_scale": (0.25, 5.0, True),
+    "radar.noise_figure_db": (12.0, 32.0, False),
+    "receiver.channel_phase_rms_deg": (0.0, 60.0, False),
+    "receiver.channel_gain_rms_db": (0.0, 3.0, False),
+}
+#: the categorical choices: whether thin layers transmit, and what the fitted walls are made of
+CALIBRATION_CHOICES: dict[str, tuple] = {"office.transmission": (1.0, 0.0),
+                                         "wall_material": ("plasterboard", "concrete", "glass", "brick")}
+#: the objective: median over the fit frames of this agreement key, real frame against its twin
+CALIBRATION_KEY = "chamfer_m"
+
+
+def calibrate_twins(real_path: Path | str, trajectories: Sequence[str], out: Path, *, trials: int = 12,
+                    first: int = 0, count: int | None = 12, stride: int = 50, rays: int = 100_000, seed: int = 0,
+                    settings: TwinSettings = TwinSettings(), progress: Callable[[str], None] | None = None) -> dict:
+    """Fit the simulator to paired agreement on the twins of ``trajectories``: Optuna's TPE proposes
+    ``CALIBRATION_SPACE`` knobs and ``CALIBRATION_CHOICES`` (datasheet physics underneath, no realism
+    defaults), each trial re-simulates the same frames and scores the median ``CALIBRATION_KEY``.
+    The study is a journal in ``out`` (an interrupted calibration goes on). Returns the best values
+    and, as their uncertainty, the range of each over the trials whose objective lies within two
+    bootstrap standard errors (over frames) of the best's."""
+    import optuna
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    real = RadarHDDataset.open(real_path, trajectories)
+    prepared = {}
+    for traj in trajectories:
+        if progress:
+            progress(f"{traj}: poses, loop check, floor plan")
+        geometry = twin_geometry(real, traj, settings)
+        prepared[traj] = (geometry, twin_frames(len(geometry.poses) - 1, first, count, stride))
+
+    def objective(trial) -> float:
+        overrides = {k: trial.suggest_float(k, lo, hi, log=log) for k, (lo, hi, log) in CALIBRATION_SPACE.items()}
+        overrides["office.transmission"] = trial.suggest_categorical("office.transmission",
+                                                                     CALIBRATION_CHOICES["office.transmission"])
+        wall = trial.suggest_categorical("wall_material", CALIBRATION_CHOICES["wall_material"])
+        trial_settings = replace(settings, floorplan=replace(settings.floorplan, wall_material=wall))
+        folder = out / "trials" / f"{trial.number:03d}"
+        rows = []
+        for traj, (geometry, frames) in prepared.items():
+            paths = write_twin_files(geometry, folder, frames, trial_settings)
+            simulate_twin(paths, traj, len(frames), folder / "dataset" / traj, rays=rays, seed=seed,
+                          overrides=overrides, realism_defaults=False, progress=False)
+            rows += agreement_rows(real, RadarHDDataset.open(folder / "dataset" / traj), traj, frames)
+        values = np.array([r[f"twin.{CALIBRATION_KEY}"] for r in rows])
+        summary = summarise_agreement(rows)
+        trial.set_user_attr("median", summary["twin"]["median"])
+        trial.set_user_attr("values", [float(v) for v in values])
+        if progress:
+            shown = ", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in trial.params.items())
+            progress(f"trial {trial.number}: {CALIBRATION_KEY} {np.median(values):.3f} ({shown})")
+        return float(np.median(values))
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(study_name="twins", direction="minimize", load_if_exists=True,
+                                storage=JournalStorage(JournalFileBackend(str(out / "study.journal"))),
+                                sampler=optuna.samplers.TPESampler(seed=seed))
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    if len(done) < trials:
+        study.optimize(objective, n_trials=trials - len(done))
+    result = calibration_result(study)
+    result.update({"fit_trajectories": list(trajectories), "frames": {t: f for t, (_, f) in prepared.items()},
+                   "objective_is": f"median {CALIBRATION_KEY} [m], real frame vs its twin", "rays": rays})
+    (out / "calibration.json").write_text(json.dumps(result, indent=1))
+    return result
+
+
+def calibration_result(study, bootstrap: int = 2000, seed: int = 0) -> dict:
+    """Best trial's values, objective and bootstrap standard error (frames resampled), and each
+    parameter's range over the trials within two standard errors of the best (its uncertainty)."""
+    import optuna
+
+    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    best = min(complete, key=lambda t: t.value)
+    values = np.asarray(best.user_attrs["values"], dtype=np.float64)
+    values = values[np.isfinite(values)]
+    rng = np.random.default_rng(seed)
+    medians = np.median(values[rng.integers(0, len(values), (bootstrap, len(values)))], axis=1)
+    se = float(np.std(medians))
+    tied = [t for t in complete if t.value <= best.value + 2 * se]
+    ranges = {}
+    for name in best.params:
+        seen = [t.params[name] for t in tied]
+        ranges[name] = [min(seen), max(seen)] if isinstance(best.params[name], float) else sorted(set(map(str, seen)))
+    return {"best": best.params, "best_trial": best.number, "objective": best.value, "objective_se": se,
+            "best_medians": best.user_attrs["median"], "trials": len(complete), "tied_trials": len(tied),
+            "uncertainty": ranges,
+            "history": [{"trial": t.number, "objective": t.value, **t.params} for t in complete]}
+
+
+def split_calibration(best: dict) -> tuple[dict[str, float], str]:
+    """A calibration's best values → (knob overrides, wall material)."""
+    overrides = {k: float(v) for k, v in best.items() if k != "wall_material"}
+    return overrides, str(best.get("wall_material", FloorplanSettings().wall_material))
 
 
 def run_twins(real_path: Path | str, trajectories: Sequence[str], out: Path, *, first: int = 0,

@@ -99,15 +99,17 @@ class Floorplan:
             near |= np.all((self.cells_m >= lo - 1e-9) & (self.cells_m <= hi + 1e-9), axis=1)
         return float(near.mean())
 
-    def meshes(self) -> list[tuple[str, np.ndarray, np.ndarray, str]]:
-        """``(name, vertices, faces, material)`` groups: walls, furniture, obstacles, floor, ceiling."""
+    def meshes(self, wall_material: str | None = None) -> list[tuple[str, np.ndarray, np.ndarray, str]]:
+        """``(name, vertices, faces, material)`` groups: walls (``wall_material``, the settings' by
+        default), furniture, obstacles, floor, ceiling."""
         s = self.settings
+        wall_material = wall_material or s.wall_material
         rng = np.random.default_rng(s.seed)
         out = []
         for k, (seg, side) in enumerate(zip(self.segments, self.seen_side, strict=True)):
             wall = seg.length_m >= s.long_wall_m
             depth, top = (s.wall_thickness_m, s.height_m) if wall else (s.furniture_depth_m, s.furniture_height_m)
-            material = s.wall_material if wall else _prior_material(rng, s.metal_share)
+            material = wall_material if wall else _prior_material(rng, s.metal_share)
             out.append((f"{'wall' if wall else 'furniture'}_{k}", *_slab_mesh(seg, side, depth, top), material))
         for k, (lo, hi) in enumerate(self.objects):
             size = np.maximum(hi - lo + s.cell_m, s.cell_m)

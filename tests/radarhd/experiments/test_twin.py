@@ -77,3 +77,45 @@ def test_twins_are_simulated_and_scored_against_both_baselines(tmp_path):
     # a rerun reuses the simulated twins (resumable) and gives the same figures
     again = run_twins(tmp_path / "capture", ["7"], out, count=3, stride=40, rays=4000)
     assert again["all"] == summary["all"]
+
+
+def test_calibration_uncertainty_is_the_range_of_trials_tied_with_the_best():
+    """Trials within two bootstrap standard errors (over frames) of the best objective count as tied;
+    a parameter's uncertainty is its range over them."""
+    import optuna
+
+    from radarhd.experiments.twin import calibration_result
+
+    study = optuna.create_study(direction="minimize")
+    distribution = optuna.distributions.FloatDistribution(0.0, 10.0)
+    rng = np.random.default_rng(0)
+    frames = 1.0 + 0.1 * rng.standard_normal(40)  # the best trial's per-frame values: SE of the median ≈ 0.02
+    for value, x in ((float(np.median(frames)), 2.0), (float(np.median(frames)) + 0.01, 3.0), (5.0, 9.0)):
+        study.add_trial(optuna.trial.create_trial(params={"x": x}, distributions={"x": distribution}, value=value,
+                                                  user_attrs={"values": list(frames), "median": {}}))
+    result = calibration_result(study)
+    assert result["best"] == {"x": 2.0} and result["trials"] == 3
+    assert 0.005 < result["objective_se"] < 0.05
+    assert result["tied_trials"] == 2 and result["uncertainty"] == {"x": [2.0, 3.0]}
+
+
+def test_cli_calibrates_on_twins_and_applies_the_calibration(tmp_path):
+    from typer.testing import CliRunner
+
+    from radarsim.cli import app
+
+    write_capture(tmp_path / "capture")
+    cal = tmp_path / "cal"
+    result = CliRunner().invoke(app, ["twin-calibrate", str(tmp_path / "capture"), "--fit", "7", "--out", str(cal),
+                                      "--trials", "1", "--frames", "2", "--stride", "40", "--rays", "2000"])
+    assert result.exit_code == 0, result.output
+    calibration = json.loads((cal / "calibration.json").read_text())
+    assert calibration["trials"] == 1 and set(calibration["best"]) >= {"office.roughness_scale", "wall_material"}
+    out = tmp_path / "twins"
+    result = CliRunner().invoke(app, ["twin", str(tmp_path / "capture"), "--out", str(out), "--frames", "2",
+                                      "--stride", "40", "--rays", "2000", "--calibration", str(cal / "calibration.json")])
+    assert result.exit_code == 0, result.output
+    assert "real vs its twin" in result.output and "loop drift" in result.output
+    summary = json.loads((out / "agreement.json").read_text())
+    assert summary["realism_defaults"] is False
+    assert summary["overrides"]["office.roughness_scale"] == calibration["best"]["office.roughness_scale"]
