@@ -113,7 +113,8 @@ def test_cli_calibrates_on_twins_and_applies_the_calibration(tmp_path):
     assert calibration["trials"] == 1 and set(calibration["best"]) >= {"office.roughness_scale", "wall_material"}
     out = tmp_path / "twins"
     result = CliRunner().invoke(app, ["twin", str(tmp_path / "capture"), "--out", str(out), "--frames", "2",
-                                      "--stride", "40", "--rays", "2000", "--calibration", str(cal / "calibration.json")])
+                                      "--stride", "40", "--rays", "2000",
+                                      "--calibration", str(cal / "calibration.json")])
     assert result.exit_code == 0, result.output
     assert "real vs its twin" in result.output and "loop drift" in result.output
     summary = json.loads((out / "agreement.json").read_text())
