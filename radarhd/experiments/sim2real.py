@@ -176,13 +176,32 @@ def plan_arms(config: Sim2RealConfig, seed: int | None = None) -> list[Arm]:
                    [*runs_before, TrainConfig(**run)], synthetic)
 
     arms = [real_arm(f, f"real {_pct(f)}", f"real_{_pct(f)}", []) for f in config.fractions]
+    held = set(config.val_trajectories).union(*subsets.values())
     for name, path in config.synthetic.items():
+        keep = twins_outside(path, held)
+        only = {"trajectories": keep} if keep is not None else {}
         arms.append(Arm(f"synthetic {name}", "synthetic", 0.0, 0.0, [], "last.pt", [TrainConfig(
-            **common, data=[path], max_samples=config.budget_samples, out=str(out / f"synthetic_{name}"))]))
-        pretrain = TrainConfig(**common, data=[path], max_samples=pre_samples, out=str(out / f"pretrain_{name}"))
+            **common, data=[path], **only, max_samples=config.budget_samples, out=str(out / f"synthetic_{name}"))]))
+        pretrain = TrainConfig(**common, data=[path], **only, max_samples=pre_samples,
+                               out=str(out / f"pretrain_{name}"))
         for f in config.fractions:
             arms.append(real_arm(f, f"sim2real {name} {_pct(f)}", f"sim2real_{name}_{_pct(f)}", [pretrain], name))
     return arms
+
+
+def twins_outside(path: str, held: set[str]) -> list[str] | None:
+    """The trajectories of synthetic dataset ``path`` to train on: all (None), or, for a set of real-
+    to-sim twins (``radarsim twin``: trajectories named after real ones), those that are not twins
+    of a trajectory in a real fraction or the validation set, so pretraining never sees the geometry
+    of the frames fine-tuning or validation use."""
+    names = RadarHDDataset.open(path).trajectories
+    if not held & set(names):
+        return None
+    keep = [t for t in names if t not in held]
+    if not keep:
+        raise ValueError(f"{path}: every trajectory is a twin of a real-fraction or validation trajectory "
+                         f"({', '.join(sorted(held))}); twin other trajectories for pretraining")
+    return keep
 
 
 SEED_SUFFIX = " seed "

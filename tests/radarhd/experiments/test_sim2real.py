@@ -227,3 +227,25 @@ def test_verdict_says_resolved_only_when_the_interval_excludes_zero():
     assert "no MHD gain is resolved (-0.060 … +0.010 m spans 0)" in text and text.startswith("**5 % real, cut")
     gain["mhd_paired_gain_ci_m"] = [-0.06, -0.01]
     assert "a MHD loss of -0.020 m is resolved" in verdict(gain)
+
+
+def test_twins_pretrain_only_on_trajectories_outside_the_real_fractions_and_validation(tmp_path):
+    """A synthetic set of twins (trajectories named like real ones) never pretrains on the twin of a
+    trajectory that a real fraction fine-tunes on or that validates; other synthetic sets train on all."""
+    from radarhd.experiments.sim2real import plan_arms, twins_outside
+
+    real, twins, office = tmp_path / "real", tmp_path / "twins", tmp_path / "office"
+    write_tiny_dataset(real, {"1": 44, "2": 44, "3": 88, "9": 44}, seed=1)
+    write_tiny_dataset(twins, {"1": 44, "2": 44, "3": 44, "9": 44}, seed=2)
+    write_tiny_dataset(office, {"900": 30}, seed=3)
+    config = Sim2RealConfig(real_train=str(real), real_test=str(real), synthetic={"twins": str(twins),
+                                                                                  "office": str(office)},
+                            fractions=[0.25], val_trajectories=["9"], model="tiny", budget_samples=8,
+                            out=str(tmp_path / "exp"))
+    arms = {arm.name: arm for arm in plan_arms(config)}
+    assert arms["real 25%"].real_trajectories == ["1"]
+    assert arms["sim2real twins 25%"].runs[0].trajectories == ["2", "3"]
+    assert arms["synthetic twins"].runs[0].trajectories == ["2", "3"]
+    assert arms["sim2real office 25%"].runs[0].trajectories is None
+    with pytest.raises(ValueError, match="every trajectory is a twin"):
+        twins_outside(str(twins), {"1", "2", "3", "9"})
