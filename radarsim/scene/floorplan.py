@@ -44,7 +44,7 @@ class FloorplanSettings:
     gap_m: float = 0.35  #: inliers further apart along a line start a new segment
     min_segment_m: float = 0.4  #: shorter runs of inliers stay for other lines or obstacles
     min_fill: float = 0.5  #: a segment's cells per cell of its length, at least
-    max_lines: int = 150
+    max_lines: int = 300
     ransac_trials: int = 200  #: pairs drawn per line (only pairs 0.2 m … ``pair_max_m`` apart are fitted)
     ransac_cells: int = 3000  #: each line is drawn from at most this many remaining cells, then scored on all
     pair_max_m: float = 2.0
