@@ -424,8 +424,17 @@ def twin_command(
 
         from radarhd.experiments.twin import split_calibration
 
-        fitted, wall_material = split_calibration(json.loads(calibration.read_text())["best"])
+        record = json.loads(calibration.read_text())
+        if wall_material != "plasterboard":
+            warn(PROGRAM, f"--wall-material {wall_material} is replaced by the calibration's")
+        fitted, wall_material = split_calibration(record["best"])
         overrides, realism_defaults = {**fitted, **overrides}, False
+        fitted_geometry = record.get("settings", {})
+        if (fitted_geometry.get("sensor_height_m", sensor_height) != sensor_height
+                or fitted_geometry.get("floorplan", {}).get("height_m", ceiling) != ceiling):
+            warn(PROGRAM, f"{calibration} was fitted with sensor height {fitted_geometry.get('sensor_height_m')} m "
+                          f"and ceiling {fitted_geometry.get('floorplan', {}).get('height_m')} m, not "
+                          f"{sensor_height} / {ceiling} m")
     settings = TwinSettings(sensor_height_m=sensor_height)
     settings = replace(settings, floorplan=replace(settings.floorplan, height_m=ceiling, wall_material=wall_material,
                                                    furniture_height_m=sensor_height + 0.3))
@@ -457,16 +466,24 @@ def twin_calibrate_command(
     frames: Annotated[int, typer.Option(min=1, help="frames re-simulated per trajectory and trial")] = 12,
     stride: Annotated[int, typer.Option(min=1, help="every n-th real frame")] = 50,
     rays: Annotated[int, typer.Option(min=1000, help="radar rays per frame")] = _default("rays"),
+    sensor_height: Annotated[float, typer.Option(help="radar height above the floor [m] (not in the capture)")
+                             ] = 1.0,
+    ceiling: Annotated[float, typer.Option(min=2.0, help="floor to ceiling [m] (not in the capture)")] = 2.7,
     seed: int = 0,
 ) -> None:
     """Calibrate the simulator on twins: Optuna (TPE) over roughness and diffuse scales, transmission,
     wall material, noise figure [dB] and channel mismatch [deg, dB], on the datasheet physics, each
     trial scored by the median CFAR Chamfer distance [m] between real frames and their twins. Apply
     the result with `radarsim twin --calibration OUT/calibration.json` on other trajectories."""
-    from radarhd.experiments.twin import calibrate_twins
+    from dataclasses import replace
 
+    from radarhd.experiments.twin import TwinSettings, calibrate_twins
+
+    settings = TwinSettings(sensor_height_m=sensor_height)
+    settings = replace(settings, floorplan=replace(settings.floorplan, height_m=ceiling,
+                                                   furniture_height_m=sensor_height + 0.3))
     result = calibrate_twins(real, _trajectory_list(fit), out, trials=trials, count=frames, stride=stride, rays=rays,
-                             seed=seed, progress=lambda message: typer.echo(message))
+                             seed=seed, settings=settings, progress=lambda message: typer.echo(message))
     typer.echo(f"best of {result['trials']} trials (#{result['best_trial']}): median Chamfer "
                f"{result['objective']:.3f} ± {result['objective_se']:.3f} m")
     for name, value in result["best"].items():

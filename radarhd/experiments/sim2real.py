@@ -29,6 +29,7 @@ finished arms and lists the pending ones (``complete: false``).
 
 from __future__ import annotations
 
+import functools
 import json
 import time
 from dataclasses import dataclass, field
@@ -176,7 +177,8 @@ def plan_arms(config: Sim2RealConfig, seed: int | None = None) -> list[Arm]:
                    [*runs_before, TrainConfig(**run)], synthetic)
 
     arms = [real_arm(f, f"real {_pct(f)}", f"real_{_pct(f)}", []) for f in config.fractions]
-    held = set(config.val_trajectories).union(*subsets.values())
+    # twins of these never pretrain: what fine-tuning, validation or the test set use
+    held = set(config.val_trajectories).union(*subsets.values(), trajectory_names(config.real_test))
     for name, path in config.synthetic.items():
         keep = twins_outside(path, held)
         only = {"trajectories": keep} if keep is not None else {}
@@ -189,12 +191,18 @@ def plan_arms(config: Sim2RealConfig, seed: int | None = None) -> list[Arm]:
     return arms
 
 
+@functools.lru_cache(maxsize=8)
+def trajectory_names(path: str) -> frozenset[str]:
+    """The trajectory names of a dataset (read once per process)."""
+    return frozenset(RadarHDDataset.open(path).trajectories)
+
+
 def twins_outside(path: str, held: set[str]) -> list[str] | None:
     """The trajectories of synthetic dataset ``path`` to train on: all (None), or, for a set of real-
     to-sim twins (``radarsim twin``: trajectories named after real ones), those that are not twins
-    of a trajectory in a real fraction or the validation set, so pretraining never sees the geometry
-    of the frames fine-tuning or validation use."""
-    names = RadarHDDataset.open(path).trajectories
+    of a trajectory in a real fraction, the validation set or the test set, so pretraining never
+    sees the geometry of the frames fine-tuning, validation or the final figure use."""
+    names = sorted(trajectory_names(path), key=lambda t: (len(t), t))
     if not held & set(names):
         return None
     keep = [t for t in names if t not in held]

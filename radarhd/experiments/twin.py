@@ -81,10 +81,12 @@ def loop_drift(clouds: Sequence[np.ndarray], poses: np.ndarray, radius_m: float,
     odometry's drift: the last scan, placed at its odometry pose, registered by KISS-ICP on the first
     scan; the correction it needs is the drift (translation [m], yaw [deg])."""
     gap = float(np.linalg.norm(poses[-1][:2, 3] - poses[0][:2, 3]))
-    out = {"returns": gap <= radius_m, "gap_m": gap, "drift_m": None, "drift_deg": None}
-    if not out["returns"] or len(clouds[0]) < 3 or len(clouds[-1]) < 3:
-        return out
     relative = np.linalg.inv(poses[0]) @ poses[-1]
+    turned = float(np.degrees(abs(np.arctan2(relative[1, 0], relative[0, 0]))))
+    out = {"returns": gap <= radius_m, "gap_m": gap, "turned_deg": turned, "drift_m": None, "drift_deg": None}
+    # the forward half-scans must overlap for the match: a return facing the other way is not measured
+    if not out["returns"] or turned > 60.0 or len(clouds[0]) < 3 or len(clouds[-1]) < 3:
+        return out
     placed = clouds[-1] @ relative[:3, :3].T + relative[:3, 3]
     correction = kiss_icp_poses([clouds[0], placed], kiss or KissSettings())[1]
     out["drift_m"] = float(np.linalg.norm(correction[:2, 3]))
@@ -96,9 +98,10 @@ def twin_geometry(dataset: RadarHDDataset, traj: str, settings: TwinSettings = T
     """Poses, loop check and floor plan of a real trajectory, from its lidar alone."""
     clouds = lidar_clouds(dataset, traj)
     poses = kiss_icp_poses(clouds, settings.kiss)
-    world = [cloud @ pose[:3, :3].T + pose[:3, 3] for cloud, pose in zip(clouds, poses, strict=True) if len(cloud)]
+    world = [cloud @ pose[:3, :3].T + pose[:3, 3] for cloud, pose in zip(clouds, poses, strict=True)]
     points = np.concatenate(world)[:, :2] if world else np.zeros((0, 2))
-    plan = fit_floorplan(points, poses[:, :2, 3], settings.floorplan)
+    scans = np.repeat(np.arange(len(clouds)), [len(c) for c in clouds])
+    plan = fit_floorplan(points, poses[:, :2, 3], settings.floorplan, scan_ids=scans)
     times = np.asarray(dataset.frames[traj], dtype=np.float64) * REAL_FRAME_PERIOD_S
     return TwinGeometry(traj, times, poses, plan, loop_drift(clouds, poses, settings.loop_radius_m, settings.kiss))
 
@@ -109,10 +112,32 @@ def twin_frames(n: int, first: int = 0, count: int | None = None, stride: int = 
     return frames[:count] if count is not None else frames
 
 
+def check_twin_names(trajectories: Sequence[str]) -> None:
+    """Twins keep their real trajectory's name, and generated datasets number their trajectories."""
+    bad = [t for t in trajectories if not (t.isdigit() and str(int(t)) == t)]
+    if bad:
+        raise ValueError(f"trajectory {bad[0]!r}: twins keep the real trajectory's name, which must be a number "
+                         "without leading zeros (generated datasets number their trajectories)")
+
+
+def check_same_run(out: Path, traj: str, run: dict) -> None:
+    """Refuse to overwrite a twin of ``traj`` in ``out`` made with other settings (its simulated frames
+    would be reused for other poses or physics): ``twin/<traj>.json`` records them."""
+    record = out / "twin" / f"{traj}.json"
+    if record.exists():
+        before = json.loads(record.read_text()).get("run")
+        if before != json.loads(json.dumps(run)):
+            changed = sorted(k for k in run if (before or {}).get(k) != json.loads(json.dumps(run))[k])
+            raise ValueError(f"{out} holds a twin of {traj} made with other settings ({', '.join(changed) or 'all'}); "
+                             "give another --out or delete that folder")
+
+
 def write_twin_files(geometry: TwinGeometry, out: Path, frames: Sequence[int],
-                     settings: TwinSettings = TwinSettings()) -> dict[str, Path]:
+                     settings: TwinSettings = TwinSettings(), run: dict | None = None) -> dict[str, Path]:
     """The mesh (GLB), the poses of ``frames`` (TUM, sensor at ``sensor_height_m``, level), the
-    picture of map and path, and ``twin/<traj>.json``; returns their paths."""
+    picture of map and path, and ``twin/<traj>.json`` (with the ``run`` settings that made it);
+    returns their paths. With ``stride`` > 1 the poses file holds only the chosen frames, so the
+    sensor velocity (Doppler) is a difference over ``stride`` frames (exact only at stride 1)."""
     from radarsim.scene.meshes import write_meshes
     from radarsim.scene.trajectory import Trajectory
 
@@ -133,7 +158,7 @@ def write_twin_files(geometry: TwinGeometry, out: Path, frames: Sequence[int],
               "furniture": sum(s.length_m < plan.settings.long_wall_m for s in plan.segments),
               "obstacles": len(plan.objects), "occupied_cells": len(plan.cells_m),
               "explained_share": plan.explained_share,
-              "settings": json.loads(json.dumps(asdict(settings), default=str))}
+              "settings": json.loads(json.dumps(asdict(settings), default=str)), "run": run}
     paths["record"].write_text(json.dumps(record, indent=1))
     return paths
 
@@ -192,19 +217,35 @@ def simulate_twin(paths: dict[str, Path], traj: str, frames: int, out: Path, *, 
     return out
 
 
+#: the "other pose" baseline: a twin frame at least this far from the real frame's position [m]
+OTHER_POSE_MIN_M = 1.0
+
+
+def other_pose_frames(positions_m: np.ndarray, min_distance_m: float = OTHER_POSE_MIN_M) -> list[int | None]:
+    """For each twin frame ``j``: the frame at least ``min_distance_m`` away whose index is closest to
+    ``j + n/2`` (half a walk later, wrapping), or None when no frame is that far."""
+    n = len(positions_m)
+    out = []
+    for j in range(n):
+        far = np.flatnonzero(np.linalg.norm(positions_m[:, :2] - positions_m[j, :2], axis=1) >= min_distance_m)
+        target = (j + n // 2) % n
+        out.append(int(far[np.argmin(np.minimum(abs(far - target), n - abs(far - target)))]) if len(far) else None)
+    return out
+
+
 def agreement_rows(real: RadarHDDataset, twin: RadarHDDataset, traj: str, frames: Sequence[int],
-                   other_offset: int | None = None) -> list[dict]:
-    """Per twin frame ``j`` (real frame ``frames[j]``): agreement of the real radar frame with its
-    twin, with the twin of another pose (``j + other_offset``, half the frames by default) and with
-    the next real frame; and the twin's lidar against the real lidar (the geometry's own check)."""
-    n = len(frames)
-    offset = other_offset if other_offset is not None else max(n // 2, 1)
+                   positions_m: np.ndarray) -> list[dict]:
+    """Per twin frame ``j`` (real frame ``frames[j]``, at ``positions_m[j]``): agreement of the real
+    radar frame with its twin, with the twin of another pose (``other_pose_frames``) and with the
+    next real frame; and the twin's lidar against the real lidar (the geometry's own check)."""
     last = real.frames[traj][-1]
+    others = other_pose_frames(np.asarray(positions_m))
     rows = []
     for j, f in enumerate(frames):
         real_radar = real.radar(traj, f)
         row = {"trajectory": traj, "twin_frame": j, "real_frame": int(f)}
-        comparisons = {"twin": twin.radar(traj, j), "other_pose": twin.radar(traj, (j + offset) % n),
+        comparisons = {"twin": twin.radar(traj, j),
+                       "other_pose": twin.radar(traj, others[j]) if others[j] is not None else None,
                        "next_real": real.radar(traj, f + 1) if f + 1 <= last else None}
         for name, image in comparisons.items():
             values = frame_agreement(real_radar, image) if image is not None else dict.fromkeys(AGREEMENT_KEYS, np.nan)
@@ -274,6 +315,7 @@ def calibrate_twins(real_path: Path | str, trajectories: Sequence[str], out: Pat
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    check_twin_names(trajectories)
     real = RadarHDDataset.open(real_path, trajectories)
     prepared = {}
     for traj in trajectories:
@@ -294,7 +336,8 @@ def calibrate_twins(real_path: Path | str, trajectories: Sequence[str], out: Pat
             paths = write_twin_files(geometry, folder, frames, trial_settings)
             simulate_twin(paths, traj, len(frames), folder / "dataset" / traj, rays=rays, seed=seed,
                           overrides=overrides, realism_defaults=False, progress=False)
-            rows += agreement_rows(real, RadarHDDataset.open(folder / "dataset" / traj), traj, frames)
+            rows += agreement_rows(real, RadarHDDataset.open(folder / "dataset" / traj), traj, frames,
+                                   geometry.poses[frames, :3, 3])
         values = np.array([r[f"twin.{CALIBRATION_KEY}"] for r in rows])
         summary = summarise_agreement(rows)
         trial.set_user_attr("median", summary["twin"]["median"])
@@ -306,31 +349,48 @@ def calibrate_twins(real_path: Path | str, trajectories: Sequence[str], out: Pat
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(study_name="twins", direction="minimize", load_if_exists=True,
-                                storage=JournalStorage(JournalFileBackend(str(out / "study.journal"))),
-                                sampler=optuna.samplers.TPESampler(seed=seed))
+                                storage=JournalStorage(JournalFileBackend(str(out / "study.journal"))))
+    setup = {"trajectories": list(trajectories), "frames": {t: f for t, (_, f) in prepared.items()}, "rays": rays,
+             "seed": seed, "settings": json.loads(json.dumps(asdict(settings), default=str))}
+    if study.user_attrs.get("setup", setup) != json.loads(json.dumps(setup)):
+        raise ValueError(f"{out} holds a calibration of other trajectories, frames or settings; give another --out")
+    study.set_user_attr("setup", setup)
+    # a resumed study draws on from where it stopped (a fixed seed would repeat the first trials);
+    # 5 random trials, then TPE
+    study.sampler = optuna.samplers.TPESampler(seed=seed + len(study.trials), n_startup_trials=5)
     done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     if len(done) < trials:
         study.optimize(objective, n_trials=trials - len(done))
     result = calibration_result(study)
     result.update({"fit_trajectories": list(trajectories), "frames": {t: f for t, (_, f) in prepared.items()},
-                   "objective_is": f"median {CALIBRATION_KEY} [m], real frame vs its twin", "rays": rays})
+                   "objective_is": f"median {CALIBRATION_KEY} [m], real frame vs its twin", "rays": rays,
+                   "settings": setup["settings"]})
     (out / "calibration.json").write_text(json.dumps(result, indent=1))
     return result
 
 
 def calibration_result(study, bootstrap: int = 2000, seed: int = 0) -> dict:
-    """Best trial's values, objective and bootstrap standard error (frames resampled), and each
-    parameter's range over the trials within two standard errors of the best (its uncertainty)."""
+    """Best trial's values, objective and its bootstrap standard error (frames resampled), and each
+    parameter's range over the trials tied with the best (its uncertainty): those whose median's
+    paired difference from the best's (the same resampled frames for both, every trial scores the
+    same frames) is within two standard errors of that difference."""
     import optuna
 
     complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    if not complete:
+        raise ValueError("no finished calibration trial")
     best = min(complete, key=lambda t: t.value)
     values = np.asarray(best.user_attrs["values"], dtype=np.float64)
-    values = values[np.isfinite(values)]
     rng = np.random.default_rng(seed)
-    medians = np.median(values[rng.integers(0, len(values), (bootstrap, len(values)))], axis=1)
-    se = float(np.std(medians))
-    tied = [t for t in complete if t.value <= best.value + 2 * se]
+    draws = rng.integers(0, len(values), (bootstrap, len(values)))
+    best_medians = np.nanmedian(values[draws], axis=1)
+    se = float(np.std(best_medians))
+    tied = []
+    for t in complete:
+        other = np.asarray(t.user_attrs["values"], dtype=np.float64)
+        difference = np.nanmedian(other[draws], axis=1) - best_medians if len(other) == len(values) else None
+        if t is best or (difference is not None and t.value - best.value <= 2 * float(np.std(difference))):
+            tied.append(t)
     ranges = {}
     for name in best.params:
         seen = [t.params[name] for t in tied]
@@ -355,20 +415,26 @@ def run_twins(real_path: Path | str, trajectories: Sequence[str], out: Path, *, 
     (resumable: a finished twin is reused) and paired agreement; writes ``agreement.json`` and
     ``agreement.md``; returns the summary."""
     out = Path(out)
+    check_twin_names(trajectories)
     real = RadarHDDataset.open(real_path, trajectories)
     records, rows = {}, []
+    run = {"first": first, "count": count, "stride": stride, "rays": rays, "seed": seed, "overrides": overrides or {},
+           "realism_defaults": realism_defaults, "settings": json.loads(json.dumps(asdict(settings), default=str))}
     for traj in trajectories:
+        frames = twin_frames(len(real.frames[traj]) - 1, first, count, stride)  # the last has no next real frame
+        if not frames:
+            raise ValueError(f"trajectory {traj} has {len(real.frames[traj])} frames: --first {first} leaves none")
+        check_same_run(out, traj, run)
         if progress:
             progress(f"{traj}: poses (KISS-ICP), loop check, floor plan")
         geometry = twin_geometry(real, traj, settings)
-        frames = twin_frames(len(geometry.poses) - 1, first, count, stride)  # the last has no next real frame
-        paths = write_twin_files(geometry, out, frames, settings)
+        paths = write_twin_files(geometry, out, frames, settings, run)
         if progress:
             progress(f"{traj}: simulating {len(frames)} frames")
         simulate_twin(paths, traj, len(frames), out / "dataset" / traj, rays=rays, seed=seed, overrides=overrides,
                       realism_defaults=realism_defaults, progress=progress is not None)
         twin = RadarHDDataset.open(out / "dataset" / traj)
-        traj_rows = agreement_rows(real, twin, traj, frames)
+        traj_rows = agreement_rows(real, twin, traj, frames, geometry.poses[frames, :3, 3])
         rows.extend(traj_rows)
         records[traj] = {**json.loads(paths["record"].read_text()), "agreement": summarise_agreement(traj_rows)}
     summary = {"real": str(real_path), "trajectories": records, "all": summarise_agreement(rows),

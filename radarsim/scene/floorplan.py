@@ -38,7 +38,7 @@ class FloorplanSettings:
     """How scans become a plan; lengths in metres."""
 
     cell_m: float = 0.05  #: occupancy cell
-    min_hits: int = 3  #: a cell is occupied when at least this many scan points fall in it
+    min_hits: int = 3  #: a cell is occupied when at least this many scans hit it
     residual_m: float = 0.06  #: RANSAC inlier distance from a line
     min_line_cells: int = 12  #: the search ends when the best line has fewer inlier cells
     gap_m: float = 0.35  #: inliers further apart along a line start a new segment
@@ -78,7 +78,8 @@ class Segment:
 
 @dataclass
 class Floorplan:
-    """Walls and furniture (segments), small obstacles (``objects``: min xy, max xy [m]), the
+    """Walls and furniture (segments), small obstacles (``objects``: min, max xy of their cell centres
+    [m]; the box spans half a cell more each side), the
     occupied cells it came from and the side each segment was seen from (+1: its left normal)."""
 
     segments: list[Segment]
@@ -129,19 +130,24 @@ class Floorplan:
         return self.cells_m.min(axis=0) - margin_m, self.cells_m.max(axis=0) + margin_m
 
 
-def occupied_cells(points_xy: np.ndarray, cell_m: float, min_hits: int) -> np.ndarray:
-    """Centres ``[n, 2]`` [m] of the cells that at least ``min_hits`` of ``points_xy`` fall in."""
+def occupied_cells(points_xy: np.ndarray, cell_m: float, min_hits: int, scan_ids: np.ndarray | None = None
+                   ) -> np.ndarray:
+    """Centres ``[n, 2]`` [m] of the cells hit by at least ``min_hits`` scans (``scan_ids[n]``: the scan
+    of each point; without them every point counts as its own scan)."""
     if len(points_xy) == 0:
         return np.zeros((0, 2))
-    cells, hits = np.unique(np.floor(np.asarray(points_xy)[:, :2] / cell_m).astype(np.int64), axis=0,
-                            return_counts=True)
+    ij = np.floor(np.asarray(points_xy)[:, :2] / cell_m).astype(np.int64)
+    if scan_ids is not None:  # one vote per scan and cell: a person walking past is one scan's return
+        ij = np.unique(np.column_stack([ij, np.asarray(scan_ids, dtype=np.int64)]), axis=0)[:, :2]
+    cells, hits = np.unique(ij, axis=0, return_counts=True)
     return (cells[hits >= min_hits] + 0.5) * cell_m
 
 
 def fit_floorplan(points_xy: np.ndarray, viewpoints_xy: np.ndarray,
-                  settings: FloorplanSettings = FloorplanSettings()) -> Floorplan:
-    """The plan of scan points ``points_xy`` ``[n, 2]`` [m] (every scan, in one frame) seen from
-    ``viewpoints_xy`` ``[m, 2]`` (the sensor positions, to tell which side of a wall faces the walk)."""
+                  settings: FloorplanSettings = FloorplanSettings(), scan_ids: np.ndarray | None = None) -> Floorplan:
+    """The plan of scan points ``points_xy`` ``[n, 2]`` [m] (every scan, in one frame; ``scan_ids[n]``
+    the scan of each point, so that a cell needs ``min_hits`` scans) seen from ``viewpoints_xy``
+    ``[m, 2]`` (the sensor positions, to tell which side of a wall faces the walk)."""
     try:
         from skimage.measure import LineModelND, ransac
     except ImportError as exc:
@@ -152,7 +158,7 @@ def fit_floorplan(points_xy: np.ndarray, viewpoints_xy: np.ndarray,
     if unknown:
         raise ValueError(f"unknown radar material {unknown[0]!r} for the floor plan; known: "
                          f"{', '.join(sorted(default_library()))}")
-    cells = occupied_cells(points_xy, s.cell_m, s.min_hits)
+    cells = occupied_cells(points_xy, s.cell_m, s.min_hits, scan_ids)
     remaining = np.ones(len(cells), dtype=bool)
     segments: list[Segment] = []
     rng = np.random.default_rng(s.seed)

@@ -231,14 +231,16 @@ def test_verdict_says_resolved_only_when_the_interval_excludes_zero():
 
 def test_twins_pretrain_only_on_trajectories_outside_the_real_fractions_and_validation(tmp_path):
     """A synthetic set of twins (trajectories named like real ones) never pretrains on the twin of a
-    trajectory that a real fraction fine-tunes on or that validates; other synthetic sets train on all."""
+    trajectory that a real fraction fine-tunes on, that validates or that tests; other synthetic sets
+    train on all."""
     from radarhd.experiments.sim2real import plan_arms, twins_outside
 
-    real, twins, office = tmp_path / "real", tmp_path / "twins", tmp_path / "office"
+    real, test, twins, office = tmp_path / "real", tmp_path / "test", tmp_path / "twins", tmp_path / "office"
     write_tiny_dataset(real, {"1": 44, "2": 44, "3": 88, "9": 44}, seed=1)
-    write_tiny_dataset(twins, {"1": 44, "2": 44, "3": 44, "9": 44}, seed=2)
+    write_tiny_dataset(test, {"50": 44}, seed=4)
+    write_tiny_dataset(twins, {"1": 44, "2": 44, "3": 44, "9": 44, "50": 44}, seed=2)  # 50: a test trajectory
     write_tiny_dataset(office, {"900": 30}, seed=3)
-    config = Sim2RealConfig(real_train=str(real), real_test=str(real), synthetic={"twins": str(twins),
+    config = Sim2RealConfig(real_train=str(real), real_test=str(test), synthetic={"twins": str(twins),
                                                                                   "office": str(office)},
                             fractions=[0.25], val_trajectories=["9"], model="tiny", budget_samples=8,
                             out=str(tmp_path / "exp"))
@@ -248,4 +250,4 @@ def test_twins_pretrain_only_on_trajectories_outside_the_real_fractions_and_vali
     assert arms["synthetic twins"].runs[0].trajectories == ["2", "3"]
     assert arms["sim2real office 25%"].runs[0].trajectories is None
     with pytest.raises(ValueError, match="every trajectory is a twin"):
-        twins_outside(str(twins), {"1", "2", "3", "9"})
+        twins_outside(str(twins), {"1", "2", "3", "9", "50"})

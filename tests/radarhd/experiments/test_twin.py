@@ -80,8 +80,9 @@ def test_twins_are_simulated_and_scored_against_both_baselines(tmp_path):
 
 
 def test_calibration_uncertainty_is_the_range_of_trials_tied_with_the_best():
-    """Trials within two bootstrap standard errors (over frames) of the best objective count as tied;
-    a parameter's uncertainty is its range over them."""
+    """Every trial scores the same frames, so ties are judged on the paired difference of medians:
+    a trial 0.03 m worse on every frame is resolved (not tied), one 0.005 m worse in the median but
+    noisy frame by frame is not (tied). A parameter's uncertainty is its range over the tied trials."""
     import optuna
 
     from radarhd.experiments.twin import calibration_result
@@ -89,14 +90,17 @@ def test_calibration_uncertainty_is_the_range_of_trials_tied_with_the_best():
     study = optuna.create_study(direction="minimize")
     distribution = optuna.distributions.FloatDistribution(0.0, 10.0)
     rng = np.random.default_rng(0)
-    frames = 1.0 + 0.1 * rng.standard_normal(40)  # the best trial's per-frame values: SE of the median ≈ 0.02
-    for value, x in ((float(np.median(frames)), 2.0), (float(np.median(frames)) + 0.01, 3.0), (5.0, 9.0)):
-        study.add_trial(optuna.trial.create_trial(params={"x": x}, distributions={"x": distribution}, value=value,
-                                                  user_attrs={"values": list(frames), "median": {}}))
+    frames = 1.0 + 0.1 * rng.standard_normal(40)
+    noisy = frames + 0.1 * rng.standard_normal(40)
+    noisy += np.median(frames) + 0.005 - np.median(noisy)
+    for values, x in ((frames, 2.0), (frames + 0.03, 3.0), (noisy, 4.0), (frames + 4.0, 9.0)):
+        study.add_trial(optuna.trial.create_trial(params={"x": x}, distributions={"x": distribution},
+                                                  value=float(np.median(values)),
+                                                  user_attrs={"values": list(values), "median": {}}))
     result = calibration_result(study)
-    assert result["best"] == {"x": 2.0} and result["trials"] == 3
+    assert result["best"] == {"x": 2.0} and result["trials"] == 4
     assert 0.005 < result["objective_se"] < 0.05
-    assert result["tied_trials"] == 2 and result["uncertainty"] == {"x": [2.0, 3.0]}
+    assert result["tied_trials"] == 2 and result["uncertainty"] == {"x": [2.0, 4.0]}
 
 
 def test_cli_calibrates_on_twins_and_applies_the_calibration(tmp_path):

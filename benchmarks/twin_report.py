@@ -1,0 +1,103 @@
+"""The twin report (issue 17): paired agreement of real frames with their twins, before and after the
+twin calibration, on the fit trajectories, the held-out training trajectories and the test set's,
+beside both baselines; the calibrated values with their uncertainty; the loop drift. Reads the
+folders ``radarsim twin`` and ``radarsim twin-calibrate`` wrote, writes Markdown and JSON.
+
+    .venv/bin/python benchmarks/twin_report.py --train-before runs/twins_before --train-after runs/twins_after \\
+        --test-before runs/twins_test_before --test-after runs/twins_test_after --calibration runs/twin_cal \\
+        --out docs/twins
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+from pathlib import Path
+
+from radarhd.experiments.twin import COMPARISONS, summarise_agreement
+from radarsim.analysis.agreement import AGREEMENT_KEYS
+
+LABELS = {"twin": "real vs its twin", "other_pose": "real vs twin of another pose",
+          "next_real": "real vs next real frame"}
+
+
+def read_rows(folder: Path) -> list[dict]:
+    with (folder / "agreement_frames.csv").open() as handle:
+        return [{k: (v if k == "trajectory" else float(v)) for k, v in row.items()} for row in csv.DictReader(handle)]
+
+
+def cell(summary: dict, key: str) -> str:
+    lo, hi = summary["iqr"][key]
+    return f"{summary['median'][key]:.3f} ({lo:.3f}–{hi:.3f})"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    for name in ("train-before", "train-after", "test-before", "test-after", "calibration"):
+        parser.add_argument(f"--{name}", type=Path, required=True)
+    parser.add_argument("--out", type=Path, default=Path("docs/twins"))
+    args = parser.parse_args()
+
+    calibration = json.loads((args.calibration / "calibration.json").read_text())
+    fit = set(calibration["fit_trajectories"])
+    groups: dict[str, dict[str, list[dict]]] = {}
+    for when, train_dir, test_dir in (("before", args.train_before, args.test_before),
+                                      ("after", args.train_after, args.test_after)):
+        train_rows, test_rows = read_rows(train_dir), read_rows(test_dir)
+        groups.setdefault("fit (training)", {})[when] = [r for r in train_rows if r["trajectory"] in fit]
+        groups.setdefault("held-out training", {})[when] = [r for r in train_rows if r["trajectory"] not in fit]
+        groups.setdefault("test", {})[when] = test_rows
+    report = {"calibration": calibration, "groups": {}}
+    lines = ["| trajectories (frames) | simulator | comparison | CFAR Chamfer [m] | CFAR MHD [m] | image corr. | "
+             "range-profile corr. |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    for group, by_when in groups.items():
+        trajs = sorted({r["trajectory"] for r in by_when["before"]})
+        report["groups"][group] = {"trajectories": trajs}
+        for when, rows in by_when.items():
+            summary = summarise_agreement(rows)
+            report["groups"][group][when] = summary
+            simulator = "defaults" if when == "before" else "calibrated"
+            for name in COMPARISONS:
+                if name == "next_real" and when == "after":
+                    continue  # real against real: the same before and after
+                lines.append(f"| {group}: {', '.join(trajs)} ({summary[name]['frames']}) | "
+                             f"{simulator if name != 'next_real' else '–'} | {LABELS[name]} | "
+                             + " | ".join(cell(summary[name], k) for k in AGREEMENT_KEYS) + " |")
+    lines += ["", "Twin lidar against real lidar (the fitted geometry's own check), median Chamfer / MHD [m]:", ""]
+    for group in groups:
+        lidar = report["groups"][group]["before"]["lidar"]
+        lines.append(f"- {group}: {lidar['chamfer_m']:.3f} / {lidar['mhd_m']:.3f}")
+    lines += ["", f"Calibration: {calibration['trials']} Optuna trials on the twins of "
+              f"{', '.join(calibration['fit_trajectories'])}; objective {calibration['objective_is']}; best trial "
+              f"#{calibration['best_trial']}: {calibration['objective']:.3f} ± {calibration['objective_se']:.3f} m "
+              f"(bootstrap SE over frames); {calibration['tied_trials']} trials within 2 SE give the ranges.", "",
+              "| parameter | fitted | range over trials within 2 SE |", "| --- | --- | --- |"]
+    for name, value in calibration["best"].items():
+        spread = calibration["uncertainty"][name]
+        shown = f"{spread[0]:.3g} … {spread[1]:.3g}" if isinstance(value, float) else ", ".join(map(str, spread))
+        lines.append(f"| {name} | {value:.3g} |  {shown} |" if isinstance(value, float) else
+                     f"| {name} | {value} | {shown} |")
+    loops = []
+    for folder in (args.train_before, args.test_before):
+        for path in sorted((folder / "twin").glob("*.json")):
+            record = json.loads(path.read_text())
+            loop = record["loop"]
+            loops.append({"trajectory": record["trajectory"], "path_length_m": record["path_length_m"], **loop,
+                          "walls": record["walls"], "furniture": record["furniture"],
+                          "obstacles": record["obstacles"], "explained_share": record["explained_share"]})
+    report["loops"] = loops
+    lines += ["", "| trajectory | walked [m] | end to start [m] | loop drift [m / deg] | walls | furniture | "
+              "obstacles | cells explained |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in loops:
+        drift = f"{r['drift_m']:.3f} / {r['drift_deg']:.2f}" if r["drift_m"] is not None else "does not return"
+        lines.append(f"| {r['trajectory']} | {r['path_length_m']:.1f} | {r['gap_m']:.2f} | {drift} | {r['walls']} | "
+                     f"{r['furniture']} | {r['obstacles']} | {r['explained_share'] * 100:.1f} % |")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.with_suffix(".json").write_text(json.dumps(report, indent=1))
+    args.out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
