@@ -90,7 +90,8 @@ def main() -> None:
     lines += ["", "| trajectory | walked [m] | end to start [m] | loop drift [m / deg] | walls | furniture | "
               "obstacles | cells explained |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in loops:
-        drift = f"{r['drift_m']:.3f} / {r['drift_deg']:.2f}" if r["drift_m"] is not None else "does not return"
+        drift = (f"{r['drift_m']:.3f} / {r['drift_deg']:.2f}" if r["drift_m"] is not None else
+                 f"returns facing {r['turned_deg']:.0f}° away: not matched" if r["returns"] else "does not return")
         lines.append(f"| {r['trajectory']} | {r['path_length_m']:.1f} | {r['gap_m']:.2f} | {drift} | {r['walls']} | "
                      f"{r['furniture']} | {r['obstacles']} | {r['explained_share'] * 100:.1f} % |")
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -445,7 +445,8 @@ def twin_command(
     for traj, record in summary["trajectories"].items():
         loop = record["loop"]
         drift = (f"loop drift {loop['drift_m']:.2f} m / {loop['drift_deg']:.1f} deg" if loop["drift_m"] is not None
-                 else f"does not return (end {loop['gap_m']:.1f} m from start)")
+                 else f"returns ({loop['gap_m']:.1f} m from start) facing {loop['turned_deg']:.0f} deg away: drift "
+                      "not measured" if loop["returns"] else f"does not return (end {loop['gap_m']:.1f} m from start)")
         typer.echo(f"{traj}: {record['path_length_m']:.1f} m walked, {drift}, {record['walls']} walls, "
                    f"{record['furniture']} furniture, {record['obstacles']} obstacles; twin lidar vs real "
                    f"{record['agreement']['lidar']['chamfer_m']:.3f} m Chamfer")

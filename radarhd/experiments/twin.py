@@ -186,7 +186,7 @@ def plot_twin(geometry: TwinGeometry, path: Path) -> None:
     ax.plot(*xy[-1], "rs", ms=5, zorder=4, label="end")
     loop = geometry.loop
     drift = (f", loop drift {loop['drift_m']:.2f} m / {loop['drift_deg']:.1f}°" if loop.get("drift_m") is not None
-             else ", does not return")
+             else f", returns facing {loop['turned_deg']:.0f}° away" if loop.get("returns") else ", does not return")
     ax.set_title(f"twin of {geometry.traj}: {geometry.path_length_m:.1f} m walked{drift}", fontsize=9)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m] (first pose forward)")

@@ -130,24 +130,46 @@ class Floorplan:
         return self.cells_m.min(axis=0) - margin_m, self.cells_m.max(axis=0) + margin_m
 
 
-def occupied_cells(points_xy: np.ndarray, cell_m: float, min_hits: int, scan_ids: np.ndarray | None = None
-                   ) -> np.ndarray:
+def occupied_cells(points_xy: np.ndarray, cell_m: float, min_hits: int, scan_ids: np.ndarray | None = None,
+                   origins_xy: np.ndarray | None = None, carve_every: int = 3) -> np.ndarray:
     """Centres ``[n, 2]`` [m] of the cells hit by at least ``min_hits`` scans (``scan_ids[n]``: the scan
-    of each point; without them every point counts as its own scan)."""
+    of each point; without them every point counts as its own scan). With the scans' sensor
+    positions ``origins_xy[scan]`` the free space is carved too: a cell that more scans looked
+    through (every ``carve_every``-th ray, up to two cells before its hit) than hit is dropped, so
+    people walking by and misregistered scans do not become walls."""
     if len(points_xy) == 0:
         return np.zeros((0, 2))
-    ij = np.floor(np.asarray(points_xy)[:, :2] / cell_m).astype(np.int64)
-    if scan_ids is not None:  # one vote per scan and cell: a person walking past is one scan's return
-        ij = np.unique(np.column_stack([ij, np.asarray(scan_ids, dtype=np.int64)]), axis=0)[:, :2]
-    cells, hits = np.unique(ij, axis=0, return_counts=True)
-    return (cells[hits >= min_hits] + 0.5) * cell_m
+    points_xy = np.asarray(points_xy, dtype=np.float64)[:, :2]
+    scans = np.arange(len(points_xy)) if scan_ids is None else np.asarray(scan_ids, dtype=np.int64)
+    cells, hits = _cell_votes(np.floor(points_xy / cell_m).astype(np.int64), scans)
+    keep = hits >= min_hits
+    if origins_xy is not None:
+        rays = np.arange(0, len(points_xy), max(carve_every, 1))
+        start, end = np.asarray(origins_xy)[scans[rays]], points_xy[rays]
+        steps = np.maximum(np.floor(np.linalg.norm(end - start, axis=1) / cell_m).astype(np.int64) - 2, 0)
+        ray = np.repeat(np.arange(len(rays)), steps)
+        t = (np.arange(steps.sum()) - np.repeat(np.cumsum(steps) - steps, steps) + 0.5) / np.maximum(
+            np.repeat(steps + 2, steps), 1)
+        seen = start[ray] + t[:, None] * (end[ray] - start[ray])
+        free_cells, free = _cell_votes(np.floor(seen / cell_m).astype(np.int64), scans[rays][ray])
+        free_at = dict(zip(map(tuple, free_cells), free * max(carve_every, 1), strict=True))
+        keep &= np.array([hits[k] >= free_at.get(tuple(c), 0) for k, c in enumerate(cells)], dtype=bool)
+    return (cells[keep] + 0.5) * cell_m
+
+
+def _cell_votes(ij: np.ndarray, scans: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct cells of ``ij [n, 2]`` and how many distinct scans put a point in each."""
+    per_scan = np.unique(np.column_stack([ij, scans]), axis=0)[:, :2]
+    return np.unique(per_scan, axis=0, return_counts=True)
 
 
 def fit_floorplan(points_xy: np.ndarray, viewpoints_xy: np.ndarray,
                   settings: FloorplanSettings = FloorplanSettings(), scan_ids: np.ndarray | None = None) -> Floorplan:
-    """The plan of scan points ``points_xy`` ``[n, 2]`` [m] (every scan, in one frame; ``scan_ids[n]``
-    the scan of each point, so that a cell needs ``min_hits`` scans) seen from ``viewpoints_xy``
-    ``[m, 2]`` (the sensor positions, to tell which side of a wall faces the walk)."""
+    """The plan of scan points ``points_xy`` ``[n, 2]`` [m] (every scan, in one frame) seen from
+    ``viewpoints_xy`` ``[m, 2]`` (the sensor positions, to tell which side of a wall faces the walk).
+    With ``scan_ids[n]`` (the scan of each point, ``viewpoints_xy[scan]`` its sensor position) a cell
+    needs ``min_hits`` scans and the free space the scans looked through is carved
+    (``occupied_cells``)."""
     try:
         from skimage.measure import LineModelND, ransac
     except ImportError as exc:
@@ -158,7 +180,8 @@ def fit_floorplan(points_xy: np.ndarray, viewpoints_xy: np.ndarray,
     if unknown:
         raise ValueError(f"unknown radar material {unknown[0]!r} for the floor plan; known: "
                          f"{', '.join(sorted(default_library()))}")
-    cells = occupied_cells(points_xy, s.cell_m, s.min_hits, scan_ids)
+    cells = occupied_cells(points_xy, s.cell_m, s.min_hits, scan_ids,
+                           viewpoints_xy if scan_ids is not None else None)
     remaining = np.ones(len(cells), dtype=bool)
     segments: list[Segment] = []
     rng = np.random.default_rng(s.seed)

@@ -98,3 +98,20 @@ def test_occupied_cells_count_hits_and_empty_plans_are_empty():
 def test_an_unknown_wall_material_is_refused_before_any_fit():
     with pytest.raises(ValueError, match="unknown radar material 'drywall'"):
         fit_floorplan(np.zeros((0, 2)), np.zeros((0, 2)), FloorplanSettings(wall_material="drywall"))
+
+
+def test_free_space_carving_drops_what_the_scans_looked_through():
+    """A blob that three scans hit but six later scans see through (a person walking by) is not a
+    wall; the walls those scans hit stay."""
+    rng = np.random.default_rng(4)
+    origins = np.array([[1.0, 2.0]] * 9)
+    wall = [wall_points(rng, (5, 0), (5, 4), n=400) for _ in range(9)]  # every scan hits the wall at x = 5
+    person = [np.array([3.0, 2.0]) + 0.02 * rng.standard_normal((30, 2)) for _ in range(3)]  # three scans hit
+    points = np.vstack(wall + person)
+    scans = np.concatenate([np.full(400, k) for k in range(9)] + [np.full(30, k) for k in range(3)])
+    kept = occupied_cells(points, CELL_M, 3, scans)
+    carved = occupied_cells(points, CELL_M, 3, scans, origins, carve_every=1)
+    near_person = np.linalg.norm(kept - [3.0, 2.0], axis=1) < 0.1
+    assert near_person.any()  # without carving the person is a cell cluster
+    assert not (np.linalg.norm(carved - [3.0, 2.0], axis=1) < 0.1).any()
+    assert np.sum(np.abs(carved[:, 0] - 5.0) < 0.06) >= 0.9 * np.sum(np.abs(kept[:, 0] - 5.0) < 0.06)
