@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 
 from radarhd.cli_support import CommandApp, CommandError, warn
+from radarhd.experiments.demo import DEMO_RAYS
 from radarhd.layout import RADAR_DIR, frame_path, radar_name
 
 PROGRAM = "radarsim"
@@ -502,7 +503,7 @@ def demo_command(
     pretrain_samples: Annotated[int, typer.Option(min=1, help="synthetic pretraining budget [samples]")] = 1_200,
     finetune_samples: Annotated[int, typer.Option(min=1, help="real fine-tuning budget [samples]")] = 4_800,
     max_minutes: Annotated[float, typer.Option(min=0.1, help="cap on each training stage's wall time [min]")] = 4.0,
-    rays: Annotated[int, typer.Option(min=1000, help="radar rays per frame")] = 100_000,
+    rays: Annotated[int, typer.Option(min=1000, help="radar rays per synthetic frame")] = DEMO_RAYS,
     workers: Annotated[int, typer.Option(min=1, help="processes for generation and evaluation")] = 2,
     real: Annotated[Path | None, typer.Option(help="RadarHD dataset_5 folder with train/ and test/ "
                                                    "(default: ../shared)", exists=True)] = None,

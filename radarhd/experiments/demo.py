@@ -14,6 +14,9 @@ from pathlib import Path
 
 from rich.console import Console
 
+#: radar rays per synthetic frame: 100k made generation half of the 11.1 min the demo took after issue
+#: 16's transmission and details (0.82 pairs/s on 2 cores); synthesis and tracing scale with rays
+DEMO_RAYS = 60_000
 #: the demo's recipe (measured in README "The end-to-end demo"): budgets in samples, wall time only a cap
 PRETRAIN_SAMPLES = 1_200
 FINETUNE_SAMPLES = 4_800
@@ -22,7 +25,7 @@ VALIDATION_TRAJECTORY = "119"  #: the held-out real training trajectory (checkpo
 
 
 def run_demo(out: Path, frames: int = 120, pretrain_samples: int = PRETRAIN_SAMPLES,
-             finetune_samples: int = FINETUNE_SAMPLES, max_minutes: float = 4.0, rays: int = 100_000,
+             finetune_samples: int = FINETUNE_SAMPLES, max_minutes: float = 4.0, rays: int = DEMO_RAYS,
              workers: int = 2, real_root: Path | None = None, every: int = 10) -> dict:
     """``max_minutes`` caps each training stage; the budgets are in samples so that the result does
     not depend on the machine's load."""
