@@ -358,6 +358,9 @@ def calibrate_twins(real_path: Path | str, trajectories: Sequence[str], out: Pat
     # a resumed study draws on from where it stopped (a fixed seed would repeat the first trials);
     # 5 random trials, then TPE
     study.sampler = optuna.samplers.TPESampler(seed=seed + len(study.trials), n_startup_trials=5)
+    defaults = default_calibration_point()
+    if not any(t.params == defaults for t in study.trials):  # the shipped defaults are always one trial
+        study.enqueue_trial(defaults)
     done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     if len(done) < trials:
         study.optimize(objective, n_trials=trials - len(done))
@@ -367,6 +370,16 @@ def calibrate_twins(real_path: Path | str, trajectories: Sequence[str], out: Pat
                    "settings": setup["settings"]})
     (out / "calibration.json").write_text(json.dumps(result, indent=1))
     return result
+
+
+def default_calibration_point() -> dict:
+    """Today's defaults as a point of the calibration space: ``REALISM_DEFAULTS`` (every one of
+    them is a ``CALIBRATION_SPACE`` knob), transmission on, plasterboard walls; a calibration starts
+    from it, so its best is never worse on the fit frames than what ships."""
+    from radarsim.dataset.knobs import REALISM_DEFAULTS
+
+    point = {k: float(REALISM_DEFAULTS.get(k, 1.0 if k.endswith("_scale") else 0.0)) for k in CALIBRATION_SPACE}
+    return {**point, "office.transmission": 1.0, "wall_material": FloorplanSettings().wall_material}
 
 
 def calibration_result(study, bootstrap: int = 2000, seed: int = 0) -> dict:

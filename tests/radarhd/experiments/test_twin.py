@@ -124,3 +124,15 @@ def test_cli_calibrates_on_twins_and_applies_the_calibration(tmp_path):
     summary = json.loads((out / "agreement.json").read_text())
     assert summary["realism_defaults"] is False
     assert summary["overrides"]["office.roughness_scale"] == calibration["best"]["office.roughness_scale"]
+
+
+def test_the_shipped_defaults_are_a_point_of_the_calibration_space():
+    """Every realism default is a calibrated knob, inside its range: a calibration starts from what ships."""
+    from radarhd.experiments.twin import CALIBRATION_CHOICES, CALIBRATION_SPACE, default_calibration_point
+    from radarsim.dataset.knobs import REALISM_DEFAULTS
+
+    point = default_calibration_point()
+    assert set(REALISM_DEFAULTS) <= set(CALIBRATION_SPACE)
+    assert all(point[k] == v for k, v in REALISM_DEFAULTS.items())
+    assert all(lo <= point[k] <= hi for k, (lo, hi, _) in CALIBRATION_SPACE.items())
+    assert all(point[k] in choices for k, choices in CALIBRATION_CHOICES.items())
