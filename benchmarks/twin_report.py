@@ -15,7 +15,7 @@ import csv
 import json
 from pathlib import Path
 
-from radarhd.experiments.twin import COMPARISONS, summarise_agreement
+from radarhd.experiments.twin import COMPARISONS, default_calibration_point, summarise_agreement
 from radarsim.analysis.agreement import AGREEMENT_KEYS
 
 LABELS = {"twin": "real vs its twin", "other_pose": "real vs twin of another pose",
@@ -34,21 +34,29 @@ def cell(summary: dict, key: str) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    for name in ("train-before", "train-after", "test-before", "test-after", "calibration"):
+    for name in ("train-before", "test-before", "calibration"):
         parser.add_argument(f"--{name}", type=Path, required=True)
+    for name in ("train-after", "test-after"):  # not needed when the calibration kept the shipped defaults
+        parser.add_argument(f"--{name}", type=Path)
     parser.add_argument("--out", type=Path, default=Path("docs/twins"))
     args = parser.parse_args()
 
     calibration = json.loads((args.calibration / "calibration.json").read_text())
     fit = set(calibration["fit_trajectories"])
+    kept_defaults = calibration["best"] == default_calibration_point()
+    runs = [("before", args.train_before, args.test_before)]
+    if not kept_defaults:
+        if args.train_after is None or args.test_after is None:
+            raise SystemExit("the calibration moved away from the shipped defaults: give --train-after and "
+                             "--test-after")
+        runs.append(("after", args.train_after, args.test_after))
     groups: dict[str, dict[str, list[dict]]] = {}
-    for when, train_dir, test_dir in (("before", args.train_before, args.test_before),
-                                      ("after", args.train_after, args.test_after)):
+    for when, train_dir, test_dir in runs:
         train_rows, test_rows = read_rows(train_dir), read_rows(test_dir)
         groups.setdefault("fit (training)", {})[when] = [r for r in train_rows if r["trajectory"] in fit]
         groups.setdefault("held-out training", {})[when] = [r for r in train_rows if r["trajectory"] not in fit]
         groups.setdefault("test", {})[when] = test_rows
-    report = {"calibration": calibration, "groups": {}}
+    report = {"calibration": calibration, "kept_defaults": kept_defaults, "groups": {}}
     lines = ["| trajectories (frames) | simulator | comparison | CFAR Chamfer [m] | CFAR MHD [m] | image corr. | "
              "range-profile corr. |", "| --- | --- | --- | --- | --- | --- | --- |"]
     for group, by_when in groups.items():
@@ -71,7 +79,9 @@ def main() -> None:
     lines += ["", f"Calibration: {calibration['trials']} Optuna trials on the twins of "
               f"{', '.join(calibration['fit_trajectories'])}; objective {calibration['objective_is']}; best trial "
               f"#{calibration['best_trial']}: {calibration['objective']:.3f} ± {calibration['objective_se']:.3f} m "
-              f"(bootstrap SE over frames); {calibration['tied_trials']} trials within 2 SE give the ranges.", "",
+              f"(bootstrap SE over frames); {calibration['tied_trials']} trials within 2 SE give the ranges."
+              + (" The best is the shipped defaults, so the simulator after calibration is the one above."
+                 if kept_defaults else ""), "",
               "| parameter | fitted | range over trials within 2 SE |", "| --- | --- | --- |"]
     for name, value in calibration["best"].items():
         spread = calibration["uncertainty"][name]
