@@ -15,11 +15,14 @@ import csv
 import json
 from pathlib import Path
 
-from radarhd.experiments.twin import COMPARISONS, default_calibration_point, summarise_agreement
+from radarhd.experiments.twin import (
+    COMPARISON_LABELS,
+    COMPARISONS,
+    default_calibration_point,
+    loop_text,
+    summarise_agreement,
+)
 from radarsim.analysis.agreement import AGREEMENT_KEYS
-
-LABELS = {"twin": "real vs its twin", "other_pose": "real vs twin of another pose",
-          "next_real": "real vs next real frame"}
 
 
 def read_rows(folder: Path) -> list[dict]:
@@ -70,7 +73,7 @@ def main() -> None:
                 if name == "next_real" and when == "after":
                     continue  # real against real: the same before and after
                 lines.append(f"| {group}: {', '.join(trajs)} ({summary[name]['frames']}) | "
-                             f"{simulator if name != 'next_real' else '–'} | {LABELS[name]} | "
+                             f"{simulator if name != 'next_real' else '–'} | {COMPARISON_LABELS[name]} | "
                              + " | ".join(cell(summary[name], k) for k in AGREEMENT_KEYS) + " |")
     lines += ["", "Twin lidar against real lidar (the fitted geometry's own check), median Chamfer / MHD [m]:", ""]
     for group in groups:
@@ -97,13 +100,11 @@ def main() -> None:
                           "walls": record["walls"], "furniture": record["furniture"],
                           "obstacles": record["obstacles"], "explained_share": record["explained_share"]})
     report["loops"] = loops
-    lines += ["", "| trajectory | walked [m] | end to start [m] | loop drift [m / deg] | walls | furniture | "
+    lines += ["", "| trajectory | walked [m] | end to start [m] | loop | walls | furniture | "
               "obstacles | cells explained |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in loops:
-        drift = (f"{r['drift_m']:.3f} / {r['drift_deg']:.2f}" if r["drift_m"] is not None else
-                 f"returns facing {r['turned_deg']:.0f}° away: not matched" if r["returns"] else "does not return")
-        lines.append(f"| {r['trajectory']} | {r['path_length_m']:.1f} | {r['gap_m']:.2f} | {drift} | {r['walls']} | "
-                     f"{r['furniture']} | {r['obstacles']} | {r['explained_share'] * 100:.1f} % |")
+        lines.append(f"| {r['trajectory']} | {r['path_length_m']:.1f} | {r['gap_m']:.2f} | {loop_text(r)} | "
+                     f"{r['walls']} | {r['furniture']} | {r['obstacles']} | {r['explained_share'] * 100:.1f} % |")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.with_suffix(".json").write_text(json.dumps(report, indent=1))
     args.out.with_suffix(".md").write_text("\n".join(lines) + "\n")

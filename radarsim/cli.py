@@ -413,10 +413,8 @@ def twin_command(
     its pose, and the paired agreement of each real radar frame with its twin (CFAR Chamfer / MHD,
     image and range-profile correlation) beside the twin of another pose and the next real frame.
     Needs kiss-icp and scikit-image: pip install 'radarsim-radarhd[twin]'."""
-    from dataclasses import replace
-
     from radarhd.data import RadarHDDataset
-    from radarhd.experiments.twin import TwinSettings, agreement_table, run_twins
+    from radarhd.experiments.twin import TwinSettings, agreement_table, loop_text, run_twins
 
     names = _trajectory_list(trajs) or RadarHDDataset.open(real).trajectories
     overrides = parse_knobs(knob or []) or {}
@@ -436,21 +434,15 @@ def twin_command(
             warn(PROGRAM, f"{calibration} was fitted with sensor height {fitted_geometry.get('sensor_height_m')} m "
                           f"and ceiling {fitted_geometry.get('floorplan', {}).get('height_m')} m, not "
                           f"{sensor_height} / {ceiling} m")
-    settings = TwinSettings(sensor_height_m=sensor_height)
-    settings = replace(settings, floorplan=replace(settings.floorplan, height_m=ceiling, wall_material=wall_material,
-                                                   furniture_height_m=sensor_height + 0.3))
+    settings = TwinSettings.at(sensor_height, ceiling, wall_material)
     summary = run_twins(real, names, out, first=first, count=frames, stride=stride, rays=rays, seed=seed,
                         overrides=overrides, realism_defaults=realism_defaults, settings=settings,
                         progress=lambda message: typer.echo(message))
     typer.echo(agreement_table({"all": summary["all"]}))
     for traj, record in summary["trajectories"].items():
-        loop = record["loop"]
-        drift = (f"loop drift {loop['drift_m']:.2f} m / {loop['drift_deg']:.1f} deg" if loop["drift_m"] is not None
-                 else f"returns ({loop['gap_m']:.1f} m from start) facing {loop['turned_deg']:.0f} deg away: drift "
-                      "not measured" if loop["returns"] else f"does not return (end {loop['gap_m']:.1f} m from start)")
-        typer.echo(f"{traj}: {record['path_length_m']:.1f} m walked, {drift}, {record['walls']} walls, "
-                   f"{record['furniture']} furniture, {record['obstacles']} obstacles; twin lidar vs real "
-                   f"{record['agreement']['lidar']['chamfer_m']:.3f} m Chamfer")
+        typer.echo(f"{traj}: {record['path_length_m']:.1f} m walked, {loop_text(record['loop'])}, "
+                   f"{record['walls']} walls, {record['furniture']} furniture, {record['obstacles']} obstacles; "
+                   f"twin lidar vs real {record['agreement']['lidar']['chamfer_m']:.3f} m Chamfer")
     typer.echo(f"→ {out}/agreement.md, maps in {out}/maps/")
 
 
@@ -477,15 +469,11 @@ def twin_calibrate_command(
     wall material, noise figure [dB] and channel mismatch [deg, dB], on the datasheet physics, each
     trial scored by the median CFAR Chamfer distance [m] between real frames and their twins. Apply
     the result with `radarsim twin --calibration OUT/calibration.json` on other trajectories."""
-    from dataclasses import replace
-
     from radarhd.experiments.twin import TwinSettings, calibrate_twins
 
-    settings = TwinSettings(sensor_height_m=sensor_height)
-    settings = replace(settings, floorplan=replace(settings.floorplan, height_m=ceiling,
-                                                   furniture_height_m=sensor_height + 0.3))
     result = calibrate_twins(real, _trajectory_list(fit), out, trials=trials, count=frames, stride=stride, rays=rays,
-                             seed=seed, settings=settings, progress=lambda message: typer.echo(message))
+                             seed=seed, settings=TwinSettings.at(sensor_height, ceiling),
+                             progress=lambda message: typer.echo(message))
     typer.echo(f"best of {result['trials']} trials (#{result['best_trial']}): median Chamfer "
                f"{result['objective']:.3f} ± {result['objective_se']:.3f} m")
     for name, value in result["best"].items():

@@ -79,6 +79,12 @@ def kiss_icp_poses(clouds: Sequence[np.ndarray], settings: KissSettings = KissSe
     return np.array(poses)
 
 
+def lidar_clouds(dataset: RadarHDDataset, traj: str, frames: Sequence[int] | None = None) -> list[np.ndarray]:
+    """The lidar images of ``frames`` (default: all) of ``traj`` as sensor-frame points ``[n, 3]`` [m]."""
+    return [image_to_cloud(label_image(dataset.lidar(traj, f))) for f in
+            (dataset.frames[traj] if frames is None else frames)]
+
+
 def poses_from_tum(rows: np.ndarray) -> np.ndarray:
     """TUM rows ``[n, 8]`` (t x y z qx qy qz qw) → ``[n, 4, 4]``."""
     from scipy.spatial.transform import Rotation
@@ -196,7 +202,7 @@ def lidar_reference_tum(dataset: RadarHDDataset, traj: str, settings: KissSettin
     from scipy.spatial.transform import Rotation
 
     frames = dataset.frames[traj]
-    poses = kiss_icp_poses([image_to_cloud(label_image(dataset.lidar(traj, f))) for f in frames], settings)
+    poses = kiss_icp_poses(lidar_clouds(dataset, traj, frames), settings)
     quat = Rotation.from_matrix(poses[:, :3, :3]).as_quat()  # x y z w
     times = np.asarray(frames, dtype=float) * REAL_FRAME_PERIOD_S
     rows = np.zeros((max(frames) + 1, 8))
@@ -220,8 +226,8 @@ def run_odometry(dataset: RadarHDDataset, traj: str, reference_tum: np.ndarray, 
     frames = dataset.frames[traj][start:]
     times = reference_tum[frames, 0]
     reference = poses_from_tum(reference_tum[frames])
-    lidar_clouds = [image_to_cloud(label_image(dataset.lidar(traj, f))) for f in frames]
-    sources: dict[str, list[np.ndarray]] = {} if reference_is_lidar else {"lidar": lidar_clouds}
+    lidar_scans = lidar_clouds(dataset, traj, frames)
+    sources: dict[str, list[np.ndarray]] = {} if reference_is_lidar else {"lidar": lidar_scans}
     if model is not None:
         from radarhd.predict import trajectory_images
 
@@ -236,7 +242,7 @@ def run_odometry(dataset: RadarHDDataset, traj: str, reference_tum: np.ndarray, 
     # the ground-truth map: lidar scans at the reference poses, in the first pose's frame
     first_inv = np.linalg.inv(reference[0])
     reference_rel = np.einsum("ij,njk->nik", first_inv, reference)
-    truth_map = accumulate_map(lidar_clouds, reference_rel)
+    truth_map = accumulate_map(lidar_scans, reference_rel)
     label = "reference (lidar at lidar-odometry poses)" if reference_is_lidar else "ground truth (lidar, true poses)"
     results, maps = {}, {label: truth_map}
     for name, clouds in sources.items():

@@ -207,7 +207,7 @@ def twins_outside(path: str, held: set[str]) -> list[str] | None:
         return None
     keep = [t for t in names if t not in held]
     if not keep:
-        raise ValueError(f"{path}: every trajectory is a twin of a real-fraction or validation trajectory "
+        raise ValueError(f"{path}: every trajectory is a twin of a real-fraction, validation or test trajectory "
                          f"({', '.join(sorted(held))}); twin other trajectories for pretraining")
     return keep
 

@@ -28,18 +28,15 @@ from pathlib import Path
 import numpy as np
 
 from radarhd.data import RadarHDDataset
-from radarhd.experiments.odometry import (
-    REAL_FRAME_PERIOD_S,
-    KissSettings,
-    image_to_cloud,
-    kiss_icp_poses,
-)
-from radarhd.metrics import label_image, point_cloud_distances
+from radarhd.experiments.odometry import REAL_FRAME_PERIOD_S, KissSettings, kiss_icp_poses, lidar_clouds
+from radarhd.metrics import frame_distances, label_image
 from radarsim.analysis.agreement import AGREEMENT_KEYS, AgreementSummary, frame_agreement
 from radarsim.scene.floorplan import Floorplan, FloorplanSettings, fit_floorplan
 
-#: the baselines every twin is read beside
+#: the baselines every twin is read beside, and how tables name them
 COMPARISONS = ("twin", "other_pose", "next_real")
+COMPARISON_LABELS = {"twin": "real vs its twin", "other_pose": "real vs twin of another pose",
+                     "next_real": "real vs next real frame"}
 
 
 @dataclass(frozen=True)
@@ -50,6 +47,17 @@ class TwinSettings:
     loop_radius_m: float = 1.5  #: a walk "returns" when its last pose is this close to its first
     floorplan: FloorplanSettings = field(default_factory=FloorplanSettings)
     kiss: KissSettings = field(default_factory=KissSettings)
+
+    @classmethod
+    def at(cls, sensor_height_m: float = 1.0, ceiling_m: float = 2.7, wall_material: str = "plasterboard"
+           ) -> TwinSettings:
+        """The settings for a capture site: furniture is as tall as the lidar slice proves (the
+        sensor height plus the slice's half height)."""
+        from radarsim.propagation.lidar import LIDAR_SLICE_HALF_HEIGHT_M
+
+        return cls(sensor_height_m=sensor_height_m, floorplan=FloorplanSettings(
+            height_m=ceiling_m, wall_material=wall_material,
+            furniture_height_m=sensor_height_m + LIDAR_SLICE_HALF_HEIGHT_M))
 
 
 @dataclass
@@ -70,11 +78,6 @@ class TwinGeometry:
         return np.arctan2(self.poses[:, 1, 0], self.poses[:, 0, 0])
 
 
-def lidar_clouds(dataset: RadarHDDataset, traj: str) -> list[np.ndarray]:
-    """Every frame's lidar image as sensor-frame points ``[n, 3]`` (z = 0) [m]."""
-    return [image_to_cloud(label_image(dataset.lidar(traj, f))) for f in dataset.frames[traj]]
-
-
 def loop_drift(clouds: Sequence[np.ndarray], poses: np.ndarray, radius_m: float,
                kiss: KissSettings | None = None) -> dict:
     """Whether the walk returns (last pose within ``radius_m`` of the first) and, if it does, the
@@ -92,6 +95,20 @@ def loop_drift(clouds: Sequence[np.ndarray], poses: np.ndarray, radius_m: float,
     out["drift_m"] = float(np.linalg.norm(correction[:2, 3]))
     out["drift_deg"] = float(np.degrees(abs(np.arctan2(correction[1, 0], correction[0, 0]))))
     return out
+
+
+def loop_text(loop: dict) -> str:
+    """One phrase for a ``loop_drift`` record."""
+    if loop.get("drift_m") is not None:
+        return f"loop drift {loop['drift_m']:.2f} m / {loop['drift_deg']:.1f}°"
+    if loop.get("returns"):
+        return f"returns ({loop['gap_m']:.1f} m from start) facing {loop['turned_deg']:.0f}° away: drift not measured"
+    return f"does not return (end {loop['gap_m']:.1f} m from start)"
+
+
+def as_json(value):
+    """``value`` as it reads back from JSON (a dataclass as its dict, tuples as lists, others as text)."""
+    return json.loads(json.dumps(asdict(value) if hasattr(value, "__dataclass_fields__") else value, default=str))
 
 
 def twin_geometry(dataset: RadarHDDataset, traj: str, settings: TwinSettings = TwinSettings()) -> TwinGeometry:
@@ -125,9 +142,9 @@ def check_same_run(out: Path, traj: str, run: dict) -> None:
     would be reused for other poses or physics): ``twin/<traj>.json`` records them."""
     record = out / "twin" / f"{traj}.json"
     if record.exists():
-        before = json.loads(record.read_text()).get("run")
-        if before != json.loads(json.dumps(run)):
-            changed = sorted(k for k in run if (before or {}).get(k) != json.loads(json.dumps(run))[k])
+        before, run = json.loads(record.read_text()).get("run"), as_json(run)
+        if before != run:
+            changed = sorted(k for k in run if (before or {}).get(k) != run[k])
             raise ValueError(f"{out} holds a twin of {traj} made with other settings ({', '.join(changed) or 'all'}); "
                              "give another --out or delete that folder")
 
@@ -154,11 +171,11 @@ def write_twin_files(geometry: TwinGeometry, out: Path, frames: Sequence[int],
     plan = geometry.plan
     record = {"trajectory": traj, "frames": [int(f) for f in frames], "real_frames": len(geometry.poses),
               "path_length_m": geometry.path_length_m, "loop": geometry.loop,
-              "walls": sum(s.length_m >= plan.settings.long_wall_m for s in plan.segments),
-              "furniture": sum(s.length_m < plan.settings.long_wall_m for s in plan.segments),
+              "walls": sum(map(plan.is_wall, plan.segments)),
+              "furniture": sum(not plan.is_wall(s) for s in plan.segments),
               "obstacles": len(plan.objects), "occupied_cells": len(plan.cells_m),
               "explained_share": plan.explained_share,
-              "settings": json.loads(json.dumps(asdict(settings), default=str)), "run": run}
+              "settings": as_json(settings), "run": run}
     paths["record"].write_text(json.dumps(record, indent=1))
     return paths
 
@@ -175,7 +192,7 @@ def plot_twin(geometry: TwinGeometry, path: Path) -> None:
     if len(plan.cells_m):
         ax.scatter(plan.cells_m[:, 0], plan.cells_m[:, 1], s=0.4, c="0.6", label="occupied cells", zorder=1)
     for k, s in enumerate(plan.segments):
-        wall = s.length_m >= plan.settings.long_wall_m
+        wall = plan.is_wall(s)
         ax.plot([s.start[0], s.end[0]], [s.start[1], s.end[1]], color="tab:blue" if wall else "tab:orange",
                 lw=2 if wall else 1.5, zorder=2, label=("walls" if wall else "furniture") if k < 2 else None)
     for lo, hi in plan.objects:
@@ -184,10 +201,8 @@ def plot_twin(geometry: TwinGeometry, path: Path) -> None:
     ax.plot(xy[:, 0], xy[:, 1], color="k", lw=1, zorder=3, label="path (lidar odometry)")
     ax.plot(*xy[0], "go", ms=5, zorder=4, label="start")
     ax.plot(*xy[-1], "rs", ms=5, zorder=4, label="end")
-    loop = geometry.loop
-    drift = (f", loop drift {loop['drift_m']:.2f} m / {loop['drift_deg']:.1f}°" if loop.get("drift_m") is not None
-             else f", returns facing {loop['turned_deg']:.0f}° away" if loop.get("returns") else ", does not return")
-    ax.set_title(f"twin of {geometry.traj}: {geometry.path_length_m:.1f} m walked{drift}", fontsize=9)
+    ax.set_title(f"twin of {geometry.traj}: {geometry.path_length_m:.1f} m walked, {loop_text(geometry.loop)}",
+                 fontsize=9)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m] (first pose forward)")
     ax.set_ylabel("y [m]")
@@ -207,9 +222,7 @@ def simulate_twin(paths: dict[str, Path], traj: str, frames: int, out: Path, *, 
     from radarsim.dataset.config import GenerateConfig
     from radarsim.dataset.generate import generate
 
-    if not traj.isdigit():
-        raise ValueError(f"trajectory {traj!r}: twins keep the real trajectory's name, which must be a number "
-                         "(generated datasets number their trajectories)")
+    check_twin_names([traj])
     config = GenerateConfig(out=str(out), mesh=str(paths["mesh"]), poses=[str(paths["poses"])], trajectories=1,
                             frames=frames, first_name=int(traj), seed=seed, rays=rays, workers=1,
                             overrides=overrides or None, realism_defaults=realism_defaults)
@@ -250,16 +263,10 @@ def agreement_rows(real: RadarHDDataset, twin: RadarHDDataset, traj: str, frames
         for name, image in comparisons.items():
             values = frame_agreement(real_radar, image) if image is not None else dict.fromkeys(AGREEMENT_KEYS, np.nan)
             row.update({f"{name}.{k}": v for k, v in values.items()})
-        lidar = point_cloud_distances(_points(real.lidar(traj, f)), _points(twin.lidar(traj, j)))
+        lidar = frame_distances(real.lidar(traj, f), label_image(twin.lidar(traj, j)))
         row["lidar_chamfer_m"], row["lidar_mhd_m"] = lidar.chamfer_m, lidar.mhd_m
         rows.append(row)
     return rows
-
-
-def _points(lidar_image: np.ndarray) -> np.ndarray:
-    from radarhd.geometry import polar_image_to_points
-
-    return polar_image_to_points(label_image(lidar_image))
 
 
 def summarise_agreement(rows: list[dict]) -> dict:
@@ -275,13 +282,11 @@ def agreement_table(summaries: dict[str, dict]) -> str:
     """Markdown: one row per (trajectory set, comparison), medians with IQR."""
     lines = ["| frames | comparison | CFAR Chamfer [m] | CFAR MHD [m] | image corr. | range-profile corr. |",
              "| --- | --- | --- | --- | --- | --- |"]
-    labels = {"twin": "real vs its twin", "other_pose": "real vs twin of another pose",
-              "next_real": "real vs next real frame"}
     for group, summary in summaries.items():
         for name in COMPARISONS:
             s = summary[name]
             cells = [f"{s['median'][k]:.3f} ({s['iqr'][k][0]:.3f}–{s['iqr'][k][1]:.3f})" for k in AGREEMENT_KEYS]
-            lines.append(f"| {group} ({s['frames']}) | {labels[name]} | " + " | ".join(cells) + " |")
+            lines.append(f"| {group} ({s['frames']}) | {COMPARISON_LABELS[name]} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -307,8 +312,8 @@ def calibrate_twins(real_path: Path | str, trajectories: Sequence[str], out: Pat
     ``CALIBRATION_SPACE`` knobs and ``CALIBRATION_CHOICES`` (datasheet physics underneath, no realism
     defaults), each trial re-simulates the same frames and scores the median ``CALIBRATION_KEY``.
     The study is a journal in ``out`` (an interrupted calibration goes on). Returns the best values
-    and, as their uncertainty, the range of each over the trials whose objective lies within two
-    bootstrap standard errors (over frames) of the best's."""
+    and, as their uncertainty, the range of each over the trials tied with the best
+    (``calibration_result``: a paired bootstrap over frames)."""
     import optuna
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
@@ -351,8 +356,8 @@ def calibrate_twins(real_path: Path | str, trajectories: Sequence[str], out: Pat
     study = optuna.create_study(study_name="twins", direction="minimize", load_if_exists=True,
                                 storage=JournalStorage(JournalFileBackend(str(out / "study.journal"))))
     setup = {"trajectories": list(trajectories), "frames": {t: f for t, (_, f) in prepared.items()}, "rays": rays,
-             "seed": seed, "settings": json.loads(json.dumps(asdict(settings), default=str))}
-    if study.user_attrs.get("setup", setup) != json.loads(json.dumps(setup)):
+             "seed": seed, "settings": as_json(settings)}
+    if study.user_attrs.get("setup", setup) != as_json(setup):
         raise ValueError(f"{out} holds a calibration of other trajectories, frames or settings; give another --out")
     study.set_user_attr("setup", setup)
     # a resumed study draws on from where it stopped (a fixed seed would repeat the first trials);
@@ -432,7 +437,7 @@ def run_twins(real_path: Path | str, trajectories: Sequence[str], out: Path, *, 
     real = RadarHDDataset.open(real_path, trajectories)
     records, rows = {}, []
     run = {"first": first, "count": count, "stride": stride, "rays": rays, "seed": seed, "overrides": overrides or {},
-           "realism_defaults": realism_defaults, "settings": json.loads(json.dumps(asdict(settings), default=str))}
+           "realism_defaults": realism_defaults, "settings": as_json(settings)}
     for traj in trajectories:
         frames = twin_frames(len(real.frames[traj]) - 1, first, count, stride)  # the last has no next real frame
         if not frames:

@@ -26,8 +26,6 @@ from radarhd.metrics import point_cloud_distances
 #: CA-CFAR threshold of the point sets [dB]: the best CFAR threshold by Chamfer on the real test set
 AGREEMENT_CFAR_DB = 5.0
 AGREEMENT_KEYS = ("chamfer_m", "mhd_m", "image_corr", "range_corr")
-#: for each key, whether larger is better (correlations) or smaller (distances)
-LARGER_IS_BETTER = {"chamfer_m": False, "mhd_m": False, "image_corr": True, "range_corr": True}
 
 
 def cfar_points(radar_image: np.ndarray, threshold_db: float = AGREEMENT_CFAR_DB) -> np.ndarray:

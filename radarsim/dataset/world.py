@@ -56,7 +56,8 @@ def build_world(config: GenerateConfig, k: int) -> World:
     return World(office.scene(), office.obstacles_2d(), (office.config.width_m, office.config.depth_m), np.zeros(3))
 
 
-#: the ``office.*`` knobs that act on a user mesh (its materials); the others shape procedural offices
+#: the ``office.*`` knobs that act on a user mesh (its materials, ``scaled_material``'s arguments);
+#: the others shape procedural offices
 MESH_OFFICE_KNOBS = ("roughness_scale", "diffuse_scale", "transmission")
 
 
@@ -71,8 +72,7 @@ def _mesh_world(config: GenerateConfig, k: int) -> World:
     scene = load_scene(config.mesh, config.materials)
     knobs = {name: v for name, v in config.knobs(k)["office"].items() if name in MESH_OFFICE_KNOBS}
     if knobs:
-        scene.materials = [scaled_material(m, knobs.get("roughness_scale", 1.0), knobs.get("diffuse_scale", 1.0),
-                                           bool(knobs.get("transmission", True))) for m in scene.materials]
+        scene.materials = [scaled_material(m, **knobs) for m in scene.materials]
     lo, hi = scene.vertices_m.min(axis=0), scene.vertices_m.max(axis=0)
     obstacles = []
     for m in range(len(scene.mesh_names)):

@@ -87,13 +87,17 @@ def scan(scene: Scene, pose: RadarPose, config: LidarConfig = LidarConfig(),
     return points[in_range]
 
 
+#: RadarHD's lidar image keeps points within this height of the sensor [m] (conventions §8)
+LIDAR_SLICE_HALF_HEIGHT_M = 0.3
+
+
 def lidar_image(points_m: np.ndarray, intensities: np.ndarray | None = None) -> np.ndarray:
     """RadarHD lidar image ``[256, 512]`` uint8 of lidar-frame points (conventions §8).
 
     Without intensities every kept point is written as 255 (the learning stack uses occupancy only).
     """
     x, y, z = points_m[:, 0], points_m[:, 1], points_m[:, 2]
-    keep = (x > 0) & (x <= 10) & (np.abs(y) <= 10) & (z >= -0.3) & (z <= 0.3)
+    keep = (x > 0) & (x <= 10) & (np.abs(y) <= 10) & (np.abs(z) <= LIDAR_SLICE_HALF_HEIGHT_M)
     r = np.sqrt(x**2 + y**2 + z**2)
     keep &= (r > 0) & (r <= MAX_RANGE_M)
     if intensities is None:

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from radarhd.geometry import MAX_RANGE_M
 from radarsim.scene.materials import default_library
 from radarsim.scene.meshes import box_mesh
 
@@ -100,6 +101,10 @@ class Floorplan:
             near |= np.all((self.cells_m >= lo - 1e-9) & (self.cells_m <= hi + 1e-9), axis=1)
         return float(near.mean())
 
+    def is_wall(self, segment: Segment) -> bool:
+        """A wall (floor to ceiling) rather than furniture: at least ``long_wall_m`` long."""
+        return segment.length_m >= self.settings.long_wall_m
+
     def meshes(self, wall_material: str | None = None) -> list[tuple[str, np.ndarray, np.ndarray, str]]:
         """``(name, vertices, faces, material)`` groups: walls (``wall_material``, the settings' by
         default), furniture, obstacles, floor, ceiling."""
@@ -108,7 +113,7 @@ class Floorplan:
         rng = np.random.default_rng(s.seed)
         out = []
         for k, (seg, side) in enumerate(zip(self.segments, self.seen_side, strict=True)):
-            wall = seg.length_m >= s.long_wall_m
+            wall = self.is_wall(seg)
             depth, top = (s.wall_thickness_m, s.height_m) if wall else (s.furniture_depth_m, s.furniture_height_m)
             material = wall_material if wall else _prior_material(rng, s.metal_share)
             out.append((f"{'wall' if wall else 'furniture'}_{k}", *_slab_mesh(seg, side, depth, top), material))
@@ -264,11 +269,12 @@ def _objects(cells: np.ndarray, s: FloorplanSettings) -> list[tuple[np.ndarray, 
 
 
 def _seen_side(seg: Segment, viewpoints_xy: np.ndarray) -> int:
-    """+1 when most viewpoints within 10.8 m lie on the segment's left (normal (−dy, dx)), else −1."""
+    """+1 when most viewpoints within the radar's range lie on the segment's left (normal (−dy, dx)),
+    else −1."""
     d = (seg.end - seg.start) / max(seg.length_m, 1e-9)
     normal = np.array([-d[1], d[0]])
     mid = (seg.start + seg.end) / 2
-    near = viewpoints_xy[np.linalg.norm(viewpoints_xy - mid, axis=1) <= 10.8] if len(viewpoints_xy) else viewpoints_xy
+    near = viewpoints_xy[np.linalg.norm(viewpoints_xy - mid, axis=1) <= MAX_RANGE_M]
     if len(near) == 0:
         return 1
     return 1 if np.sum(np.sign((near - mid) @ normal)) >= 0 else -1
