@@ -406,6 +406,9 @@ def twin_command(
     calibration: Annotated[Path | None, typer.Option(
         help="calibration.json of `radarsim twin-calibrate`: its best knobs (on the datasheet physics, "
              "replacing the realism defaults) and wall material", exists=True, dir_okay=False)] = None,
+    cfar_db: Annotated[float | None, typer.Option(
+        "--cfar-db", help="CA-CFAR threshold [dB] of the agreement's point sets (default: 1, the threshold "
+                          "validation trajectory 119 chooses)")] = None,
     seed: int = 0,
 ) -> None:
     """Real-to-sim twins: each real trajectory's poses (KISS-ICP on its lidar), a floor plan fitted to
@@ -437,13 +440,17 @@ def twin_command(
     settings = TwinSettings.at(sensor_height, ceiling, wall_material)
     summary = run_twins(real, names, out, first=first, count=frames, stride=stride, rays=rays, seed=seed,
                         overrides=overrides, realism_defaults=realism_defaults, settings=settings,
-                        progress=lambda message: typer.echo(message))
+                        progress=lambda message: typer.echo(message), **_cfar_option(cfar_db))
     typer.echo(agreement_table({"all": summary["all"]}))
     for traj, record in summary["trajectories"].items():
         typer.echo(f"{traj}: {record['path_length_m']:.1f} m walked, {loop_text(record['loop'])}, "
                    f"{record['walls']} walls, {record['furniture']} furniture, {record['obstacles']} obstacles; "
                    f"twin lidar vs real {record['agreement']['lidar']['chamfer_m']:.3f} m Chamfer")
     typer.echo(f"→ {out}/agreement.md, maps in {out}/maps/")
+
+
+def _cfar_option(cfar_db: float | None) -> dict:
+    return {} if cfar_db is None else {"cfar_db": cfar_db}
 
 
 def _trajectory_list(text: str | None) -> list[str]:
@@ -463,6 +470,9 @@ def twin_calibrate_command(
     sensor_height: Annotated[float, typer.Option(help="radar height above the floor [m] (not in the capture)")
                              ] = 1.0,
     ceiling: Annotated[float, typer.Option(min=2.0, help="floor to ceiling [m] (not in the capture)")] = 2.7,
+    cfar_db: Annotated[float | None, typer.Option(
+        "--cfar-db", help="CA-CFAR threshold [dB] of the agreement's point sets (default: 1, the threshold "
+                          "validation trajectory 119 chooses)")] = None,
     seed: int = 0,
 ) -> None:
     """Calibrate the simulator on twins: Optuna (TPE) over roughness and diffuse scales, transmission,
@@ -473,7 +483,7 @@ def twin_calibrate_command(
 
     result = calibrate_twins(real, _trajectory_list(fit), out, trials=trials, count=frames, stride=stride, rays=rays,
                              seed=seed, settings=TwinSettings.at(sensor_height, ceiling),
-                             progress=lambda message: typer.echo(message))
+                             progress=lambda message: typer.echo(message), **_cfar_option(cfar_db))
     typer.echo(f"best of {result['trials']} trials (#{result['best_trial']}): median Chamfer "
                f"{result['objective']:.3f} ± {result['objective_se']:.3f} m")
     for name, value in result["best"].items():

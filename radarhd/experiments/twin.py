@@ -30,7 +30,7 @@ import numpy as np
 from radarhd.data import RadarHDDataset
 from radarhd.experiments.odometry import REAL_FRAME_PERIOD_S, KissSettings, kiss_icp_poses, lidar_clouds
 from radarhd.metrics import frame_distances, label_image
-from radarsim.analysis.agreement import AGREEMENT_KEYS, AgreementSummary, frame_agreement
+from radarsim.analysis.agreement import AGREEMENT_CFAR_DB, AGREEMENT_KEYS, AgreementSummary, frame_agreement
 from radarsim.scene.floorplan import Floorplan, FloorplanSettings, fit_floorplan
 
 #: the baselines every twin is read beside, and how tables name them
@@ -78,32 +78,96 @@ class TwinGeometry:
         return np.arctan2(self.poses[:, 1, 0], self.poses[:, 0, 0])
 
 
+#: a revisit is measured only between frames this far apart in the walk, facing within this angle
+#: (both scans are forward half-scans: they must see the same walls) [frames, deg]
+REVISIT_MIN_FRAMES = 100
+REVISIT_MAX_TURN_DEG = 30.0
+#: a registration whose matched scans still lie this far apart (median nearest neighbour) failed [m]
+REVISIT_MAX_RESIDUAL_M = 0.15
+
+
+def _yaw_deg(pose: np.ndarray) -> float:
+    return float(np.degrees(np.arctan2(pose[1, 0], pose[0, 0])))
+
+
+def revisit(poses: np.ndarray, radius_m: float, min_frames: int = REVISIT_MIN_FRAMES,
+            max_turn_deg: float = REVISIT_MAX_TURN_DEG) -> tuple[int, int] | None:
+    """The pair of frames ``(i, j)`` at least ``min_frames`` apart whose odometry poses are within
+    ``radius_m`` and face within ``max_turn_deg`` of each other, the longest apart in the walk (the
+    start and the end when the walk returns facing the way it left); None when the walk never
+    comes back to where it was, facing the same way."""
+    xy = poses[:, :2, 3]
+    yaw = np.arctan2(poses[:, 1, 0], poses[:, 0, 0])
+    best = None
+    for i in range(len(poses) - min_frames):
+        later = np.arange(i + min_frames, len(poses))
+        near = np.linalg.norm(xy[later] - xy[i], axis=1) <= radius_m
+        turn = np.degrees(np.abs(np.angle(np.exp(1j * (yaw[later] - yaw[i])))))
+        ok = later[near & (turn <= max_turn_deg)]
+        if len(ok) and (best is None or ok[-1] - i > best[1] - best[0]):
+            best = (i, int(ok[-1]))
+    return best
+
+
+#: scans either side of a revisit frame merged (placed by odometry) into the map that is matched
+REVISIT_HALF_WINDOW = 5
+
+
+def _local_map(clouds: Sequence[np.ndarray], poses: np.ndarray, centre: int, frame: int,
+               half_window: int = REVISIT_HALF_WINDOW) -> np.ndarray:
+    """The scans around ``centre`` placed by odometry in the sensor frame of ``frame``."""
+    to_frame = np.linalg.inv(poses[frame])
+    parts = []
+    for k in range(max(0, centre - half_window), min(len(clouds), centre + half_window + 1)):
+        relative = to_frame @ poses[k]
+        parts.append(clouds[k] @ relative[:3, :3].T + relative[:3, 3])
+    return np.concatenate(parts)
+
+
 def loop_drift(clouds: Sequence[np.ndarray], poses: np.ndarray, radius_m: float,
-               kiss: KissSettings | None = None) -> dict:
-    """Whether the walk returns (last pose within ``radius_m`` of the first) and, if it does, the
-    odometry's drift: the last scan, placed at its odometry pose, registered by KISS-ICP on the first
-    scan; the correction it needs is the drift (translation [m], yaw [deg])."""
+               kiss: KissSettings | None = None, min_frames: int = REVISIT_MIN_FRAMES) -> dict:
+    """Whether the walk returns (last pose within ``radius_m`` of the first), and the odometry's
+    drift where the walk revisits a place facing the same way (``revisit``, at least ``min_frames``
+    or half the walk apart; the start and end when it returns so): the scans around the later frame,
+    placed by odometry in the earlier frame's sensor frame, registered by KISS-ICP on the scans
+    around the earlier one (``REVISIT_HALF_WINDOW`` either side, placed alike); the correction it
+    needs is the drift (translation [m], yaw [deg]), accumulated over ``drift_walked_m``. A
+    registration that leaves the scans more than ``REVISIT_MAX_RESIDUAL_M`` apart is not a
+    measurement."""
+    from scipy.spatial import cKDTree
+
     gap = float(np.linalg.norm(poses[-1][:2, 3] - poses[0][:2, 3]))
     relative = np.linalg.inv(poses[0]) @ poses[-1]
-    turned = float(np.degrees(abs(np.arctan2(relative[1, 0], relative[0, 0]))))
-    out = {"returns": gap <= radius_m, "gap_m": gap, "turned_deg": turned, "drift_m": None, "drift_deg": None}
-    # the forward half-scans must overlap for the match: a return facing the other way is not measured
-    if not out["returns"] or turned > 60.0 or len(clouds[0]) < 3 or len(clouds[-1]) < 3:
+    out = {"returns": gap <= radius_m, "gap_m": gap, "turned_deg": abs(_yaw_deg(relative)),
+           "revisit_frames": None, "drift_walked_m": None, "drift_m": None, "drift_deg": None, "residual_m": None}
+    pair = revisit(poses, radius_m, min(min_frames, len(poses) // 2))
+    if pair is None or min(len(clouds[pair[0]]), len(clouds[pair[1]])) < 3:
         return out
-    placed = clouds[-1] @ relative[:3, :3].T + relative[:3, 3]
-    correction = kiss_icp_poses([clouds[0], placed], kiss or KissSettings())[1]
-    out["drift_m"] = float(np.linalg.norm(correction[:2, 3]))
-    out["drift_deg"] = float(np.degrees(abs(np.arctan2(correction[1, 0], correction[0, 0]))))
+    i, j = pair
+    earlier, later = _local_map(clouds, poses, i, i), _local_map(clouds, poses, j, i)
+    correction = kiss_icp_poses([earlier, later], kiss or KissSettings())[1]
+    matched = later @ correction[:3, :3].T + correction[:3, 3]
+    residual = float(np.median(cKDTree(earlier[:, :2]).query(matched[:, :2])[0]))
+    steps = np.linalg.norm(np.diff(poses[i:j + 1, :2, 3], axis=0), axis=1)
+    out.update({"revisit_frames": [i, j], "drift_walked_m": float(steps.sum()), "residual_m": residual})
+    if residual <= REVISIT_MAX_RESIDUAL_M:
+        out["drift_m"] = float(np.linalg.norm(correction[:2, 3]))
+        out["drift_deg"] = abs(_yaw_deg(correction))
     return out
 
 
 def loop_text(loop: dict) -> str:
     """One phrase for a ``loop_drift`` record."""
+    ends = (f"returns ({loop['gap_m']:.1f} m from start, facing {loop['turned_deg']:.0f}° away)" if loop.get("returns")
+            else f"does not return (end {loop['gap_m']:.1f} m from start)")
     if loop.get("drift_m") is not None:
-        return f"loop drift {loop['drift_m']:.2f} m / {loop['drift_deg']:.1f}°"
-    if loop.get("returns"):
-        return f"returns ({loop['gap_m']:.1f} m from start) facing {loop['turned_deg']:.0f}° away: drift not measured"
-    return f"does not return (end {loop['gap_m']:.1f} m from start)"
+        i, j = loop["revisit_frames"]
+        return (f"{ends}; drift {loop['drift_m']:.2f} m / {loop['drift_deg']:.1f}° over "
+                f"{loop['drift_walked_m']:.1f} m walked (frames {i} → {j})")
+    if loop.get("revisit_frames") is not None:
+        i, j = loop["revisit_frames"]
+        return f"{ends}; revisit {i} → {j} did not register (residual {loop['residual_m']:.2f} m): drift not measured"
+    return f"{ends}; never revisits a place facing the same way: drift not measured"
 
 
 def as_json(value):
@@ -247,10 +311,11 @@ def other_pose_frames(positions_m: np.ndarray, min_distance_m: float = OTHER_POS
 
 
 def agreement_rows(real: RadarHDDataset, twin: RadarHDDataset, traj: str, frames: Sequence[int],
-                   positions_m: np.ndarray) -> list[dict]:
+                   positions_m: np.ndarray, cfar_db: float = AGREEMENT_CFAR_DB) -> list[dict]:
     """Per twin frame ``j`` (real frame ``frames[j]``, at ``positions_m[j]``): agreement of the real
     radar frame with its twin, with the twin of another pose (``other_pose_frames``) and with the
-    next real frame; and the twin's lidar against the real lidar (the geometry's own check)."""
+    next real frame (CFAR point sets at ``cfar_db``); and the twin's lidar against the real lidar
+    (the geometry's own check)."""
     last = real.frames[traj][-1]
     others = other_pose_frames(np.asarray(positions_m))
     rows = []
@@ -261,7 +326,8 @@ def agreement_rows(real: RadarHDDataset, twin: RadarHDDataset, traj: str, frames
                        "other_pose": twin.radar(traj, others[j]) if others[j] is not None else None,
                        "next_real": real.radar(traj, f + 1) if f + 1 <= last else None}
         for name, image in comparisons.items():
-            values = frame_agreement(real_radar, image) if image is not None else dict.fromkeys(AGREEMENT_KEYS, np.nan)
+            values = (frame_agreement(real_radar, image, cfar_db) if image is not None
+                      else dict.fromkeys(AGREEMENT_KEYS, np.nan))
             row.update({f"{name}.{k}": v for k, v in values.items()})
         lidar = frame_distances(real.lidar(traj, f), label_image(twin.lidar(traj, j)))
         row["lidar_chamfer_m"], row["lidar_mhd_m"] = lidar.chamfer_m, lidar.mhd_m
@@ -307,7 +373,8 @@ CALIBRATION_KEY = "chamfer_m"
 
 def calibrate_twins(real_path: Path | str, trajectories: Sequence[str], out: Path, *, trials: int = 12,
                     first: int = 0, count: int | None = 12, stride: int = 50, rays: int = 100_000, seed: int = 0,
-                    settings: TwinSettings = TwinSettings(), progress: Callable[[str], None] | None = None) -> dict:
+                    settings: TwinSettings = TwinSettings(), cfar_db: float = AGREEMENT_CFAR_DB,
+                    progress: Callable[[str], None] | None = None) -> dict:
     """Fit the simulator to paired agreement on the twins of ``trajectories``: Optuna's TPE proposes
     ``CALIBRATION_SPACE`` knobs and ``CALIBRATION_CHOICES`` (datasheet physics underneath, no realism
     defaults), each trial re-simulates the same frames and scores the median ``CALIBRATION_KEY``.
@@ -342,7 +409,7 @@ def calibrate_twins(real_path: Path | str, trajectories: Sequence[str], out: Pat
             simulate_twin(paths, traj, len(frames), folder / "dataset" / traj, rays=rays, seed=seed,
                           overrides=overrides, realism_defaults=False, progress=False)
             rows += agreement_rows(real, RadarHDDataset.open(folder / "dataset" / traj), traj, frames,
-                                   geometry.poses[frames, :3, 3])
+                                   geometry.poses[frames, :3, 3], cfar_db)
         values = np.array([r[f"twin.{CALIBRATION_KEY}"] for r in rows])
         summary = summarise_agreement(rows)
         trial.set_user_attr("median", summary["twin"]["median"])
@@ -356,7 +423,7 @@ def calibrate_twins(real_path: Path | str, trajectories: Sequence[str], out: Pat
     study = optuna.create_study(study_name="twins", direction="minimize", load_if_exists=True,
                                 storage=JournalStorage(JournalFileBackend(str(out / "study.journal"))))
     setup = {"trajectories": list(trajectories), "frames": {t: f for t, (_, f) in prepared.items()}, "rays": rays,
-             "seed": seed, "settings": as_json(settings)}
+             "seed": seed, "settings": as_json(settings), "cfar_db": cfar_db}
     if study.user_attrs.get("setup", setup) != as_json(setup):
         raise ValueError(f"{out} holds a calibration of other trajectories, frames or settings; give another --out")
     study.set_user_attr("setup", setup)
@@ -371,7 +438,8 @@ def calibrate_twins(real_path: Path | str, trajectories: Sequence[str], out: Pat
         study.optimize(objective, n_trials=trials - len(done))
     result = calibration_result(study)
     result.update({"fit_trajectories": list(trajectories), "frames": {t: f for t, (_, f) in prepared.items()},
-                   "objective_is": f"median {CALIBRATION_KEY} [m], real frame vs its twin", "rays": rays,
+                   "objective_is": f"median {CALIBRATION_KEY} [m], real frame vs its twin, CFAR {cfar_db:g} dB",
+                   "cfar_db": cfar_db, "rays": rays,
                    "settings": setup["settings"]})
     (out / "calibration.json").write_text(json.dumps(result, indent=1))
     return result
@@ -428,10 +496,12 @@ def split_calibration(best: dict) -> tuple[dict[str, float], str]:
 def run_twins(real_path: Path | str, trajectories: Sequence[str], out: Path, *, first: int = 0,
               count: int | None = None, stride: int = 1, rays: int = 100_000, seed: int = 0,
               overrides: dict[str, float] | None = None, realism_defaults: bool = True,
-              settings: TwinSettings = TwinSettings(), progress: Callable[[str], None] | None = None) -> dict:
+              settings: TwinSettings = TwinSettings(), cfar_db: float = AGREEMENT_CFAR_DB,
+              progress: Callable[[str], None] | None = None) -> dict:
     """Twins of ``trajectories`` of the real dataset at ``real_path``: geometry, files, simulation
-    (resumable: a finished twin is reused) and paired agreement; writes ``agreement.json`` and
-    ``agreement.md``; returns the summary."""
+    (resumable: a finished twin is reused) and paired agreement (CFAR point sets at ``cfar_db``,
+    which is not part of the run: a finished twin is rescored at another threshold without
+    re-simulating); writes ``agreement.json`` and ``agreement.md``; returns the summary."""
     out = Path(out)
     check_twin_names(trajectories)
     real = RadarHDDataset.open(real_path, trajectories)
@@ -452,11 +522,12 @@ def run_twins(real_path: Path | str, trajectories: Sequence[str], out: Path, *, 
         simulate_twin(paths, traj, len(frames), out / "dataset" / traj, rays=rays, seed=seed, overrides=overrides,
                       realism_defaults=realism_defaults, progress=progress is not None)
         twin = RadarHDDataset.open(out / "dataset" / traj)
-        traj_rows = agreement_rows(real, twin, traj, frames, geometry.poses[frames, :3, 3])
+        traj_rows = agreement_rows(real, twin, traj, frames, geometry.poses[frames, :3, 3], cfar_db)
         rows.extend(traj_rows)
         records[traj] = {**json.loads(paths["record"].read_text()), "agreement": summarise_agreement(traj_rows)}
     summary = {"real": str(real_path), "trajectories": records, "all": summarise_agreement(rows),
-               "overrides": overrides or {}, "realism_defaults": realism_defaults, "rays": rays, "seed": seed}
+               "overrides": overrides or {}, "realism_defaults": realism_defaults, "rays": rays, "seed": seed,
+               "cfar_db": cfar_db}
     (out / "agreement.json").write_text(json.dumps(summary, indent=1))
     table = agreement_table({**{t: r["agreement"] for t, r in records.items()}, "all": summary["all"]})
     (out / "agreement.md").write_text(table + "\n")

@@ -23,10 +23,10 @@ from radarhd.cfar import cfar_radar_image, detections_to_lidar_image
 from radarhd.geometry import polar_image_to_points
 from radarhd.metrics import point_cloud_distances
 
-#: CA-CFAR threshold of the point sets [dB]. Taken from the real *test* set's CFAR sweep (best by
-#: Chamfer there), which only validation may choose: validation trajectory 119 picks 1 dB
-#: (odometry.best_cfar_threshold). The figures in docs/twins.md were measured at 5 dB; to be redone.
-AGREEMENT_CFAR_DB = 5.0
+#: CA-CFAR threshold of the point sets [dB]: the one validation chooses, the threshold whose
+#: detections lie closest to lidar (median Chamfer) on validation trajectory 119, every 5th of its
+#: 1,023 frames, among 1 … 8 dB (``odometry.best_cfar_threshold``; the test set is never used).
+AGREEMENT_CFAR_DB = 1.0
 AGREEMENT_KEYS = ("chamfer_m", "mhd_m", "image_corr", "range_corr")
 
 

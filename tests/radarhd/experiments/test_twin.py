@@ -58,6 +58,46 @@ def test_twin_geometry_recovers_the_walk_the_loop_and_the_walls(tmp_path):
     assert geometry.plan.explained_share > 0.9
 
 
+#: drift injected into the odometry of the returning walk: growing along the walk to this at its end
+DRIFT_M, DRIFT_DEG = 0.2, 3.0
+#: a KISS-ICP match of two forward half-scans of the room (a few 4.2 cm range bins)
+DRIFT_TOL_M, DRIFT_TOL_DEG = 0.05, 0.5
+
+
+def test_loop_drift_measures_drift_injected_into_the_odometry(tmp_path):
+    """The walk returns facing the way it left: the start and the end are the revisit, and the
+    registration of the last scan on the first finds the drift added to the odometry (a translation
+    and a turn about the start, growing along the walk)."""
+    from radarhd.experiments.odometry import lidar_clouds
+    from radarhd.experiments.twin import loop_drift, revisit
+    from tests.radarhd.experiments.test_odometry import planar_poses
+
+    truth, _ = write_capture(tmp_path / "capture")
+    share = np.linspace(0.0, 1.0, len(truth))
+    errors = planar_poses(np.column_stack([DRIFT_M * share, np.zeros_like(share)]), np.radians(DRIFT_DEG) * share)
+    drifted = np.einsum("nij,njk->nik", errors, truth)
+    clouds = lidar_clouds(RadarHDDataset.open(tmp_path / "capture"), "7")
+    assert revisit(truth, 1.5, min_frames=50) == (0, len(truth) - 1)
+    loop = loop_drift(clouds, drifted, 1.5, min_frames=50)
+    assert loop["revisit_frames"] == [0, len(truth) - 1]
+    assert loop["drift_m"] == pytest.approx(DRIFT_M, abs=DRIFT_TOL_M)
+    assert loop["drift_deg"] == pytest.approx(DRIFT_DEG, abs=DRIFT_TOL_DEG)
+    exact = loop_drift(clouds, truth, 1.5, min_frames=50)
+    assert exact["drift_m"] < DRIFT_TOL_M and exact["drift_deg"] < DRIFT_TOL_DEG
+
+
+def test_a_walk_that_never_comes_back_has_no_revisit():
+    from radarhd.experiments.twin import revisit
+    from tests.radarhd.experiments.test_odometry import planar_poses
+
+    straight = planar_poses(np.column_stack([np.linspace(0, 20, 300), np.zeros(300)]), np.zeros(300))
+    assert revisit(straight, 1.5) is None
+    # back along the same line, facing the other way: the half-scans see different walls
+    back = planar_poses(np.column_stack([np.r_[np.linspace(0, 10, 150), np.linspace(10, 0, 150)], np.zeros(300)]),
+                        np.r_[np.zeros(150), np.full(150, np.pi)])
+    assert revisit(back, 1.5) is None
+
+
 def test_twins_are_simulated_and_scored_against_both_baselines(tmp_path):
     from radarhd.experiments.twin import COMPARISONS, run_twins
 
@@ -120,7 +160,7 @@ def test_cli_calibrates_on_twins_and_applies_the_calibration(tmp_path):
                                       "--stride", "40", "--rays", "2000",
                                       "--calibration", str(cal / "calibration.json")])
     assert result.exit_code == 0, result.output
-    assert "real vs its twin" in result.output and "loop drift" in result.output
+    assert "real vs its twin" in result.output and "drift" in result.output
     summary = json.loads((out / "agreement.json").read_text())
     assert summary["realism_defaults"] is False
     assert summary["overrides"]["office.roughness_scale"] == calibration["best"]["office.roughness_scale"]
