@@ -11,6 +11,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
+
 _LLVM_CANDIDATES = ("/usr/lib/x86_64-linux-gnu/libLLVM-19.so", "/usr/lib/aarch64-linux-gnu/libLLVM-19.so",
                     "/usr/lib/llvm-19/lib/libLLVM-19.so", "/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1")
 _INSTALL_HINT = ("install Mitsuba 3 and an LLVM ≥ 16 for its CPU backend: `pip install mitsuba drjit` and "
@@ -82,3 +84,38 @@ def variant_unavailable(variant: str) -> str | None:
     if variant.startswith("llvm") and not dr.has_backend(dr.JitBackend.LLVM):
         return f"{variant} needs LLVM for Dr.Jit's CPU backend (libLLVM not found)"
     return None
+
+
+def drjit_llvm():
+    """Dr.Jit's CPU array namespace (``drjit.llvm``), for NumPy-side kernels such as the FMCW
+    synthesis's phases, whatever the Mitsuba variant."""
+    _point_drjit_at_llvm19()
+    try:
+        import drjit.llvm as llvm
+    except ImportError as exc:
+        raise BackendError(f"Dr.Jit's LLVM backend is not importable ({exc}); {_INSTALL_HINT}") from exc
+    return llvm
+
+
+#: byte alignment of the buffers ``aligned_arrays`` hands to Dr.Jit (its widest vector loads)
+_DRJIT_ALIGNMENT = 128
+
+
+def aligned_arrays(array_type, *columns: np.ndarray) -> list:
+    """Dr.Jit arrays (``array_type``, e.g. ``drjit.llvm.Float64``) of equally long 1-D NumPy
+    ``columns``, from one buffer whose rows start on ``_DRJIT_ALIGNMENT`` bytes. Dr.Jit maps a
+    NumPy array without copying and compiles its loads for that array's alignment: arrays from
+    NumPy's allocator, aligned one frame and not the next, make a new kernel each time (2^k
+    variants for k inputs); aligned rows make one."""
+    dtype = np.dtype(np.float64 if "64" in array_type.__name__ else np.float32)
+    n = len(columns[0]) if columns else 0
+    per_row = _DRJIT_ALIGNMENT // dtype.itemsize
+    stride = max(per_row, -(-n // per_row) * per_row)
+    raw = np.empty(len(columns) * stride + per_row, dtype=dtype)
+    offset = (-raw.ctypes.data % _DRJIT_ALIGNMENT) // dtype.itemsize
+    rows = raw[offset: offset + len(columns) * stride].reshape(len(columns), stride)
+    out = []
+    for row, column in zip(rows, columns, strict=True):
+        row[:n] = column
+        out.append(array_type(row[:n]))
+    return out

@@ -110,6 +110,42 @@ class Synthesizer:
         power_scale = 10 ** (c.tx_power_dbm / 10) * 1e-3 * 10 ** (c.rx_gain_db / 10)
         return paths.amplitude * np.sqrt(gain * power_scale)
 
+    def signal(self, paths: Paths, chirps: Literal["first_loop", "all"] | np.ndarray = "first_loop",
+               frame_start_s: float = 0.0, method: Literal["nufft", "direct"] = "nufft") -> np.ndarray:
+        """Noise-free beat signal at the ADC input [sqrt(W)], ``[chirp, rx, sample]`` complex128.
+
+        ``method="nufft"`` evaluates the phases of a loop's channels in one Dr.Jit kernel
+        (``_nufft_inputs``) and sums each channel with one finufft call; ``method="direct"``
+        evaluates every channel's phase with NumPy and sums by brute force (the reference of tests
+        and benchmarks).
+        """
+        c = self.config
+        idx = self.chirp_indices(chirps)
+        out = np.zeros((len(idx), c.rx_channels, c.adc_samples), dtype=np.complex128)
+        if len(paths) == 0 or len(idx) == 0:
+            return out
+        if method not in ("nufft", "direct"):
+            raise ValueError(f"method must be 'nufft' or 'direct', got {method!r}")
+        _check_finite(paths, frame_start_s)
+        voltages = self.path_voltages(paths)
+        starts = frame_start_s + c.chirp_start_times_s()[idx]
+        tx = c.chirp_tx()[idx]
+        block = max(1, len(c.tx_order))  # one TDM loop at a time bounds the memory to [loop, rx, p]
+        with ThreadPoolExecutor(self.options.threads) as pool:
+            for b in range(0, len(idx), block):
+                sl = slice(b, b + block)
+                jobs = [(ci, r) for ci in range(len(idx[sl])) for r in range(c.rx_channels)]
+                if method == "direct":
+                    tau = self._channel_delays(paths, starts[sl], tx[sl])  # (chirp, rx, p)
+                    work = partial(self._direct_sum, voltages=voltages, paths=paths)
+                    results = pool.map(lambda job, tau=tau, work=work: work(tau[job]), jobs)
+                else:
+                    omegas, weights = self._nufft_inputs(paths, voltages, starts[sl], tx[sl])
+                    results = pool.map(self._nufft_sum, omegas, weights)
+                for (ci, r), samples in zip(jobs, results, strict=True):
+                    out[b + ci, r] = samples
+        return out
+
     def _channel_delays(self, paths: Paths, chirp_start_s: np.ndarray, tx: np.ndarray) -> np.ndarray:
         """τ [s] of every (chirp, rx, path) at the chirp's ramp start, ``[chirp, rx, p]``."""
         assert self.array is not None
@@ -119,57 +155,74 @@ class Synthesizer:
         length = paths.length_m[None, None, :] + moved - tx_offset.T[tx][:, None, :] - rx_offset.T[None, :, :]
         return length / C
 
-    def signal(self, paths: Paths, chirps: Literal["first_loop", "all"] | np.ndarray = "first_loop",
-               frame_start_s: float = 0.0, method: Literal["nufft", "direct"] = "nufft") -> np.ndarray:
-        """Noise-free beat signal at the ADC input [sqrt(W)], ``[chirp, rx, sample]`` complex128.
-
-        ``method="direct"`` evaluates the same sum by brute force (for tests and benchmarks).
-        """
-        c = self.config
-        idx = self.chirp_indices(chirps)
-        out = np.zeros((len(idx), c.rx_channels, c.adc_samples), dtype=np.complex128)
-        if len(paths) == 0 or len(idx) == 0:
-            return out
-        _check_finite(paths, frame_start_s)
-        voltages = self.path_voltages(paths)
-        starts = frame_start_s + c.chirp_start_times_s()[idx]
-        tx = c.chirp_tx()[idx]
-        block = max(1, len(c.tx_order))  # one TDM loop at a time bounds the memory to [loop, rx, p]
-        with ThreadPoolExecutor(self.options.threads) as pool:
-            for b in range(0, len(idx), block):
-                tau = self._channel_delays(paths, starts[b:b + block], tx[b:b + block])  # (chirp, rx, p)
-                jobs = [(ci, r) for ci in range(tau.shape[0]) for r in range(c.rx_channels)]
-                channel_delays = [tau[job] for job in jobs]
-                results = pool.map(partial(self._channel_sum, voltages=voltages, paths=paths, method=method),
-                                   channel_delays)
-                for (ci, r), samples in zip(jobs, results, strict=True):
-                    out[b + ci, r] = samples
-        return out
-
-    def _channel_sum(self, tau: np.ndarray, voltages: np.ndarray, paths: Paths, method: str) -> np.ndarray:
-        """Σ_p over paths of one (chirp, rx) channel: ``[sample]`` complex128."""
+    def _direct_sum(self, tau: np.ndarray, voltages: np.ndarray, paths: Paths) -> np.ndarray:
+        """Σ_p of one (chirp, rx) channel from its delays ``tau`` [s], by brute force: ``[sample]``."""
         c = self.config
         f0, slope, fs = c.start_frequency_hz, c.slope_hz_per_s, c.sample_rate_hz
         beat_hz = slope * tau + f0 * paths.length_rate_m_per_s / C
         phase0 = 2 * np.pi * (f0 * tau - 0.5 * slope * tau**2 + beat_hz * c.adc_start_time_s)
-        omega = np.mod(2 * np.pi * beat_hz / fs + np.pi, 2 * np.pi) - np.pi  # rad / sample in [−π, π)
         weights = voltages * np.exp(1j * phase0)
         if self.options.if_highpass:
             weights = weights * if_highpass_response(beat_hz, c.hpf1_corner_hz, c.hpf2_corner_hz)
-        if method == "direct":
-            out = np.zeros(c.adc_samples, dtype=np.complex128)
-            for start in range(0, len(omega), 4096):  # chunks bound the [n, p] matrix
-                sl = slice(start, start + 4096)
-                out += np.exp(1j * np.outer(np.arange(c.adc_samples), omega[sl])) @ weights[sl]
-            return out
-        if method != "nufft":
-            raise ValueError(f"method must be 'nufft' or 'direct', got {method!r}")
+        omega = 2 * np.pi * beat_hz / fs
+        out = np.zeros(c.adc_samples, dtype=np.complex128)
+        for start in range(0, len(omega), 4096):  # chunks bound the [n, p] matrix
+            sl = slice(start, start + 4096)
+            out += np.exp(1j * np.outer(np.arange(c.adc_samples), omega[sl])) @ weights[sl]
+        return out
+
+    def _nufft_inputs(self, paths: Paths, voltages: np.ndarray, chirp_start_s: np.ndarray,
+                      tx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Every (chirp, rx) channel's finufft points ω [rad/sample] and weights (the IF high-pass
+        and the N/2 mode shift applied), ``[chirp · rx, p]`` float64 / complex128: the phases of all
+        channels of a loop in one Dr.Jit kernel (float64; the chirp times and element positions
+        enter as opaque values and the inputs as aligned buffers, so a new frame compiles nothing)."""
+        import drjit as dr
+
+        from radarsim.backend import aligned_arrays, drjit_llvm
+
+        f64 = drjit_llvm().Float64
+        c = self.config
+        assert self.array is not None
+        f0, slope, fs, half = c.start_frequency_hz, c.slope_hz_per_s, c.sample_rate_hz, c.adc_samples // 2
+        length, rate, *directions, v_re, v_im = aligned_arrays(
+            f64, paths.length_m, paths.length_rate_m_per_s, *paths.departure.T, *paths.arrival.T, voltages.real,
+            voltages.imag)
+        departure, arrival = directions[:3], directions[3:]
+        corners = (c.hpf1_corner_hz, c.hpf2_corner_hz) if self.options.if_highpass else ()
+        rx_offsets = [sum(arrival[i] * dr.opaque(f64, float(x)) for i, x in enumerate(position))
+                      for position in self.array.rx_positions_m[: c.rx_channels]]
+        outputs = []
+        for start, t in zip(chirp_start_s, tx, strict=True):
+            moved = length + rate * dr.opaque(f64, float(start))
+            tx_offset = sum(departure[i] * dr.opaque(f64, float(x)) for i, x in enumerate(self.array.tx_positions_m[t]))
+            for rx_offset in rx_offsets:
+                tau = (moved - tx_offset - rx_offset) / C
+                beat = slope * tau + (f0 / C) * rate
+                cycles = f0 * tau - 0.5 * slope * tau * tau + beat * c.adc_start_time_s
+                omega = (2 * np.pi / fs) * beat
+                omega = omega - (2 * np.pi) * dr.round(omega / (2 * np.pi))  # [−π, π]
+                # finufft returns modes k = −N/2 … N/2−1; sample n = k + N/2 needs the factor exp(i·N/2·ω)
+                sin, cos = dr.sincos((2 * np.pi) * (cycles - dr.floor(cycles)) + half * omega)
+                w_re, w_im = v_re * cos - v_im * sin, v_re * sin + v_im * cos
+                for corner in corners:  # (j f/fc) / (1 + j f/fc) = (f² + j f fc) / (f² + fc²)
+                    f2 = beat * beat
+                    h_re, h_im = f2 / (f2 + corner**2), beat * corner / (f2 + corner**2)
+                    w_re, w_im = w_re * h_re - w_im * h_im, w_re * h_im + w_im * h_re
+                outputs.append((omega, w_re, w_im))
+        dr.eval(outputs)
+        omegas = np.empty((len(outputs), len(paths)))
+        weights = np.empty((len(outputs), len(paths)), dtype=np.complex128)
+        for k, (omega, w_re, w_im) in enumerate(outputs):
+            omegas[k], weights[k].real, weights[k].imag = omega.numpy(), w_re.numpy(), w_im.numpy()
+        return omegas, weights
+
+    def _nufft_sum(self, omega: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        """Σ_p of one channel with one finufft type-1 call: ``[sample]``."""
         import finufft
 
-        # finufft returns modes k = −N/2 … N/2−1; sample n = k + N/2 needs the factor exp(i·N/2·x)
-        shifted = weights * np.exp(1j * (c.adc_samples // 2) * omega)
-        return finufft.nufft1d1(np.ascontiguousarray(omega), np.ascontiguousarray(shifted), c.adc_samples,
-                                eps=self.options.nufft_eps, isign=1, nthreads=1)
+        return finufft.nufft1d1(omega, weights, self.config.adc_samples, eps=self.options.nufft_eps, isign=1,
+                                nthreads=1)
 
     def leakage_paths(self) -> Paths:
         """The TX→RX coupling as one short path per frame (power leakage_db below P_tx at the RX)."""

@@ -52,10 +52,35 @@ def test_nufft_equals_the_brute_force_sum(np_rng):
                                np_rng.normal(0, 1.0, (300, 3)))
     paths.amplitude *= np.exp(1j * np_rng.uniform(0, 2 * np.pi, 300))
     synth = clean()
-    for chirps in ("first_loop", np.array([0, 5, 100, 191])):
-        fast = synth.signal(paths, chirps)
-        slow = synth.signal(paths, chirps, method="direct")
+    # late in a walk (123 s) the motion since the frame-time origin is ~100 m of path length
+    for chirps, start_s in (("first_loop", 0.0), (np.array([0, 5, 100, 191]), 0.0), ("first_loop", 123.4)):
+        fast = synth.signal(paths, chirps, start_s)
+        slow = synth.signal(paths, chirps, start_s, method="direct")
         assert np.abs(fast - slow).max() <= NUFFT_RTOL * np.abs(slow).max()
+
+
+def test_new_frames_reuse_the_compiled_synthesis_kernel(np_rng):
+    """Frame times and path counts change every frame; the phase kernel compiles once."""
+    import drjit as dr
+
+    synth = clean()
+
+    def frame_paths(n):
+        return point_target_paths(np_rng.uniform([0.5, -6, -1], [15, 6, 1], (n, 3)), np.ones(n), CONFIG.wavelength_m,
+                                  np_rng.normal(0, 1.0, (n, 3)))
+
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        synth.signal(frame_paths(50), "first_loop", 0.0)
+        compiled = []
+        for k in range(1, 4):
+            dr.kernel_history()  # clears it
+            synth.signal(frame_paths(50 + 17 * k), "first_loop", 0.05 * k)
+            compiled.append(sum(1 for h in dr.kernel_history()
+                                if h.get("type") == dr.KernelType.JIT and not h.get("cache_hit", False)))
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    assert compiled == [0, 0, 0]
 
 
 def test_linearised_phase_is_within_its_closed_form_bound(np_rng):
