@@ -74,12 +74,27 @@ def set_up(config: GenerateConfig, k: int) -> TrajectorySetup:
     world = build_world(config, k)
     trajectory = trajectory_for(config, k, world, radar.frame_period_s)
     knobs = config.knobs(k)
-    threads = 1 if config.workers > 1 else (os.cpu_count() or 1)  # one trajectory per core, or all cores for one
+    # one trajectory per core, or all cores for one: NumPy / finufft and Dr.Jit's kernels alike
+    threads = max(1, (os.cpu_count() or 1) // config.workers)
+    if config.workers > 1:
+        _drjit_threads(threads)
     receiver = ReceiverOptions(seed=stage_seed(config.seed, k, SeedStage.RECEIVER), threads=threads,
                                **knobs["receiver"])
     return TrajectorySetup(name=config.trajectory_names()[k], radar=radar, world=world, trajectory=trajectory,
                            knobs=knobs, synthesizer=Synthesizer(radar, options=receiver),
                            lidar=LidarConfig(seed=stage_seed(config.seed, k, SeedStage.LIDAR)))
+
+
+def _drjit_threads(threads: int) -> None:
+    """Dr.Jit's CPU kernels on ``threads`` threads in this process (its pool defaults to every core,
+    which oversubscribes the machine when several trajectories run side by side)."""
+    from radarsim.backend import mitsuba
+
+    mitsuba()
+    import drjit as dr
+
+    if dr.thread_count() != threads:
+        dr.set_thread_count(threads)
 
 
 def simulate_frame(setup: TrajectorySetup, config: GenerateConfig, k: int, i: int, timer: StageTimer) -> FrameImages:
