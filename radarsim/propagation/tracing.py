@@ -184,6 +184,13 @@ class _SceneTables:
                    mi.UInt32(scene.face_material.astype(np.uint32)),
                    mi.Float(scene.face_normals().astype(np.float32).ravel()))
 
+    def nearest(self, ray, active):
+        """The nearest hit of each active ray: distance ``t``, ``prim_index``, ``is_valid()``.
+        ``ray_intersect`` with minimal ray flags (no UVs or shading frames), not
+        ``ray_intersect_preliminary``: on the LLVM backend the preliminary query costs 2.5× as much
+        per ray here and its inactive lanes cost as much as active ones (``bench_tracer.py``)."""
+        return self.mi_scene.ray_intersect(ray, self.mi.RayFlags.Minimal, False, active)
+
     def _lookup(self, power_table, phase_table, material, cos_theta):
         mi, dr = self.mi, self.dr
         x = dr.clip(cos_theta, 0.0, 1.0) * (_FRESNEL_TABLE - 1)
@@ -277,10 +284,10 @@ def _launch(mi, dr, rng, settings: TracerSettings, radar, rotation) -> tuple[Any
 
 
 def _intersect(tables: _SceneTables, wave: _Wavefront) -> _Hit:
-    """Preliminary intersections only: position from t, normal from the face table (Mitsuba's full
-    surface interaction, with UVs and shading frames, is not needed)."""
+    """Nearest hits with minimal ray flags: position from t, normal from the face table (Mitsuba's
+    full surface interaction, with UVs and shading frames, is not needed)."""
     mi, dr, ray = tables.mi, tables.dr, wave.ray
-    hit = tables.mi_scene.ray_intersect_preliminary(ray, wave.active)
+    hit = tables.nearest(ray, wave.active)
     active = wave.active & hit.is_valid()
     prim = dr.select(active, hit.prim_index, 0)
     material = dr.gather(mi.UInt32, tables.face_material, prim, active)
@@ -336,7 +343,7 @@ def _shadow_through_layers(tables: _SceneTables, shadow, visible):
     for _ in range(_SHADOW_LAYERS):
         ray = mi.Ray3f(origin, shadow.d)
         ray.maxt = remaining
-        hit = tables.mi_scene.ray_intersect_preliminary(ray, pending)
+        hit = tables.nearest(ray, pending)
         blocked = pending & hit.is_valid()
         prim = dr.select(blocked, hit.prim_index, 0)
         material = dr.gather(mi.UInt32, tables.face_material, prim, blocked)
