@@ -1,15 +1,22 @@
 """Radar tracer throughput beside plain Mitsuba ``ray_intersect`` on the same scene and machine,
 paths and time per frame at the default settings, and peak memory.
 
-    .venv/bin/python benchmarks/bench_tracer.py [--rays 200000] [--out runs/bench/tracer.json]
+    .venv/bin/python benchmarks/bench_tracer.py [--rays 200000,1000000] [--out runs/bench/tracer.json]
 
-"Rays" counts every ray the tracer casts (primary, continuation and shadow rays), so the ratio
-compares like with like.
+The room is exported as a Sionna RT scene (XML + PLY, ``radarsim.scene.office.write_sionna_xml``)
+and read back, so both tracers see the same triangles and materials. Each ray count is timed at a
+fixed pose and at a new pose every frame (what ``radarsim generate`` pays), and, when Sionna RT's
+venv exists (``runs/sionna-venv``, as ``crosscheck_sionna.py`` makes it), Sionna RT 2.2's
+PathSolver on the same scene, pose and depth, specular + diffuse and specular only: the ratio
+ours / Sionna is printed per case. "Rays cast" counts every ray the tracer casts (primary,
+continuation and shadow rays), so the ratio to plain ``ray_intersect`` compares like with like.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import subprocess
 import sys
 from pathlib import Path
 
@@ -38,30 +45,91 @@ def benchmark_room():
     return build_scene(groups, default_library())
 
 
+SIONNA_TIMING_SCRIPT = r"""
+import json, statistics, sys, time
+import mitsuba as mi
+mi.set_variant("llvm_ad_mono_polarized")
+import drjit as dr
+import sionna.rt as rt
+request = json.loads(sys.argv[2])
+scene = rt.load_scene(sys.argv[1], merge_shapes=False)
+scene.frequency = 77e9
+scene.tx_array = rt.PlanarArray(num_rows=1, num_cols=1, pattern="iso", polarization="V")
+scene.rx_array = scene.tx_array
+scene.add(rt.Transmitter("tx", position=request["positions"][0]))
+scene.add(rt.Receiver("rx", position=request["positions"][0]))
+solver = rt.PathSolver()
+out = {"version": getattr(rt, "__version__", "?"), "runs": []}
+for rays in request["rays"]:
+    for diffuse in (True, False):
+        for moving in (False, True):
+            def call(k):
+                position = request["positions"][k % len(request["positions"]) if moving else 0]
+                scene.get("tx").position = position
+                scene.get("rx").position = position
+                paths = solver(scene, max_depth=request["depth"], los=False, specular_reflection=True,
+                               diffuse_reflection=diffuse, refraction=False, synthetic_array=True,
+                               samples_per_src=rays, seed=k)
+                dr.eval(paths.a, paths.tau)
+                dr.sync_thread()
+            call(0)
+            times = []
+            for k in range(1, request["repeats"] + 1):
+                start = time.perf_counter()
+                call(k)
+                times.append(time.perf_counter() - start)
+            out["runs"].append({"rays": rays, "diffuse": diffuse, "moving": moving,
+                                "median_s": statistics.median(times), "times_s": times})
+print(json.dumps(out))
+"""
+
+
+def sionna_timings(sionna_python: Path, xml: Path, rays: list[int], depth: int, repeats: int,
+                   positions: list[list[float]]) -> dict | None:
+    """Sionna RT's PathSolver on the same exported scene (its own venv, as the cross-check runs it):
+    per-call times for each ray count, with and without diffuse reflection, at a fixed and at a
+    moving transmitter/receiver; None when the venv is missing."""
+    if not sionna_python.exists():
+        print(f"{sionna_python} not found: no Sionna RT timing (benchmarks/crosscheck_sionna.py says how to make it)")
+        return None
+    request = {"rays": rays, "depth": depth, "repeats": repeats, "positions": positions}
+    proc = subprocess.run([str(sionna_python), "-c", SIONNA_TIMING_SCRIPT, str(xml), json.dumps(request)],
+                          capture_output=True, text=True)
+    if proc.returncode:
+        sys.exit(f"Sionna RT failed:\n{proc.stderr[-3000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--rays", type=int, default=200_000, help="primary rays per frame (tracer default)")
+    parser.add_argument("--rays", default="200000,1000000", help="primary rays per frame, comma-separated")
     parser.add_argument("--depth", type=int, default=3)
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--sionna-python", type=Path, default=ROOT / "runs" / "sionna-venv" / "bin" / "python")
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "bench" / "tracer.json")
     args = parser.parse_args()
+    ray_counts = [int(v) for v in args.rays.split(",")]
 
     from radarsim.backend import mitsuba
     from radarsim.constants import SPEED_OF_LIGHT_M_PER_S
     from radarsim.propagation.tracing import RadarPose, TracerSettings, trace
+    from radarsim.scene.meshes import load_scene
+    from radarsim.scene.office import scene_by_material, write_sionna_xml
 
     mi = mitsuba()
     import drjit as dr
 
-    scene = benchmark_room()
+    # both tracers read the same exported scene
+    xml = write_sionna_xml(ROOT / "runs" / "bench" / "tracer_room.xml", scene_by_material(benchmark_room()))
+    scene = load_scene(xml)
     mi_scene = scene.mitsuba_scene()
-    pose = RadarPose.looking([0.5, 0.0, 1.0])
-    settings = TracerSettings(rays=args.rays, max_depth=args.depth)
+    positions = [[0.5 + 0.05 * k, 0.02 * k, 1.0] for k in range(args.repeats + 1)]  # a walk at 1 m/s, 20 Hz
     wavelength = SPEED_OF_LIGHT_M_PER_S / 77e9
 
-    # plain ray_intersect: the same number of random rays from the radar, evaluated
+    # plain ray_intersect: as many random rays from the radar as the first ray count, evaluated
+    n = ray_counts[0]
     rng = np.random.default_rng(1)
-    d = rng.normal(size=(args.rays, 3)) * [1.0, 0.8, 0.4] + [1.0, 0, 0]
+    d = rng.normal(size=(n, 3)) * [1.0, 0.8, 0.4] + [1.0, 0, 0]
     d /= np.linalg.norm(d, axis=1, keepdims=True)
 
     def plain():
@@ -78,8 +146,8 @@ def main() -> None:
 
     # the same, incoherent: random origins inside the room, random directions (what bounces and
     # shadow rays look like)
-    origins = rng.uniform([0.5, -3.5, 0.2], [9.5, 3.5, 2.8], (args.rays, 3)).astype(np.float32)
-    scattered = rng.normal(size=(args.rays, 3))
+    origins = rng.uniform([0.5, -3.5, 0.2], [9.5, 3.5, 2.8], (n, 3)).astype(np.float32)
+    scattered = rng.normal(size=(n, 3))
     scattered = (scattered / np.linalg.norm(scattered, axis=1, keepdims=True)).astype(np.float32)
 
     def incoherent():
@@ -91,28 +159,47 @@ def main() -> None:
     plain_t = time_repeated(plain, args.repeats)
     preliminary_t = time_repeated(preliminary, args.repeats)
     incoherent_t = time_repeated(incoherent, args.repeats)
-    traced = trace(scene, pose, wavelength, settings)
-    rays_cast = traced.rays_cast
-    tracer_t = time_repeated(lambda: trace(scene, pose, wavelength, settings), args.repeats)
-    plain_rate = args.rays / plain_t["median_s"]
-    tracer_rate = rays_cast / tracer_t["median_s"]
+    plain_rate = n / plain_t["median_s"]
+    ours = []
+    for rays in ray_counts:
+        settings = TracerSettings(rays=rays, max_depth=args.depth)
+        traced = trace(scene, RadarPose.looking(positions[0]), wavelength, settings)
+        fixed = time_repeated(lambda s=settings: trace(scene, RadarPose.looking(positions[0]), wavelength, s),
+                              args.repeats)
+        step = iter(range(10**6))
+
+        def moving(s=settings, step=step):
+            k = next(step)
+            return trace(scene, RadarPose.looking(positions[k % len(positions)], 0.5 * k, [1.0, 0.0, 0.0]),
+                         wavelength, TracerSettings(rays=s.rays, max_depth=s.max_depth, seed=k))
+
+        ours.append({"rays": rays, "fixed_pose": fixed, "moving_pose": time_repeated(moving, args.repeats),
+                     "rays_cast_per_frame": traced.rays_cast, "paths_per_frame": len(traced.paths),
+                     "rays_cast_per_s": traced.rays_cast / fixed["median_s"]})
+    sionna = sionna_timings(args.sionna_python, xml, ray_counts, args.depth, args.repeats, positions)
     result = {
-        "benchmark": "tracer", "environment": environment(), "variant": mi.variant(),
-        "scene_triangles": scene.n_faces, "primary_rays": args.rays, "max_depth": args.depth,
-        "plain_ray_intersect": {**plain_t, "rays_per_s": plain_rate},
-        "ray_intersect_preliminary": {**preliminary_t, "rays_per_s": args.rays / preliminary_t["median_s"]},
-        "plain_ray_intersect_incoherent": {**incoherent_t, "rays_per_s": args.rays / incoherent_t["median_s"]},
-        "tracer": {**tracer_t, "rays_cast_per_frame": rays_cast, "rays_per_s": tracer_rate,
-                   "paths_per_frame": len(traced.paths)},
-        "tracer_over_plain": tracer_rate / plain_rate,
-        "tracer_over_incoherent_plain": tracer_rate / (args.rays / incoherent_t["median_s"]),
-        "peak_rss_mib": peak_rss_mib(),
+        "benchmark": "tracer", "environment": environment(), "variant": mi.variant(), "scene": str(xml),
+        "scene_triangles": scene.n_faces, "max_depth": args.depth,
+        "plain_ray_intersect": {**plain_t, "rays": n, "rays_per_s": plain_rate},
+        "ray_intersect_preliminary": {**preliminary_t, "rays_per_s": n / preliminary_t["median_s"]},
+        "plain_ray_intersect_incoherent": {**incoherent_t, "rays_per_s": n / incoherent_t["median_s"]},
+        "tracer": ours, "sionna": sionna, "peak_rss_mib": peak_rss_mib(),
     }
-    print(f"{scene.n_faces} triangles, {mi.variant()}: plain ray_intersect {plain_rate / 1e6:.2f} M rays/s "
-          f"(incoherent {args.rays / incoherent_t['median_s'] / 1e6:.2f}); tracer "
-          f"{tracer_rate / 1e6:.2f} M rays/s ({result['tracer_over_plain'] * 100:.0f} %, "
-          f"{result['tracer_over_incoherent_plain'] * 100:.0f} % of incoherent), "
-          f"{len(traced.paths)} paths in {tracer_t['median_s']:.2f} s per frame, peak RSS {peak_rss_mib():.0f} MiB")
+    print(f"{scene.n_faces} triangles ({xml.name}), {mi.variant()}, depth {args.depth}: plain ray_intersect "
+          f"{plain_rate / 1e6:.2f} M rays/s (incoherent {n / incoherent_t['median_s'] / 1e6:.2f}, preliminary "
+          f"{n / preliminary_t['median_s'] / 1e6:.2f})")
+    for row in ours:
+        line = (f"  {row['rays']:>8d} rays: ours {row['fixed_pose']['median_s']:.3f} s per frame at a fixed pose, "
+                f"{row['moving_pose']['median_s']:.3f} s moving; {row['paths_per_frame']} paths; "
+                f"{row['rays_cast_per_s'] / 1e6:.2f} M rays cast/s ({row['rays_cast_per_s'] / plain_rate * 100:.0f} % "
+                f"of plain ray_intersect)")
+        for run in (sionna or {}).get("runs", []):
+            if run["rays"] == row["rays"]:
+                kind = "specular + diffuse" if run["diffuse"] else "specular only"
+                ours_s = row["moving_pose"]["median_s"] if run["moving"] else row["fixed_pose"]["median_s"]
+                line += (f"\n      Sionna RT {sionna['version']} {kind}, {'moving' if run['moving'] else 'fixed'}: "
+                         f"{run['median_s']:.3f} s (ours / Sionna {ours_s / run['median_s']:.2f})")
+        print(line)
     write_result(result, args.out)
 
 

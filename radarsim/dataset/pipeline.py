@@ -74,15 +74,26 @@ def set_up(config: GenerateConfig, k: int) -> TrajectorySetup:
     world = build_world(config, k)
     trajectory = trajectory_for(config, k, world, radar.frame_period_s)
     knobs = config.knobs(k)
-    # one trajectory per core, or all cores for one: NumPy / finufft and Dr.Jit's kernels alike
-    threads = max(1, (os.cpu_count() or 1) // config.workers)
-    if config.workers > 1:
+    # a worker process of several uses its share of the cores (NumPy / finufft and Dr.Jit's kernels
+    # alike), a trajectory generated here all of them, a Ray task its one CPU
+    threads = _CORES_PER_PROCESS or (1 if config.ray_address else (os.cpu_count() or 1))
+    if _CORES_PER_PROCESS:
         _drjit_threads(threads)
     receiver = ReceiverOptions(seed=stage_seed(config.seed, k, SeedStage.RECEIVER), threads=threads,
                                **knobs["receiver"])
     return TrajectorySetup(name=config.trajectory_names()[k], radar=radar, world=world, trajectory=trajectory,
                            knobs=knobs, synthesizer=Synthesizer(radar, options=receiver),
                            lidar=LidarConfig(seed=stage_seed(config.seed, k, SeedStage.LIDAR)))
+
+
+#: cores of this process when it is one of several local worker processes (``share_cores``)
+_CORES_PER_PROCESS: int | None = None
+
+
+def share_cores(processes: int) -> None:
+    """Called in each of ``processes`` local worker processes: each uses its share of the cores."""
+    global _CORES_PER_PROCESS
+    _CORES_PER_PROCESS = max(1, (os.cpu_count() or 1) // processes)
 
 
 def _drjit_threads(threads: int) -> None:

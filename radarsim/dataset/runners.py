@@ -47,13 +47,16 @@ def run_here(config: GenerateConfig, payload: str, todo: list[int], advance: Adv
 _PROGRESS = None  #: the progress queue of a worker process (set by _worker_init)
 
 
-def _worker_init(queue, parent_pid: int) -> None:
-    """In each worker: remember the progress queue, and exit as soon as the parent is gone (a
-    killed ``radarsim generate`` must not leave its workers running)."""
+def _worker_init(queue, parent_pid: int, processes: int) -> None:
+    """In each worker: remember the progress queue, take its share of the cores, and exit as soon
+    as the parent is gone (a killed ``radarsim generate`` must not leave its workers running)."""
     import threading
+
+    from radarsim.dataset.pipeline import share_cores
 
     global _PROGRESS
     _PROGRESS = queue
+    share_cores(processes)
 
     def watch() -> None:
         while True:
@@ -100,8 +103,9 @@ def _pool_pass(config: GenerateConfig, payload: str, todo: list[int], advance: A
         while not queue.empty():
             advance(queue.get())
 
-    with ProcessPoolExecutor(min(workers, len(todo)), mp_context=ctx, initializer=_worker_init,
-                             initargs=(queue, os.getpid())) as pool:
+    processes = min(workers, len(todo))
+    with ProcessPoolExecutor(processes, mp_context=ctx, initializer=_worker_init,
+                             initargs=(queue, os.getpid(), processes)) as pool:
         futures = {pool.submit(job, payload, k): k for k in todo}
         remaining = set(futures)
         while remaining:

@@ -147,7 +147,7 @@ def trace(scene: Scene, pose: RadarPose, wavelength_m: float, settings: TracerSe
         dr.eval(wave.ray.o, wave.ray.d, wave.throughput, wave.length_m, wave.phase, wave.active,
                 wave.transmissions, material_history[-1], *back.arrays(), *counts[-2:])
     rays_cast = sum(int(c[0] if hasattr(c, "__len__") else c) for c in counts)
-    return _collect(returns, material_history, d_sensor, pose, settings.max_depth, rays_cast)
+    return _collect(tables, returns, material_history, d_sensor, pose, settings.max_depth, rays_cast)
 
 
 # --- the stages; Dr.Jit arrays are [n] per ray (vectors [n] × 3), in the world frame -------------
@@ -395,32 +395,46 @@ def _continue(tables: _SceneTables, rng, wave: _Wavefront, hit: _Hit) -> _Wavefr
     return _Wavefront(mi.Ray3f(origin, new_d), throughput, hit.length_m, phase, active, transmissions)
 
 
-def _collect(returns: list[_Return], material_history: list, d_sensor, pose: RadarPose, max_depth: int,
-             rays_cast: int) -> TracedPaths:
-    """The visible returns of every bounce, into NumPy and the sensor frame."""
+def _collect(tables: _SceneTables, returns: list[_Return], material_history: list, d_sensor, pose: RadarPose,
+             max_depth: int, rays_cast: int) -> TracedPaths:
+    """The visible returns of every bounce, compacted by Dr.Jit (only they reach NumPy, each
+    straight into its slice of the frame's arrays), in the sensor frame."""
+    mi, dr = tables.mi, tables.dr
     inverse = np.asarray(pose.rotation, dtype=np.float64).T  # world → sensor
-    departure_sensor = np.array(d_sensor).T  # (n, 3)
-    v_sensor = None if pose.velocity_m_per_s is None else inverse @ pose.velocity_m_per_s
-    history = np.stack([np.array(h) for h in material_history], axis=1)  # (n, depth)
-    paths, materials, last_hits = [], [], []
-    n_rays = len(departure_sensor)
-    for back in returns:
-        idx = np.nonzero(np.array(back.visible))[0]
-        if len(idx) == 0:
+    kept = [(back, dr.compress(back.visible)) for back in returns]
+    counts = [dr.width(idx) for _, idx in kept]
+    n = sum(counts)
+    length, amplitude, reflections = np.empty(n), np.empty(n, np.complex128), np.empty(n, np.int32)
+    towards, departure, last_hits = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    materials = np.full((n, max_depth), -1, dtype=np.int32)
+    start = 0
+    for (back, idx), count in zip(kept, counts, strict=True):
+        if count == 0:
             continue
-        arrival = -(np.array(back.towards_radar).T[idx] @ inverse.T)  # from the radar towards the hit
-        departure = departure_sensor[idx]
-        rate = None if v_sensor is None else -(departure @ v_sensor + arrival @ v_sensor)
-        amplitude = np.sqrt(np.array(back.power)[idx]) * np.exp(1j * np.array(back.phase)[idx])
-        paths.append(Paths(np.array(back.length_m)[idx], amplitude, departure, arrival, rate,
-                           np.broadcast_to(np.array(back.reflections), n_rays)[idx].astype(np.int32)))
-        part_materials = np.full((len(idx), max_depth), -1, dtype=np.int32)
-        part_materials[:, :back.depth] = history[idx, :back.depth]
-        materials.append(part_materials)
-        last_hits.append(np.array(back.position).T[idx])
-    if not paths:
-        return TracedPaths(Paths.empty(), np.zeros((0, max_depth), np.int32), np.zeros((0, 3)), rays_cast)
-    return TracedPaths(Paths.concatenate(paths), np.concatenate(materials), np.concatenate(last_hits), rays_cast)
+
+        def take(value, kind=mi.Float, idx=idx):
+            if dr.width(value) == 1:  # a per-frame constant (e.g. no transmission yet)
+                return dr.gather(kind, value, dr.zeros(mi.UInt32, dr.width(idx)))
+            return dr.gather(kind, value, idx)
+
+        magnitude = dr.sqrt(take(back.power))
+        sin, cos = dr.sincos(take(back.phase))
+        columns = [take(back.length_m), magnitude * cos, magnitude * sin, take(mi.UInt32(back.reflections), mi.UInt32),
+                   *(take(c) for c in (*back.towards_radar, *d_sensor, *back.position)),
+                   *(take(m, mi.Int32) for m in material_history[:back.depth])]
+        dr.eval(*columns)
+        rows = slice(start, start + count)
+        length[rows], amplitude[rows].real, amplitude[rows].imag, reflections[rows] = (c.numpy() for c in columns[:4])
+        for k, target in enumerate((towards, departure, last_hits)):
+            for axis in range(3):
+                target[rows, axis] = columns[4 + 3 * k + axis].numpy()
+        for depth, history in enumerate(columns[13:]):
+            materials[rows, depth] = history.numpy()
+        start += count
+    arrival = -(towards @ inverse.T)  # from the radar towards the hit
+    rate = None if pose.velocity_m_per_s is None else -(departure + arrival) @ (inverse @ pose.velocity_m_per_s)
+    return TracedPaths(Paths(length, amplitude, departure, arrival, rate, reflections), materials, last_hits,
+                       rays_cast)
 
 
 def first_hits(scene: Scene, origins_m: np.ndarray, directions: np.ndarray,

@@ -122,51 +122,69 @@ class Office:
                                    for name, lo, hi, material in self.boxes])
 
     def _export_xml(self, path: Path) -> Path:
-        """Sionna RT 2.2 scene (also read by ``radarsim.scene.meshes.load_scene``). Materials that Sionna
-        evaluates itself (``SIONNA_ITU_TYPES``) are ``itu-radio-material`` (id ``mat-itu_<material>``,
-        the same ITU-R P.2040-3 row as ours); the others (fabric, carpet, floorboard) are
-        ``radio-material`` (id ``mat-radarsim_<material>``) with this library's ε' and σ at 77 GHz, fixed
-        whatever Sionna's frequency, and an XML comment says so."""
+        """Sionna RT 2.2 scene, one PLY per material (``write_sionna_xml``)."""
         import trimesh
 
-        folder = path.parent / f"{path.stem}_meshes"
-        folder.mkdir(parents=True, exist_ok=True)
         by_material: dict[str, list] = {}
         for _, lo, hi, material in self.boxes:
             mesh = trimesh.creation.box(extents=hi - lo)
             mesh.apply_translation((lo + hi) / 2)
             by_material.setdefault(material, []).append(mesh)
-        library = default_library(EXPORT_FREQUENCY_HZ)
-        custom = [m for m in sorted(by_material) if m not in SIONNA_ITU_TYPES]
-        lines = ['<scene version="2.1.0">']
-        if custom:
-            lines.append(f"  <!-- radarsim: {', '.join(custom)}: no ITU-R P.2040 type that Sionna RT 2.2 loads "
-                         f"and evaluates at {EXPORT_FREQUENCY_HZ / 1e9:g} GHz, so written as radio-material with "
-                         "radarsim's relative permittivity and conductivity [S/m] at that frequency "
-                         "(radarsim/materials.py), fixed whatever the scene frequency. -->")
-        bsdf_ids = {}
-        for material in sorted(by_material):
-            m = library[material]
-            # Sionna: a slab of `thickness`; |S|² of the reflected power scatters diffusely (our k_d)
-            slab = (f'<float name="thickness" value="{m.thickness_m or OPAQUE_EXPORT_THICKNESS_M!r}"/>'
-                    f'<float name="scattering_coefficient" value="{float(np.sqrt(m.diffuse_fraction))!r}"/>')
-            if material in SIONNA_ITU_TYPES:
-                bsdf_ids[material] = f"mat-itu_{material}"
-                lines.append(f'  <bsdf type="itu-radio-material" id="{bsdf_ids[material]}">'
-                             f'<string name="type" value="{material}"/>{slab}</bsdf>')
-            else:
-                bsdf_ids[material] = f"mat-{OWN_RADIO_MATERIAL_PREFIX}{material}"
-                lines.append(f'  <bsdf type="radio-material" id="{bsdf_ids[material]}">'
-                             f'<float name="relative_permittivity" value="{m.relative_permittivity!r}"/>'
-                             f'<float name="conductivity" value="{m.conductivity_s_per_m!r}"/>{slab}</bsdf>')
-        for material, meshes in sorted(by_material.items()):
-            trimesh.util.concatenate(meshes).export(folder / f"{material}.ply")
-            # Sionna names objects and materials from one namespace (ids less "mesh-" / "mat-")
-            lines.append(f'  <shape type="ply" id="mesh-{material}_boxes"><string name="filename" '
-                         f'value="{folder.name}/{material}.ply"/><ref id="{bsdf_ids[material]}" name="bsdf"/></shape>')
-        lines.append("</scene>")
-        path.write_text("\n".join(lines) + "\n")
-        return path
+        return write_sionna_xml(path, by_material)
+
+
+def scene_by_material(scene: Scene) -> dict[str, list]:
+    """A scene's faces as one trimesh per material name (for ``write_sionna_xml``)."""
+    import trimesh
+
+    names = scene.material_names()
+    return {names[k]: [trimesh.Trimesh(scene.vertices_m, scene.faces[scene.face_material == k], process=False)]
+            for k in np.unique(scene.face_material)}
+
+
+def write_sionna_xml(path: str | Path, by_material: dict[str, list]) -> Path:
+    """A Sionna RT 2.2 scene (also read by ``radarsim.scene.meshes.load_scene``): ``path`` and one
+    PLY per material in ``<stem>_meshes/``. Materials that Sionna evaluates itself
+    (``SIONNA_ITU_TYPES``) are ``itu-radio-material`` (id ``mat-itu_<material>``, the same ITU-R
+    P.2040-3 row as ours); the others (fabric, carpet, floorboard) are ``radio-material`` (id
+    ``mat-radarsim_<material>``) with this library's ε' and σ at 77 GHz, fixed whatever Sionna's
+    frequency, and an XML comment says so."""
+    import trimesh
+
+    path = Path(path)
+    folder = path.parent / f"{path.stem}_meshes"
+    folder.mkdir(parents=True, exist_ok=True)
+    library = default_library(EXPORT_FREQUENCY_HZ)
+    custom = [m for m in sorted(by_material) if m not in SIONNA_ITU_TYPES]
+    lines = ['<scene version="2.1.0">']
+    if custom:
+        lines.append(f"  <!-- radarsim: {', '.join(custom)}: no ITU-R P.2040 type that Sionna RT 2.2 loads "
+                     f"and evaluates at {EXPORT_FREQUENCY_HZ / 1e9:g} GHz, so written as radio-material with "
+                     "radarsim's relative permittivity and conductivity [S/m] at that frequency "
+                     "(radarsim/materials.py), fixed whatever the scene frequency. -->")
+    bsdf_ids = {}
+    for material in sorted(by_material):
+        m = library[material]
+        # Sionna: a slab of `thickness`; |S|² of the reflected power scatters diffusely (our k_d)
+        slab = (f'<float name="thickness" value="{m.thickness_m or OPAQUE_EXPORT_THICKNESS_M!r}"/>'
+                f'<float name="scattering_coefficient" value="{float(np.sqrt(m.diffuse_fraction))!r}"/>')
+        if material in SIONNA_ITU_TYPES:
+            bsdf_ids[material] = f"mat-itu_{material}"
+            lines.append(f'  <bsdf type="itu-radio-material" id="{bsdf_ids[material]}">'
+                         f'<string name="type" value="{material}"/>{slab}</bsdf>')
+        else:
+            bsdf_ids[material] = f"mat-{OWN_RADIO_MATERIAL_PREFIX}{material}"
+            lines.append(f'  <bsdf type="radio-material" id="{bsdf_ids[material]}">'
+                         f'<float name="relative_permittivity" value="{m.relative_permittivity!r}"/>'
+                         f'<float name="conductivity" value="{m.conductivity_s_per_m!r}"/>{slab}</bsdf>')
+    for material, meshes in sorted(by_material.items()):
+        trimesh.util.concatenate(meshes).export(folder / f"{material}.ply")
+        # Sionna names objects and materials from one namespace (ids less "mesh-" / "mat-")
+        lines.append(f'  <shape type="ply" id="mesh-{material}_boxes"><string name="filename" '
+                     f'value="{folder.name}/{material}.ply"/><ref id="{bsdf_ids[material]}" name="bsdf"/></shape>')
+    lines.append("</scene>")
+    path.write_text("\n".join(lines) + "\n")
+    return path
 
 
 def generate_office(config: OfficeConfig = OfficeConfig()) -> Office:
