@@ -316,10 +316,12 @@ def _shade(tables: _SceneTables, wave: _Wavefront, hit: _Hit, radar, scale: floa
     visible = hit.active & (cos_o > 0)
     shadow = mi.Ray3f(hit.origin, w_o)
     shadow.maxt = distance * (1 - 1e-5)
-    if tables.transmissive and depth > 1:  # a first hit's shadow ray retraces a clear primary ray
+    through, through_phase = mi.Float(1.0), mi.Float(0.0)
+    if depth == 1:
+        pass  # a first hit's shadow ray retraces the primary ray, which reached it unobstructed
+    elif tables.transmissive:
         through, through_phase, visible = _shadow_through_layers(tables, shadow, visible)
     else:
-        through, through_phase = mi.Float(1.0), mi.Float(0.0)
         visible = visible & ~tables.mi_scene.ray_test(shadow, visible)
     half = dr.normalize(w_o - wave.ray.d)
     r_back, phi_back = tables.fresnel(hit.material, dr.dot(half, w_o))
