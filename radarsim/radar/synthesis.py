@@ -35,6 +35,10 @@ from radarsim.radar.antenna import AntennaArray, awr1843boost
 from radarsim.radar.config import RadarConfig
 
 C = SPEED_OF_LIGHT_M_PER_S
+#: up to this many paths a channel is summed directly (a transform's set-up costs more)
+DIRECT_MAX_PATHS = 16
+#: finufft's tolerance in single precision (its float32 floor is about 1e-7)
+SINGLE_NUFFT_EPS = 1e-6
 
 
 @dataclass
@@ -51,7 +55,12 @@ class ReceiverOptions:
     #: gain error rms [dB] and phase error rms [deg]; it raises the azimuth sidelobes
     channel_gain_rms_db: float = 0.0
     channel_phase_rms_deg: float = 0.0
-    nufft_eps: float = 1e-9  #: finufft relative tolerance
+    nufft_eps: float = 1e-9  #: finufft relative tolerance (double precision)
+    #: "single": the phases in float64, then finufft in float32 at eps 1e-6 (1.6x faster); its error
+    #: is below Σ|a|·(N·π·2⁻²⁴ + 2e-6) (ω rounded to float32, finufft's tolerance); on default frames
+    #: measured 1.2e-3 of the thermal noise's σ per sample (−58 dB) and 1.6e-5 of the peak (the
+    #: bound: 0.13 σ); "double": float64 at ``nufft_eps``
+    nufft_precision: Literal["single", "double"] = "single"
     threads: int = field(default_factory=lambda: os.cpu_count() or 1)  #: channels summed in parallel
     seed: int | None = 0
 
@@ -112,7 +121,8 @@ class Synthesizer:
 
     def signal(self, paths: Paths, chirps: Literal["first_loop", "all"] | np.ndarray = "first_loop",
                frame_start_s: float = 0.0, method: Literal["nufft", "direct"] = "nufft") -> np.ndarray:
-        """Noise-free beat signal at the ADC input [sqrt(W)], ``[chirp, rx, sample]`` complex128.
+        """Noise-free beat signal at the ADC input [sqrt(W)], ``[chirp, rx, sample]`` complex128
+        (the transform in ``nufft_precision``; up to ``DIRECT_MAX_PATHS`` paths summed directly).
 
         ``method="nufft"`` evaluates the phases of a loop's channels in one Dr.Jit kernel
         (``_nufft_inputs``) and sums each channel with one finufft call; ``method="direct"``
@@ -127,6 +137,8 @@ class Synthesizer:
         if method not in ("nufft", "direct"):
             raise ValueError(f"method must be 'nufft' or 'direct', got {method!r}")
         _check_finite(paths, frame_start_s)
+        if len(paths) <= DIRECT_MAX_PATHS:  # a transform costs more than the sum (the TX leakage)
+            method = "direct"
         voltages = self.path_voltages(paths)
         starts = frame_start_s + c.chirp_start_times_s()[idx]
         tx = c.chirp_tx()[idx]
@@ -211,8 +223,9 @@ class Synthesizer:
                     w_re, w_im = w_re * h_re - w_im * h_im, w_re * h_im + w_im * h_re
                 outputs.append((omega, w_re, w_im))
         dr.eval(outputs)
-        omegas = np.empty((len(outputs), len(paths)))
-        weights = np.empty((len(outputs), len(paths)), dtype=np.complex128)
+        single = self.options.nufft_precision == "single"
+        omegas = np.empty((len(outputs), len(paths)), dtype=np.float32 if single else np.float64)
+        weights = np.empty((len(outputs), len(paths)), dtype=np.complex64 if single else np.complex128)
         for k, (omega, w_re, w_im) in enumerate(outputs):
             omegas[k], weights[k].real, weights[k].imag = omega.numpy(), w_re.numpy(), w_im.numpy()
         return omegas, weights
@@ -221,8 +234,8 @@ class Synthesizer:
         """Σ_p of one channel with one finufft type-1 call: ``[sample]``."""
         import finufft
 
-        return finufft.nufft1d1(omega, weights, self.config.adc_samples, eps=self.options.nufft_eps, isign=1,
-                                nthreads=1)
+        eps = self.options.nufft_eps if omega.dtype == np.float64 else max(self.options.nufft_eps, SINGLE_NUFFT_EPS)
+        return finufft.nufft1d1(omega, weights, self.config.adc_samples, eps=eps, isign=1, nthreads=1)
 
     def leakage_paths(self) -> Paths:
         """The TX→RX coupling as one short path per frame (power leakage_db below P_tx at the RX)."""

@@ -46,17 +46,40 @@ def test_radar_equation_absolute_scale():
     assert 10 * np.log10(measured / p_adc) == pytest.approx(0.0, abs=0.01)
 
 
+def random_paths(np_rng, n=300):
+    positions = np_rng.uniform([0.5, -6, -1], [15, 6, 1], (n, 3))
+    paths = point_target_paths(positions, np_rng.uniform(0.1, 2, n), CONFIG.wavelength_m,
+                               np_rng.normal(0, 1.0, (n, 3)))
+    paths.amplitude *= np.exp(1j * np_rng.uniform(0, 2 * np.pi, n))
+    return paths
+
+
+#: late in a walk (123 s) the motion since the frame-time origin is ~100 m of path length
+CASES = (("first_loop", 0.0), (np.array([0, 5, 100, 191]), 0.0), ("first_loop", 123.4))
+
+
 def test_nufft_equals_the_brute_force_sum(np_rng):
-    positions = np_rng.uniform([0.5, -6, -1], [15, 6, 1], (300, 3))
-    paths = point_target_paths(positions, np_rng.uniform(0.1, 2, 300), CONFIG.wavelength_m,
-                               np_rng.normal(0, 1.0, (300, 3)))
-    paths.amplitude *= np.exp(1j * np_rng.uniform(0, 2 * np.pi, 300))
-    synth = clean()
-    # late in a walk (123 s) the motion since the frame-time origin is ~100 m of path length
-    for chirps, start_s in (("first_loop", 0.0), (np.array([0, 5, 100, 191]), 0.0), ("first_loop", 123.4)):
+    paths = random_paths(np_rng)
+    synth = clean(nufft_precision="double")
+    for chirps, start_s in CASES:
         fast = synth.signal(paths, chirps, start_s)
         slow = synth.signal(paths, chirps, start_s, method="direct")
         assert np.abs(fast - slow).max() <= NUFFT_RTOL * np.abs(slow).max()
+
+
+def test_single_precision_nufft_stays_within_its_stated_bound(np_rng):
+    """float32 points and weights: |error| <= Σ|a|·(N·π·2⁻²⁴ + 2e-6) per sample (ReceiverOptions)."""
+    from radarsim.radar.synthesis import SINGLE_NUFFT_EPS
+
+    paths = random_paths(np_rng, 2000)
+    synth = clean(nufft_precision="single")
+    bound = np.abs(synth.path_voltages(paths)).sum() * (CONFIG.adc_samples * np.pi * 2.0**-24 + 2 * SINGLE_NUFFT_EPS)
+    for chirps, start_s in CASES[::2]:
+        fast = synth.signal(paths, chirps, start_s)
+        slow = synth.signal(paths, chirps, start_s, method="direct")
+        error = np.abs(fast - slow).max()
+        assert error <= bound
+        assert error > NUFFT_RTOL * np.abs(slow).max()  # it is the float32 transform that ran
 
 
 def test_new_frames_reuse_the_compiled_synthesis_kernel(np_rng):
