@@ -1,5 +1,6 @@
-"""I/Q synthesis speed: finufft against the brute-force sum over paths, side by side in one run,
-for 1k, 10k and 100k paths, first loop (3 chirps × 4 RX) and the full 192-chirp frame.
+"""I/Q synthesis speed: finufft (single precision, the default, and double) against the brute-force
+sum over paths, side by side in one run, for 1k, 10k and 100k paths, first loop (3 chirps × 4 RX)
+and the full 192-chirp frame.
 
     .venv/bin/python benchmarks/bench_fmcw.py [--out runs/bench/fmcw.json]
 
@@ -40,6 +41,8 @@ def main() -> None:
     from radarsim.radar.synthesis import ReceiverOptions, Synthesizer
 
     synth = Synthesizer(options=ReceiverOptions(thermal_noise=False, quantize=False, leakage_db=None))
+    double = Synthesizer(options=ReceiverOptions(thermal_noise=False, quantize=False, leakage_db=None,
+                                                 nufft_precision="double"))
     loop_chirps = len(synth.config.tx_order)
     frame_chirps = synth.config.chirps_per_frame
     rows = []
@@ -58,9 +61,11 @@ def main() -> None:
         else:
             row["direct_full_frame_s"] = row["direct_first_loop_s"] * frame_chirps / loop_chirps
             row["direct_full_frame_estimated"] = True
-        fast = synth.signal(paths, "first_loop")
         slow = synth.signal(paths, "first_loop", method="direct")
-        row["max_relative_error"] = float(np.abs(fast - slow).max() / np.abs(slow).max())
+        row["max_relative_error"] = float(np.abs(synth.signal(paths, "first_loop") - slow).max() / np.abs(slow).max())
+        row["nufft_double_first_loop_s"] = time_repeated(lambda p=paths: double.signal(p, "first_loop"), 3)["median_s"]
+        row["max_relative_error_double"] = float(np.abs(double.signal(paths, "first_loop") - slow).max()
+                                                 / np.abs(slow).max())
         row["speedup_first_loop"] = row["direct_first_loop_s"] / row["nufft_first_loop_s"]
         row["speedup_full_frame"] = row["direct_full_frame_s"] / row["nufft_full_frame_s"]
         rows.append(row)
@@ -68,7 +73,9 @@ def main() -> None:
               f"{row['direct_first_loop_s']:.2f} s, ×{row['speedup_first_loop']:.0f})  full frame "
               f"{row['nufft_full_frame_s']:.2f} s (brute force {row['direct_full_frame_s']:.1f} s"
               f"{' est.' if row['direct_full_frame_estimated'] else ''}, ×{row['speedup_full_frame']:.0f})  "
-              f"error {row['max_relative_error']:.1e}", flush=True)
+              f"error {row['max_relative_error']:.1e} (single precision; double: first loop "
+              f"{row['nufft_double_first_loop_s'] * 1e3:.1f} ms, error {row['max_relative_error_double']:.1e})",
+              flush=True)
     write_result({"benchmark": "fmcw_synthesis", "environment": environment(), "threads": synth.options.threads,
                   "peak_rss_mib": peak_rss_mib(), "results": rows}, args.out)
 
