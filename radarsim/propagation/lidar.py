@@ -23,7 +23,8 @@ from radarsim.scene.meshes import Scene
 class LidarConfig:
     beams: int = 64
     elevation_fov_deg: float = 45.0  #: beams span ± this elevation
-    columns: int = 1024
+    columns: int = 1024  #: over ``azimuth_span_deg``
+    azimuth_span_deg: float = 360.0  #: columns from −span/2 to +span/2 (180: the front half only)
     max_range_m: float = 50.0
     range_noise_m: float = 0.015  #: 1-σ range noise [m]
     mirror_roughness_deg: float = 2.0  #: surfaces smoother than this are mirror-like
@@ -35,7 +36,7 @@ class LidarConfig:
     def directions(self) -> np.ndarray:
         """Unit beam directions in the lidar frame, ``[beams · columns, 3]`` (column-major scan)."""
         elevation = np.radians(np.linspace(-self.elevation_fov_deg, self.elevation_fov_deg, self.beams))
-        azimuth = np.radians(np.arange(self.columns) * 360.0 / self.columns - 180.0)
+        azimuth = np.radians(np.arange(self.columns) * self.azimuth_span_deg / self.columns - self.azimuth_span_deg / 2)
         el, az = np.meshgrid(elevation, azimuth)
         return np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1).reshape(-1, 3)
 
