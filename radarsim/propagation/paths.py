@@ -52,7 +52,8 @@ class Paths:
         return tuple(getattr(self, f.name) for f in fields(self))
 
     def select(self, mask: np.ndarray) -> Paths:
-        """The paths where ``mask [p]`` (boolean or indices) holds."""
+        """The paths where ``mask [p]`` (boolean or indices) holds, or a ``slice`` of them (views where
+        the constructor need not copy)."""
         return type(self)(*(array[mask] for array in self._arrays()))
 
     @classmethod

@@ -400,10 +400,14 @@ def _continue(tables: _SceneTables, rng, wave: _Wavefront, hit: _Hit) -> _Wavefr
 def _collect(tables: _SceneTables, returns: list[_Return], material_history: list, d_sensor, pose: RadarPose,
              max_depth: int, rays_cast: int) -> TracedPaths:
     """The visible returns of every bounce, compacted by Dr.Jit (only they reach NumPy, each
-    straight into its slice of the frame's arrays), in the sensor frame."""
+    straight into its slice of the frame's arrays), in the sensor frame; the single-bounce paths
+    first."""
     mi, dr = tables.mi, tables.dr
     inverse = np.asarray(pose.rotation, dtype=np.float64).T  # world → sensor
-    kept = [(back, dr.compress(back.visible)) for back in returns]
+    # single-bounce returns first, then multi-bounce ones: the multipath split takes two slices
+    kept = [(back, dr.compress(back.visible & (mi.UInt32(back.reflections) <= 1 if single else
+                                               mi.UInt32(back.reflections) > 1)))
+            for single in (True, False) for back in returns]
     counts = [dr.width(idx) for _, idx in kept]
     n = sum(counts)
     length, amplitude, reflections = np.empty(n), np.empty(n, np.complex128), np.empty(n, np.int32)

@@ -20,8 +20,13 @@ from radarsim.radar.synthesis import Synthesizer
 def split_signals(synth: Synthesizer, paths: Paths, frame_start_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Noise-free first-loop signals of the single- and the multi-bounce paths; they add up to
     the signal of all paths, so a frame costs one synthesis and still gets its labels."""
-    return tuple(synth.signal(paths.select(mask), "first_loop", frame_start_s)
-                 for mask in (paths.bounces <= 1, paths.bounces > 1))
+    single = paths.bounces <= 1
+    count = int(single.sum())
+    if single[:count].all():  # the tracer's order, single-bounce paths first: slices, not copies
+        parts = (paths.select(slice(0, count)), paths.select(slice(count, None)))
+    else:
+        parts = (paths.select(single), paths.select(~single))
+    return tuple(synth.signal(part, "first_loop", frame_start_s) for part in parts)
 
 
 def share_from_signals(single: np.ndarray, multi: np.ndarray, config: RadarConfig = AWR1843_RADARHD) -> np.ndarray:
