@@ -35,6 +35,31 @@ def cell(summary: dict, key: str) -> str:
     return f"{summary['median'][key]:.3f} ({lo:.3f}–{hi:.3f})"
 
 
+#: bootstrap draws of the paired differences (frames resampled)
+BOOTSTRAP = 2000
+
+
+def paired_difference(rows_a: list[dict], key_a: str, rows_b: list[dict], key_b: str, seed: int = 0) -> dict:
+    """Median over frames of ``a − b`` for the frames both have (matched by trajectory and real
+    frame), with a 95 % bootstrap interval over frames; positive: ``b`` agrees better (smaller
+    distance)."""
+    import numpy as np
+
+    b_by_frame = {(r["trajectory"], r["real_frame"]): r[key_b] for r in rows_b}
+    d = np.array([r[key_a] - b_by_frame[(r["trajectory"], r["real_frame"])] for r in rows_a
+                  if (r["trajectory"], r["real_frame"]) in b_by_frame])
+    d = d[np.isfinite(d)]
+    draws = np.random.default_rng(seed).integers(0, len(d), (BOOTSTRAP, len(d)))
+    lo, hi = np.percentile(np.median(d[draws], axis=1), [2.5, 97.5])
+    return {"median": float(np.median(d)), "ci95": [float(lo), float(hi)], "frames": int(len(d)),
+            "resolved": bool(lo > 0 or hi < 0)}
+
+
+def difference_text(d: dict) -> str:
+    return (f"{d['median']:+.3f} m (95 % CI {d['ci95'][0]:+.3f} … {d['ci95'][1]:+.3f}, {d['frames']} frames"
+            f"{', resolved' if d['resolved'] else ', not resolved'})")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     for name in ("train-before", "test-before", "calibration"):
@@ -75,6 +100,20 @@ def main() -> None:
                 lines.append(f"| {group}: {', '.join(trajs)} ({summary[name]['frames']}) | "
                              f"{simulator if name != 'next_real' else '–'} | {COMPARISON_LABELS[name]} | "
                              + " | ".join(cell(summary[name], k) for k in AGREEMENT_KEYS) + " |")
+    lines += ["", "Paired per-frame differences of the CFAR distances (median, 95 % bootstrap interval over "
+              "frames; positive favours the first-named):", ""]
+    for group, by_when in groups.items():
+        for when, rows in by_when.items():
+            for key in ("chamfer_m", "mhd_m"):
+                d = paired_difference(rows, f"other_pose.{key}", rows, f"twin.{key}")
+                report["groups"][group][f"{when}_twin_over_other_pose_{key}"] = d
+                lines.append(f"- {group}, {'defaults' if when == 'before' else 'calibrated'}: the twin over the "
+                             f"wrong pose, {key[:-2]}: {difference_text(d)}")
+        if "after" in by_when:
+            for key in ("chamfer_m", "mhd_m"):
+                d = paired_difference(by_when["before"], f"twin.{key}", by_when["after"], f"twin.{key}")
+                report["groups"][group][f"calibrated_over_defaults_{key}"] = d
+                lines.append(f"- {group}: calibrated twin over the defaults' twin, {key[:-2]}: {difference_text(d)}")
     lines += ["", "Twin lidar against real lidar (the fitted geometry's own check), median Chamfer / MHD [m]:", ""]
     for group in groups:
         lidar = report["groups"][group]["before"]["lidar"]

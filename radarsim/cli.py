@@ -464,6 +464,10 @@ def twin_calibrate_command(
     fit: Annotated[str, typer.Option(help="comma-separated real trajectories whose twins steer the fit")],
     out: Annotated[Path, typer.Option(help="calibration folder (Optuna journal, trials, calibration.json)")],
     trials: Annotated[int, typer.Option(min=1, help="Optuna trials (a rerun adds the missing ones)")] = 12,
+    objective: Annotated[str, typer.Option(
+        help="what the fit minimises over frames: chamfer (median CFAR Chamfer [m], real frame vs its twin) or "
+             "contrast (that less the distance to the twin of another pose: the twin must beat a wrong pose)")
+    ] = "chamfer",
     frames: Annotated[int, typer.Option(min=1, help="frames re-simulated per trajectory and trial")] = 12,
     stride: Annotated[int, typer.Option(min=1, help="every n-th real frame")] = 50,
     rays: Annotated[int, typer.Option(min=1000, help="radar rays per frame")] = _default("rays"),
@@ -477,14 +481,15 @@ def twin_calibrate_command(
 ) -> None:
     """Calibrate the simulator on twins: Optuna (TPE) over roughness and diffuse scales, transmission,
     wall material, noise figure [dB] and channel mismatch [deg, dB], on the datasheet physics, each
-    trial scored by the median CFAR Chamfer distance [m] between real frames and their twins. Apply
+    trial scored by --objective over the real frames and their twins (CFAR point sets). Apply
     the result with `radarsim twin --calibration OUT/calibration.json` on other trajectories."""
     from radarhd.experiments.twin import TwinSettings, calibrate_twins
 
     result = calibrate_twins(real, _trajectory_list(fit), out, trials=trials, count=frames, stride=stride, rays=rays,
                              seed=seed, settings=TwinSettings.at(sensor_height, ceiling),
-                             progress=lambda message: typer.echo(message), **_cfar_option(cfar_db))
-    typer.echo(f"best of {result['trials']} trials (#{result['best_trial']}): median Chamfer "
+                             objective=objective, progress=lambda message: typer.echo(message),
+                             **_cfar_option(cfar_db))
+    typer.echo(f"best of {result['trials']} trials (#{result['best_trial']}): {result['objective_is']} "
                f"{result['objective']:.3f} ± {result['objective_se']:.3f} m")
     for name, value in result["best"].items():
         spread = result["uncertainty"][name]

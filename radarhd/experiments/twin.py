@@ -367,17 +367,24 @@ CALIBRATION_SPACE: dict[str, tuple[float, float, bool]] = {
 #: the categorical choices: whether thin layers transmit, and what the fitted walls are made of
 CALIBRATION_CHOICES: dict[str, tuple] = {"office.transmission": (1.0, 0.0),
                                          "wall_material": ("plasterboard", "concrete", "glass", "brick")}
-#: the objective: median over the fit frames of this agreement key, real frame against its twin
-CALIBRATION_KEY = "chamfer_m"
+#: what a calibration minimises, the median over the fit frames of a per-frame value: "chamfer", the
+#: CFAR Chamfer distance of the real frame to its twin (lower also when both are dense detections);
+#: "contrast", that distance less the one to the twin of another pose (negative when the twin
+#: predicts *this* frame better than a wrong pose does)
+CALIBRATION_OBJECTIVES: dict[str, tuple[str, Callable[[dict], float]]] = {
+    "chamfer": ("median CFAR Chamfer [m], real frame vs its twin", lambda r: r["twin.chamfer_m"]),
+    "contrast": ("median CFAR Chamfer [m], real frame vs its twin less real frame vs the twin of another pose",
+                 lambda r: r["twin.chamfer_m"] - r["other_pose.chamfer_m"]),
+}
 
 
 def calibrate_twins(real_path: Path | str, trajectories: Sequence[str], out: Path, *, trials: int = 12,
                     first: int = 0, count: int | None = 12, stride: int = 50, rays: int = 100_000, seed: int = 0,
                     settings: TwinSettings = TwinSettings(), cfar_db: float = AGREEMENT_CFAR_DB,
-                    progress: Callable[[str], None] | None = None) -> dict:
+                    objective: str = "chamfer", progress: Callable[[str], None] | None = None) -> dict:
     """Fit the simulator to paired agreement on the twins of ``trajectories``: Optuna's TPE proposes
     ``CALIBRATION_SPACE`` knobs and ``CALIBRATION_CHOICES`` (datasheet physics underneath, no realism
-    defaults), each trial re-simulates the same frames and scores the median ``CALIBRATION_KEY``.
+    defaults), each trial re-simulates the same frames and scores ``CALIBRATION_OBJECTIVES[objective]``.
     The study is a journal in ``out`` (an interrupted calibration goes on). Returns the best values
     and, as their uncertainty, the range of each over the trials tied with the best
     (``calibration_result``: a paired bootstrap over frames)."""
@@ -385,6 +392,9 @@ def calibrate_twins(real_path: Path | str, trajectories: Sequence[str], out: Pat
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
 
+    if objective not in CALIBRATION_OBJECTIVES:
+        raise ValueError(f"objective {objective!r}: choose one of {', '.join(CALIBRATION_OBJECTIVES)}")
+    objective_text, per_frame = CALIBRATION_OBJECTIVES[objective]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     check_twin_names(trajectories)
@@ -396,7 +406,7 @@ def calibrate_twins(real_path: Path | str, trajectories: Sequence[str], out: Pat
         geometry = twin_geometry(real, traj, settings)
         prepared[traj] = (geometry, twin_frames(len(geometry.poses) - 1, first, count, stride))
 
-    def objective(trial) -> float:
+    def score(trial) -> float:
         overrides = {k: trial.suggest_float(k, lo, hi, log=log) for k, (lo, hi, log) in CALIBRATION_SPACE.items()}
         overrides["office.transmission"] = trial.suggest_categorical("office.transmission",
                                                                      CALIBRATION_CHOICES["office.transmission"])
@@ -410,20 +420,21 @@ def calibrate_twins(real_path: Path | str, trajectories: Sequence[str], out: Pat
                           overrides=overrides, realism_defaults=False, progress=False)
             rows += agreement_rows(real, RadarHDDataset.open(folder / "dataset" / traj), traj, frames,
                                    geometry.poses[frames, :3, 3], cfar_db)
-        values = np.array([r[f"twin.{CALIBRATION_KEY}"] for r in rows])
+        values = np.array([per_frame(r) for r in rows])
         summary = summarise_agreement(rows)
         trial.set_user_attr("median", summary["twin"]["median"])
         trial.set_user_attr("values", [float(v) for v in values])
         if progress:
             shown = ", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in trial.params.items())
-            progress(f"trial {trial.number}: {CALIBRATION_KEY} {np.median(values):.3f} ({shown})")
-        return float(np.median(values))
+            progress(f"trial {trial.number}: {objective} {np.nanmedian(values):.3f} ({shown})")
+        return float(np.nanmedian(values))
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(study_name="twins", direction="minimize", load_if_exists=True,
                                 storage=JournalStorage(JournalFileBackend(str(out / "study.journal"))))
     setup = {"trajectories": list(trajectories), "frames": {t: f for t, (_, f) in prepared.items()}, "rays": rays,
-             "seed": seed, "settings": as_json(settings), "cfar_db": cfar_db}
+             "seed": seed, "settings": as_json(settings), "cfar_db": cfar_db,
+             **({"objective": objective} if objective != "chamfer" else {})}
     if study.user_attrs.get("setup", setup) != as_json(setup):
         raise ValueError(f"{out} holds a calibration of other trajectories, frames or settings; give another --out")
     study.set_user_attr("setup", setup)
@@ -435,10 +446,10 @@ def calibrate_twins(real_path: Path | str, trajectories: Sequence[str], out: Pat
         study.enqueue_trial(defaults)
     done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     if len(done) < trials:
-        study.optimize(objective, n_trials=trials - len(done))
+        study.optimize(score, n_trials=trials - len(done))
     result = calibration_result(study)
     result.update({"fit_trajectories": list(trajectories), "frames": {t: f for t, (_, f) in prepared.items()},
-                   "objective_is": f"median {CALIBRATION_KEY} [m], real frame vs its twin, CFAR {cfar_db:g} dB",
+                   "objective_name": objective, "objective_is": f"{objective_text}, CFAR {cfar_db:g} dB",
                    "cfar_db": cfar_db, "rays": rays,
                    "settings": setup["settings"]})
     (out / "calibration.json").write_text(json.dumps(result, indent=1))

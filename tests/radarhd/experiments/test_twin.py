@@ -166,6 +166,26 @@ def test_cli_calibrates_on_twins_and_applies_the_calibration(tmp_path):
     assert summary["overrides"]["office.roughness_scale"] == calibration["best"]["office.roughness_scale"]
 
 
+def test_the_contrast_objective_is_the_twin_less_the_wrong_pose(tmp_path):
+    """One trial of the contrast objective on the synthetic capture: its value is the median over
+    frames of (twin − other pose) CFAR Chamfer, recomputed here from the trial's own twins."""
+    from radarhd.experiments.twin import agreement_rows, calibrate_twins, twin_geometry
+
+    write_capture(tmp_path / "capture")
+    with pytest.raises(ValueError, match="objective"):
+        calibrate_twins(tmp_path / "capture", ["7"], tmp_path / "bad", objective="nope")
+    result = calibrate_twins(tmp_path / "capture", ["7"], tmp_path / "cal", trials=1, count=3, stride=30,
+                             rays=2000, objective="contrast")
+    assert result["objective_name"] == "contrast"
+    real = RadarHDDataset.open(tmp_path / "capture")
+    geometry = twin_geometry(real, "7")
+    frames = result["frames"]["7"]
+    rows = agreement_rows(real, RadarHDDataset.open(tmp_path / "cal" / "trials" / "000" / "dataset" / "7"), "7",
+                          frames, geometry.poses[frames, :3, 3])
+    expected = np.nanmedian([r["twin.chamfer_m"] - r["other_pose.chamfer_m"] for r in rows])
+    assert result["objective"] == pytest.approx(expected, abs=1e-9)
+
+
 def test_the_shipped_defaults_are_a_point_of_the_calibration_space():
     """Every realism default is a calibrated knob, inside its range: a calibration starts from what ships."""
     from radarhd.experiments.twin import CALIBRATION_CHOICES, CALIBRATION_SPACE, default_calibration_point
