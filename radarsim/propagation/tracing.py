@@ -339,8 +339,9 @@ def _shadow_through_layers(tables: _SceneTables, shadow, visible):
     opaque face or by more layers)."""
     mi, dr = tables.mi, tables.dr
     through, phase = mi.Float(1.0), mi.Float(0.0)
-    # an any-hit test first: only the shadow rays that meet something look for the nearest face
-    pending = visible & tables.mi_scene.ray_test(shadow, visible)
+    # the first nearest-hit query is also the visibility test (an any-hit test before it cost one
+    # more traversal per shadow ray: a clear ray traverses the whole BVH either way)
+    pending = visible
     origin, remaining = mi.Point3f(shadow.o), mi.Float(shadow.maxt)
     for _ in range(_SHADOW_LAYERS):
         ray = mi.Ray3f(origin, shadow.d)
