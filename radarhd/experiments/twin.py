@@ -363,6 +363,9 @@ CALIBRATION_SPACE: dict[str, tuple[float, float, bool]] = {
     "radar.noise_figure_db": (12.0, 32.0, False),
     "receiver.channel_phase_rms_deg": (0.0, 60.0, False),
     "receiver.channel_gain_rms_db": (0.0, 3.0, False),
+    "office.permittivity_scale": (0.5, 2.0, True),  #: every material's ε' and σ (one scale for all)
+    "receiver.element_azimuth_exponent": (0.3, 4.0, True),  #: the element pattern cos(az)^qa ...
+    "receiver.element_elevation_exponent": (1.0, 12.0, True),  #: ... · cos(el)^qe
 }
 #: the categorical choices: whether thin layers transmit, and what the fitted walls are made of
 CALIBRATION_CHOICES: dict[str, tuple] = {"office.transmission": (1.0, 0.0),
@@ -458,11 +461,17 @@ def calibrate_twins(real_path: Path | str, trajectories: Sequence[str], out: Pat
 
 def default_calibration_point() -> dict:
     """Today's defaults as a point of the calibration space: ``REALISM_DEFAULTS`` (every one of
-    them is a ``CALIBRATION_SPACE`` knob), transmission on, plasterboard walls; a calibration starts
-    from it, so its best is never worse on the fit frames than what ships."""
+    them is a ``CALIBRATION_SPACE`` knob), the datasheet element pattern, permittivities as listed,
+    transmission on, plasterboard walls; a calibration starts from it, so its best is never worse
+    on the fit frames than what ships."""
     from radarsim.dataset.knobs import REALISM_DEFAULTS
+    from radarsim.radar.synthesis import ReceiverOptions
 
-    point = {k: float(REALISM_DEFAULTS.get(k, 1.0 if k.endswith("_scale") else 0.0)) for k in CALIBRATION_SPACE}
+    receiver = ReceiverOptions()
+    datasheet = {k: float(getattr(receiver, k.partition(".")[2])) for k in CALIBRATION_SPACE
+                 if k.startswith("receiver.element_")}
+    point = {k: float(REALISM_DEFAULTS.get(k, datasheet.get(k, 1.0 if k.endswith("_scale") else 0.0)))
+             for k in CALIBRATION_SPACE}
     return {**point, "office.transmission": 1.0, "wall_material": FloorplanSettings().wall_material}
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 #: receiver impairments a dataset may override or randomise (``receiver.<name>``)
 RECEIVER_KNOBS = ("leakage_db", "leakage_length_m", "phase_noise_rad_rms", "channel_gain_rms_db",
-                  "channel_phase_rms_deg")
+                  "channel_phase_rms_deg", "element_azimuth_exponent", "element_elevation_exponent")
 #: the knob groups, in the order a trajectory's knobs are recorded
 KNOB_GROUPS = ("office", "receiver", "radar")
 

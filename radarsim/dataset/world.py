@@ -58,7 +58,7 @@ def build_world(config: GenerateConfig, k: int) -> World:
 
 #: the ``office.*`` knobs that act on a user mesh (its materials, ``scaled_material``'s arguments);
 #: the others shape procedural offices
-MESH_OFFICE_KNOBS = ("roughness_scale", "diffuse_scale", "transmission")
+MESH_OFFICE_KNOBS = ("roughness_scale", "diffuse_scale", "transmission", "permittivity_scale")
 
 
 def _mesh_world(config: GenerateConfig, k: int) -> World:

@@ -31,7 +31,7 @@ import numpy as np
 
 from radarsim.constants import BOLTZMANN_J_PER_K, REFERENCE_TEMPERATURE_K, SPEED_OF_LIGHT_M_PER_S
 from radarsim.propagation.paths import Paths
-from radarsim.radar.antenna import AntennaArray, awr1843boost
+from radarsim.radar.antenna import AntennaArray, awr1843boost, cosine_pattern
 from radarsim.radar.config import RadarConfig
 
 C = SPEED_OF_LIGHT_M_PER_S
@@ -61,6 +61,10 @@ class ReceiverOptions:
     #: measured 1.2e-3 of the thermal noise's σ per sample (−58 dB) and 1.6e-5 of the peak (the
     #: bound: 0.13 σ); "double": float64 at ``nufft_eps``
     nufft_precision: Literal["single", "double"] = "single"
+    #: the AWR1843BOOST element pattern G0·cos(az)^qa·cos(el)^qe of the default array (``cosine_pattern``;
+    #: an explicitly given ``Synthesizer.array`` keeps its own)
+    element_azimuth_exponent: float = 1.2
+    element_elevation_exponent: float = 6.0
     threads: int = field(default_factory=lambda: os.cpu_count() or 1)  #: channels summed in parallel
     seed: int | None = 0
 
@@ -75,7 +79,9 @@ class Synthesizer:
 
     def __post_init__(self) -> None:
         if self.array is None:
-            self.array = awr1843boost(self.config.start_frequency_hz)
+            pattern = cosine_pattern(azimuth_exponent=self.options.element_azimuth_exponent,
+                                     elevation_exponent=self.options.element_elevation_exponent)
+            self.array = awr1843boost(self.config.start_frequency_hz, pattern)
         if self.array.n_rx < self.config.rx_channels:
             raise ValueError(f"array has {self.array.n_rx} RX, config enables {self.config.rx_channels}")
         if max(self.config.tx_order) >= self.array.n_tx:

@@ -222,10 +222,14 @@ def load_library(path: str | Path | None = None, frequency_hz: float = 77e9) -> 
 
 
 def scaled_material(material: RadarMaterial, roughness_scale: float = 1.0, diffuse_scale: float = 1.0,
-                    transmission: bool = True) -> RadarMaterial:
+                    transmission: bool = True, permittivity_scale: float = 1.0) -> RadarMaterial:
     """``material`` with its lobe width × ``roughness_scale`` (kept in 0.05–60°), its diffuse
-    fraction × ``diffuse_scale`` (capped at 1) and, without ``transmission``, as an opaque half-space:
-    the realism knobs ``office.roughness_scale``, ``office.diffuse_scale``, ``office.transmission``."""
+    fraction × ``diffuse_scale`` (capped at 1), its complex permittivity × ``permittivity_scale``
+    (ε' and σ alike, so the loss tangent stays; ε' kept ≥ 1) and, without ``transmission``, as an
+    opaque half-space: the realism knobs ``office.roughness_scale``, ``office.diffuse_scale``,
+    ``office.permittivity_scale``, ``office.transmission``."""
     return replace(material, roughness_deg=float(np.clip(material.roughness_deg * roughness_scale, 0.05, 60)),
                    diffuse_fraction=float(min(material.diffuse_fraction * diffuse_scale, 1.0)),
+                   relative_permittivity=float(max(material.relative_permittivity * permittivity_scale, 1.0)),
+                   conductivity_s_per_m=material.conductivity_s_per_m * permittivity_scale,
                    thickness_m=material.thickness_m if transmission else 0.0)

@@ -68,6 +68,7 @@ class OfficeConfig:
     transmission: bool = True  #: thin layers transmit (False: every material an opaque half-space, for ablations)
     roughness_scale: float = 1.0  #: multiplies every material's roughness
     diffuse_scale: float = 1.0  #: multiplies every material's diffuse (Lambertian) fraction, capped at 1
+    permittivity_scale: float = 1.0  #: multiplies every material's complex permittivity (ε' ≥ 1 kept)
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -80,6 +81,8 @@ class OfficeConfig:
             raise ValueError("roughness_scale must be > 0")
         if self.diffuse_scale < 0:
             raise ValueError("diffuse_scale must be >= 0")
+        if self.permittivity_scale <= 0:
+            raise ValueError("permittivity_scale must be > 0")
 
     @property
     def area_m2(self) -> float:
@@ -100,7 +103,7 @@ class Office:
 
     def scene(self) -> Scene:
         c = self.config
-        library = {k: scaled_material(m, c.roughness_scale, c.diffuse_scale, c.transmission)
+        library = {k: scaled_material(m, c.roughness_scale, c.diffuse_scale, c.transmission, c.permittivity_scale)
                    for k, m in default_library().items()}
         meshes = [(name, *box_mesh((lo + hi) / 2, hi - lo), material) for name, lo, hi, material in self.boxes]
         return build_scene(meshes, library)

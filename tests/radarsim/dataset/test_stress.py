@@ -63,8 +63,21 @@ def test_material_knobs_act_on_a_user_mesh(tmp_path):
     plasterboard = default_library()["plasterboard"]
     (plain,) = build_world(base, 0).scene.materials
     assert plain == plasterboard
-    knobs = {"office.roughness_scale": 2.0, "office.diffuse_scale": 3.0, "office.transmission": 0.0}
+    knobs = {"office.roughness_scale": 2.0, "office.diffuse_scale": 3.0, "office.transmission": 0.0,
+             "office.permittivity_scale": 1.5}
     (scaled,) = build_world(base.model_copy(update={"overrides": knobs}), 0).scene.materials
     assert scaled.roughness_deg == pytest.approx(2 * plasterboard.roughness_deg)
     assert scaled.diffuse_fraction == pytest.approx(min(3 * plasterboard.diffuse_fraction, 1.0))
     assert plasterboard.thickness_m > 0 and scaled.thickness_m == 0.0
+    # the complex permittivity scales as a whole: ε' and σ, so the loss tangent stays
+    assert scaled.relative_permittivity == pytest.approx(1.5 * plasterboard.relative_permittivity)
+    assert scaled.conductivity_s_per_m == pytest.approx(1.5 * plasterboard.conductivity_s_per_m)
+    loss = scaled.permittivity(77e9).imag / scaled.permittivity(77e9).real
+    assert loss == pytest.approx(plasterboard.permittivity(77e9).imag / plasterboard.permittivity(77e9).real)
+
+
+def test_permittivity_scale_keeps_a_physical_permittivity():
+    from radarsim.scene.materials import default_library, scaled_material
+
+    for material in default_library().values():
+        assert scaled_material(material, permittivity_scale=0.01).relative_permittivity >= 1.0

@@ -194,3 +194,19 @@ def test_channel_mismatch_is_a_fixed_gain_per_tx_rx_pair():
     assert np.std(np.degrees(np.angle(boards))) == pytest.approx(20.0, rel=0.05)
     assert np.all(clean(seed=5).channel_error == 1)  # off by default
 
+
+
+def test_the_element_pattern_knobs_shape_the_default_array():
+    """receiver.element_*_exponent set the default array's cos(az)^qa · cos(el)^qe pattern."""
+    from radarsim.radar.antenna import cosine_pattern
+
+    synth = Synthesizer(options=ReceiverOptions(element_azimuth_exponent=2.4, element_elevation_exponent=3.0))
+    az, el = np.radians(40.0), np.radians(15.0)
+    direction = np.array([[np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)]])
+    peak = cosine_pattern()(np.array([[1.0, 0.0, 0.0]]))[0]
+    expected = peak * np.cos(az) ** 2.4 * np.cos(el) ** 3.0
+    assert synth.array.tx_pattern(direction)[0] == pytest.approx(expected, rel=1e-12)
+    assert synth.array.rx_pattern(direction)[0] == pytest.approx(expected, rel=1e-12)
+    default = Synthesizer()
+    assert default.array.tx_pattern(direction)[0] == pytest.approx(peak * np.cos(az) ** 1.2 * np.cos(el) ** 6.0,
+                                                                   rel=1e-12)
