@@ -75,7 +75,7 @@ class TwinGeometry:
         return float(np.sum(np.linalg.norm(np.diff(self.poses[:, :2, 3], axis=0), axis=1)))
 
     def yaw_rad(self) -> np.ndarray:
-        return np.arctan2(self.poses[:, 1, 0], self.poses[:, 0, 0])
+        return _yaw_rad(self.poses)
 
 
 #: a revisit is measured only between frames this far apart in the walk, facing within this angle
@@ -86,8 +86,13 @@ REVISIT_MAX_TURN_DEG = 30.0
 REVISIT_MAX_RESIDUAL_M = 0.15
 
 
+def _yaw_rad(poses: np.ndarray) -> np.ndarray:
+    """Heading [rad] of poses ``[..., 4, 4]`` about z."""
+    return np.arctan2(poses[..., 1, 0], poses[..., 0, 0])
+
+
 def _yaw_deg(pose: np.ndarray) -> float:
-    return float(np.degrees(np.arctan2(pose[1, 0], pose[0, 0])))
+    return float(np.degrees(_yaw_rad(pose)))
 
 
 def revisit(poses: np.ndarray, radius_m: float, min_frames: int = REVISIT_MIN_FRAMES,
@@ -97,7 +102,7 @@ def revisit(poses: np.ndarray, radius_m: float, min_frames: int = REVISIT_MIN_FR
     start and the end when the walk returns facing the way it left); None when the walk never
     comes back to where it was, facing the same way."""
     xy = poses[:, :2, 3]
-    yaw = np.arctan2(poses[:, 1, 0], poses[:, 0, 0])
+    yaw = _yaw_rad(poses)
     best = None
     for i in range(len(poses) - min_frames):
         later = np.arange(i + min_frames, len(poses))
@@ -437,6 +442,7 @@ def calibrate_twins(real_path: Path | str, trajectories: Sequence[str], out: Pat
                                 storage=JournalStorage(JournalFileBackend(str(out / "study.journal"))))
     setup = {"trajectories": list(trajectories), "frames": {t: f for t, (_, f) in prepared.items()}, "rays": rays,
              "seed": seed, "settings": as_json(settings), "cfar_db": cfar_db,
+             # recorded only when not the original objective, so studies begun before it existed resume
              **({"objective": objective} if objective != "chamfer" else {})}
     if study.user_attrs.get("setup", setup) != as_json(setup):
         raise ValueError(f"{out} holds a calibration of other trajectories, frames or settings; give another --out")
@@ -461,17 +467,12 @@ def calibrate_twins(real_path: Path | str, trajectories: Sequence[str], out: Pat
 
 def default_calibration_point() -> dict:
     """Today's defaults as a point of the calibration space: ``REALISM_DEFAULTS`` (every one of
-    them is a ``CALIBRATION_SPACE`` knob), the datasheet element pattern, permittivities as listed,
-    transmission on, plasterboard walls; a calibration starts from it, so its best is never worse
-    on the fit frames than what ships."""
-    from radarsim.dataset.knobs import REALISM_DEFAULTS
-    from radarsim.radar.synthesis import ReceiverOptions
+    them is a ``CALIBRATION_SPACE`` knob), the other knobs at their datasheet values
+    (``knob_default``), transmission on, plasterboard walls; a calibration starts from it, so its
+    best is never worse on the fit frames than what ships."""
+    from radarsim.dataset.knobs import REALISM_DEFAULTS, knob_default
 
-    receiver = ReceiverOptions()
-    datasheet = {k: float(getattr(receiver, k.partition(".")[2])) for k in CALIBRATION_SPACE
-                 if k.startswith("receiver.element_")}
-    point = {k: float(REALISM_DEFAULTS.get(k, datasheet.get(k, 1.0 if k.endswith("_scale") else 0.0)))
-             for k in CALIBRATION_SPACE}
+    point = {k: float(REALISM_DEFAULTS[k]) if k in REALISM_DEFAULTS else knob_default(k) for k in CALIBRATION_SPACE}
     return {**point, "office.transmission": 1.0, "wall_material": FloorplanSettings().wall_material}
 
 

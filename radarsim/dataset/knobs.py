@@ -37,6 +37,19 @@ def knob_names() -> dict[str, set[str]]:
             "radar": set(RadarConfig.model_fields)}
 
 
+def knob_default(key: str) -> float:
+    """The datasheet value of knob ``key`` (its field's default in ``OfficeConfig``,
+    ``ReceiverOptions`` or ``RadarConfig``), without the realism defaults."""
+    from radarsim.radar.config import RadarConfig
+    from radarsim.radar.synthesis import ReceiverOptions
+    from radarsim.scene.office import OfficeConfig
+
+    check_knobs({key: None})
+    group, _, name = key.partition(".")
+    owner = {"office": OfficeConfig, "receiver": ReceiverOptions, "radar": RadarConfig}[group]
+    return float(getattr(owner(), name))
+
+
 def check_knobs(values: dict) -> dict:
     """``values`` unchanged when every key names a knob; else ``ValueError`` naming the key."""
     groups = knob_names()

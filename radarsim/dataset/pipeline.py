@@ -12,7 +12,7 @@ import json
 import os
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -65,13 +65,12 @@ class StageTimer:
             self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - start
 
 
-def _front_lidar():
+def _front_lidar(seed: int):
     """The generated lidar: RadarHD's lidar image keeps the front half (x > 0), so the scan covers
     it alone, with the default's column spacing."""
     from radarsim.propagation.lidar import LidarConfig
 
-    full = LidarConfig()
-    return LidarConfig(columns=full.columns // 2, azimuth_span_deg=180.0)
+    return LidarConfig(columns=LidarConfig.columns // 2, azimuth_span_deg=180.0, seed=seed)
 
 
 def set_up(config: GenerateConfig, k: int) -> TrajectorySetup:
@@ -91,7 +90,7 @@ def set_up(config: GenerateConfig, k: int) -> TrajectorySetup:
                                **knobs["receiver"])
     return TrajectorySetup(name=config.trajectory_names()[k], radar=radar, world=world, trajectory=trajectory,
                            knobs=knobs, synthesizer=Synthesizer(radar, options=receiver),
-                           lidar=replace(_front_lidar(), seed=stage_seed(config.seed, k, SeedStage.LIDAR)))
+                           lidar=_front_lidar(stage_seed(config.seed, k, SeedStage.LIDAR)))
 
 
 #: cores of this process when it is one of several local worker processes (``share_cores``)

@@ -317,12 +317,11 @@ def _shade(tables: _SceneTables, wave: _Wavefront, hit: _Hit, radar, scale: floa
     shadow = mi.Ray3f(hit.origin, w_o)
     shadow.maxt = distance * (1 - 1e-5)
     through, through_phase = mi.Float(1.0), mi.Float(0.0)
-    if depth == 1:
-        pass  # a first hit's shadow ray retraces the primary ray, which reached it unobstructed
-    elif tables.transmissive:
-        through, through_phase, visible = _shadow_through_layers(tables, shadow, visible)
-    else:
-        visible = visible & ~tables.mi_scene.ray_test(shadow, visible)
+    if depth > 1:  # a first hit's shadow ray retraces the primary ray, which reached it unobstructed
+        if tables.transmissive:
+            through, through_phase, visible = _shadow_through_layers(tables, shadow, visible)
+        else:
+            visible = visible & ~tables.mi_scene.ray_test(shadow, visible)
     half = dr.normalize(w_o - wave.ray.d)
     r_back, phi_back = tables.fresnel(hit.material, dr.dot(half, w_o))
     lobe = _glossy_lobe(dr, w_o, hit.mirror, hit.lobe_exponent)
@@ -406,9 +405,9 @@ def _collect(tables: _SceneTables, returns: list[_Return], material_history: lis
     mi, dr = tables.mi, tables.dr
     inverse = np.asarray(pose.rotation, dtype=np.float64).T  # world → sensor
     # single-bounce returns first, then multi-bounce ones: the multipath split takes two slices
-    kept = [(back, dr.compress(back.visible & (mi.UInt32(back.reflections) <= 1 if single else
-                                               mi.UInt32(back.reflections) > 1)))
-            for single in (True, False) for back in returns]
+    single_bounce = [mi.UInt32(back.reflections) <= 1 for back in returns]
+    kept = [(back, dr.compress(back.visible & (single if first else ~single)))
+            for first in (True, False) for back, single in zip(returns, single_bounce, strict=True)]
     counts = [dr.width(idx) for _, idx in kept]
     n = sum(counts)
     length, amplitude, reflections = np.empty(n), np.empty(n, np.complex128), np.empty(n, np.int32)

@@ -192,8 +192,9 @@ class Synthesizer:
     def _nufft_inputs(self, paths: Paths, voltages: np.ndarray, chirp_start_s: np.ndarray,
                       tx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Every (chirp, rx) channel's finufft points ω [rad/sample] and weights (the IF high-pass
-        and the N/2 mode shift applied), ``[chirp · rx, p]`` float64 / complex128: the phases of all
-        channels of a loop in one Dr.Jit kernel (float64; the chirp times and element positions
+        and the N/2 mode shift applied), ``[chirp · rx, p]``, float32 / complex64 for a "single"
+        ``nufft_precision`` and float64 / complex128 for "double": the phases of all channels of a
+        loop in one Dr.Jit kernel (float64; the chirp times and element positions
         enter as opaque values and the inputs as aligned buffers, so a new frame compiles nothing)."""
         import drjit as dr
 
@@ -223,8 +224,8 @@ class Synthesizer:
                 # finufft returns modes k = −N/2 … N/2−1; sample n = k + N/2 needs the factor exp(i·N/2·ω)
                 sin, cos = dr.sincos((2 * np.pi) * (cycles - dr.floor(cycles)) + half * omega)
                 w_re, w_im = v_re * cos - v_im * sin, v_re * sin + v_im * cos
+                f2 = beat * beat
                 for corner in corners:  # (j f/fc) / (1 + j f/fc) = (f² + j f fc) / (f² + fc²)
-                    f2 = beat * beat
                     h_re, h_im = f2 / (f2 + corner**2), beat * corner / (f2 + corner**2)
                     w_re, w_im = w_re * h_re - w_im * h_im, w_re * h_im + w_im * h_re
                 outputs.append((omega, w_re, w_im))
