@@ -25,7 +25,7 @@ from common import environment  # noqa: E402
 
 from radarhd.data import RadarHDDataset
 from radarsim.analysis.realism import realism_distance, two_sample_test
-from radarsim.analysis.statistics import compare_statistics, frame_statistics
+from radarsim.analysis.statistics import PLACEMENT_KEYS, compare_statistics, frame_statistics
 
 COLUMNS = ("radar_nonzero", "blobs", "blob_area_px", "blob_width_columns", "range_bands")
 
@@ -33,6 +33,7 @@ COLUMNS = ("radar_nonzero", "blobs", "blob_area_px", "blob_width_columns", "rang
 def medians(stats: dict) -> dict[str, float]:
     out = {"radar_nonzero": float(np.median(stats["radar_nonzero"]))}
     out.update({k: float(np.median(stats["structure"][k])) for k in COLUMNS[1:]})
+    out.update({k: float(np.median(stats["placement"][k])) for k in PLACEMENT_KEYS})
     return out
 
 
@@ -44,9 +45,10 @@ def main() -> None:
     parser.add_argument("--real-every", type=int, default=2, help="every n-th real frame for the statistics")
     parser.add_argument("--classifier", action="append", choices=("features", "cnn"),
                         help="two-sample classifiers (repeatable; default features)")
+    parser.add_argument("--no-two-sample", action="store_true", help="statistics and distances only (fast)")
     parser.add_argument("--out", type=Path, default=Path("docs/realism_v2"))
     args = parser.parse_args()
-    classifiers = args.classifier or ["features"]
+    classifiers = [] if args.no_two_sample else args.classifier or ["features"]
     real = RadarHDDataset.open(args.real)
     real_stats = frame_statistics(real, args.real_every)
     real_medians = medians(real_stats)
@@ -73,18 +75,22 @@ def main() -> None:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.with_suffix(".json").write_text(json.dumps(report, indent=1) + "\n")
     header = ["data", "frames", "non-zero px (× real)", "blobs (× real)", "blob area px", "blob width cols",
-              "range bands (× real)", "range EMD [m]", "realism distance",
+              "range bands (× real)", "range EMD [m]", "in front of / behind the lidar's first wall",
+              "realism distance",
               *[f"two-sample {c} (95 % CI)" for c in classifiers]]
     lines = [f"Against `{args.real}` (medians per frame: non-zero {real_medians['radar_nonzero']:.0f}, blobs "
              f"{real_medians['blobs']:.0f}, area {real_medians['blob_area_px']:.1f} px, width "
-             f"{real_medians['blob_width_columns']:.0f} columns, range bands {real_medians['range_bands']:.0f}).",
+             f"{real_medians['blob_width_columns']:.0f} columns, range bands {real_medians['range_bands']:.0f}; "
+             f"lit pixels in front of / behind the lidar's first wall {real_medians['front_of_lidar_share']:.2f} / "
+             f"{real_medians['behind_lidar_share']:.2f}).",
              "", "| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
     for r in rows:
         m, q = r["medians"], r["ratios"]
         cells = [r["name"], str(r["frames"]), f"{m['radar_nonzero']:.0f} ({q['radar_nonzero']:.2f})",
                  f"{m['blobs']:.0f} ({q['blobs']:.2f})", f"{m['blob_area_px']:.1f}", f"{m['blob_width_columns']:.0f}",
                  f"{m['range_bands']:.0f} ({q['range_bands']:.2f})",
-                 f"{r['distances']['radar_range_emd_m']:.2f}", f"{r['realism_distance']:.3f}"]
+                 f"{r['distances']['radar_range_emd_m']:.2f}",
+                 f"{m['front_of_lidar_share']:.2f} / {m['behind_lidar_share']:.2f}", f"{r['realism_distance']:.3f}"]
         cells += [f"{r['two_sample'][c]['accuracy'] * 100:.1f} % ({r['two_sample'][c]['interval'][0] * 100:.0f}–"
                   f"{r['two_sample'][c]['interval'][1] * 100:.0f})" for c in classifiers]
         lines.append("| " + " | ".join(cells) + " |")

@@ -344,8 +344,8 @@ def inspect_command(
         table.add_column(name, justify="right")
     for key in ("frames", "radar_nonzero_mean", "radar_nonzero_median", "blobs_median", "blob_area_px_median",
                 "blob_width_columns_median", "blob_range_extent_rows_median", "range_bands_median",
-                "background_fraction_median", "peak_to_floor_median", "lidar_nonzero_median", "radar_mean_range_m",
-                "lidar_mean_range_m"):
+                "background_fraction_median", "peak_to_floor_median", "front_of_lidar_share_median",
+                "behind_lidar_share_median", "lidar_nonzero_median", "radar_mean_range_m", "lidar_mean_range_m"):
         table.add_row(key, *[f"{report[n][key]:.3g}" if isinstance(report[n][key], float) else str(report[n][key])
                              for n in names])
     Console(width=140).print(table)

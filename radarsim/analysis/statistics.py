@@ -90,17 +90,48 @@ def frame_structure(radar: np.ndarray) -> dict[str, float]:
     return out
 
 
+#: rows (0.3 m at 10.8 m / 256 rows) a radar pixel must lie before or beyond the lidar's first return in its
+#: column to count as in front of or behind it (``lidar_relative_placement``)
+PLACEMENT_MARGIN_ROWS = 7
+#: per-frame placement statistics, in the order of the tables
+PLACEMENT_KEYS = ("front_of_lidar_share", "behind_lidar_share")
+
+
+def lidar_relative_placement(radar: np.ndarray, lidar: np.ndarray,
+                             margin_rows: int = PLACEMENT_MARGIN_ROWS) -> dict[str, float]:
+    """Where a ``[256, 64]`` radar frame's lit pixels lie against the geometry of its own
+    ``[256, 512]`` lidar frame: in each radar column the nearest lidar return (lidar max-pooled to
+    the radar's columns) is the first wall; ``front_of_lidar_share`` is the share of lit radar pixels
+    more than ``margin_rows`` before it (what the lidar's ±0.3 m slice does not see: floor,
+    furniture below or above it, azimuth sidelobes of near returns), ``behind_lidar_share`` the
+    share beyond it (through walls, multipath ghosts). Columns without a lidar return are left out;
+    both 0 when no lit pixel is left. Real RadarHD frames put most of their pixels behind the first
+    wall (docs: realism)."""
+    walls = lidar_to_radar_columns(lidar) > 0
+    seen = walls.any(axis=0)
+    first = np.where(seen, walls.argmax(axis=0), radar.shape[0])
+    lit = (radar > 0) & seen[None, :]
+    n = int(lit.sum())
+    if n == 0:
+        return dict.fromkeys(PLACEMENT_KEYS, 0.0)
+    rows = np.arange(radar.shape[0])[:, None]
+    return {"front_of_lidar_share": float((lit & (rows < first - margin_rows)).sum() / n),
+            "behind_lidar_share": float((lit & (rows > first + margin_rows)).sum() / n)}
+
+
 def frame_statistics(dataset: RadarHDDataset, every: int = 10) -> dict:
     """Per-frame statistics of radar and lidar images, every ``every``-th frame of each trajectory.
 
     Returns arrays: ``radar_nonzero [n]``, ``lidar_nonzero [n]``, ``radar_histogram [n, 8]``
     (share of non-zero pixels per intensity bin), ``radar_range_occupancy [256]``,
     ``radar_azimuth_occupancy [64]``, ``lidar_range_occupancy [256]``, ``lidar_azimuth_occupancy [512]``
-    (share of frames with a non-zero pixel in each row / column, averaged), and ``structure``:
-    ``{key: [n]}`` of ``frame_structure`` for every ``STRUCTURE_KEYS`` entry.
+    (share of frames with a non-zero pixel in each row / column, averaged), ``structure``:
+    ``{key: [n]}`` of ``frame_structure`` for every ``STRUCTURE_KEYS`` entry, and ``placement``:
+    ``{key: [n]}`` of ``lidar_relative_placement`` for every ``PLACEMENT_KEYS`` entry.
     """
     radar_nz, lidar_nz, hist = [], [], []
     structure: dict[str, list[float]] = {key: [] for key in STRUCTURE_KEYS}
+    placement: dict[str, list[float]] = {key: [] for key in PLACEMENT_KEYS}
     occ = {"radar_range": 0.0, "radar_azimuth": 0.0, "lidar_range": 0.0, "lidar_azimuth": 0.0}
     n = 0
     for traj, frames in dataset.frames.items():
@@ -113,6 +144,8 @@ def frame_statistics(dataset: RadarHDDataset, every: int = 10) -> dict:
             hist.append(counts / max(len(values), 1))
             for key, value in frame_structure(radar).items():
                 structure[key].append(value)
+            for key, value in lidar_relative_placement(radar, lidar).items():
+                placement[key].append(value)
             occ["radar_range"] = occ["radar_range"] + (radar > 0).mean(axis=1)
             occ["radar_azimuth"] = occ["radar_azimuth"] + (radar > 0).mean(axis=0)
             occ["lidar_range"] = occ["lidar_range"] + (lidar > 0).mean(axis=1)
@@ -121,7 +154,8 @@ def frame_statistics(dataset: RadarHDDataset, every: int = 10) -> dict:
     if n == 0:
         raise ValueError("no frames to inspect")
     out = {"frames": n, "radar_nonzero": np.array(radar_nz), "lidar_nonzero": np.array(lidar_nz),
-           "radar_histogram": np.array(hist), "structure": {k: np.array(v) for k, v in structure.items()}}
+           "radar_histogram": np.array(hist), "structure": {k: np.array(v) for k, v in structure.items()},
+           "placement": {k: np.array(v) for k, v in placement.items()}}
     out.update({f"{k}_occupancy": v / n for k, v in occ.items()})
     return out
 
@@ -136,6 +170,7 @@ def summarise_statistics(stats: dict) -> dict:
         "lidar_nonzero_median": float(np.median(stats["lidar_nonzero"])),
         "radar_intensity_histogram": stats["radar_histogram"].mean(axis=0).round(4).tolist(),
         **{f"{key}_median": float(np.median(values)) for key, values in stats["structure"].items()},
+        **{f"{key}_median": float(np.median(values)) for key, values in stats["placement"].items()},
         "radar_mean_range_m": float(_mean_position(stats["radar_range_occupancy"], np.linspace(0, 10.8, 256))),
         "lidar_mean_range_m": float(_mean_position(stats["lidar_range_occupancy"], np.linspace(0, 10.8, 256))),
         "radar_range_occupancy": stats["radar_range_occupancy"].round(5).tolist(),
@@ -171,7 +206,8 @@ LOG_STRUCTURE_KEYS = ("blobs", "blob_area_px", "blob_width_columns", "blob_range
 def compare_statistics(a: dict, b: dict) -> dict:
     """Distances between two datasets' statistics (``a`` − ``b``): ratios of means, EMDs of the
     per-frame distributions, ``<structure>_log10_emd`` for each of ``LOG_STRUCTURE_KEYS`` and their
-    mean ``structure_log10_emd``, ``background_fraction_emd``."""
+    mean ``structure_log10_emd``, ``background_fraction_emd`` and ``<placement>_emd`` (shares,
+    0–1) for each of ``PLACEMENT_KEYS``."""
     rng_grid = np.linspace(0, 10.8, 256)
     structure = {f"{key}_log10_emd": _sample_emd(np.log10(a["structure"][key] + 1.0),
                                                  np.log10(b["structure"][key] + 1.0))
@@ -181,6 +217,7 @@ def compare_statistics(a: dict, b: dict) -> dict:
         "structure_log10_emd": float(np.mean(list(structure.values()))),
         "background_fraction_emd": _sample_emd(a["structure"]["background_fraction"],
                                                b["structure"]["background_fraction"]),
+        **{f"{key}_emd": _sample_emd(a["placement"][key], b["placement"][key]) for key in PLACEMENT_KEYS},
         "radar_nonzero_mean_ratio": float(a["radar_nonzero"].mean() / max(b["radar_nonzero"].mean(), 1e-12)),
         # spread matters too: frames swamped by noise and frames with one dominant peak average out
         "radar_nonzero_log10_emd": _sample_emd(np.log10(a["radar_nonzero"] + 1.0), np.log10(b["radar_nonzero"] + 1.0)),

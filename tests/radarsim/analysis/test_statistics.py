@@ -70,3 +70,20 @@ def test_structure_distances_are_zero_to_itself_and_see_a_factor_of_two(tmp_path
     assert compare_statistics(a, a)["structure_log10_emd"] == 0.0
     b = {**a, "structure": {**a["structure"], "blobs": a["structure"]["blobs"] * 2 + 1}}
     assert compare_statistics(b, a)["blobs_log10_emd"] == pytest.approx(np.log10(2), abs=1e-12)
+
+
+def test_lidar_relative_placement_of_a_drawn_frame():
+    from radarsim.analysis.statistics import lidar_relative_placement
+
+    lidar = np.zeros((256, 512), np.uint8)
+    lidar[100, :80] = 255  # a wall at row 100 in radar columns 0-9 (8 lidar columns each)
+    radar = np.zeros((256, 64), np.uint8)
+    radar[50, :10] = 90  # 10 pixels in front of the wall
+    radar[103, :10] = 200  # 10 at it (within 7 rows)
+    radar[150:152, :10] = 120  # 20 behind it
+    radar[20, 30:40] = 255  # columns without a lidar return: left out
+    shares = lidar_relative_placement(radar, lidar)
+    assert shares["front_of_lidar_share"] == pytest.approx(10 / 40)
+    assert shares["behind_lidar_share"] == pytest.approx(20 / 40)
+    assert lidar_relative_placement(np.zeros_like(radar), lidar) == {"front_of_lidar_share": 0.0,
+                                                                      "behind_lidar_share": 0.0}
