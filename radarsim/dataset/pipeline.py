@@ -124,14 +124,15 @@ def simulate_frame(setup: TrajectorySetup, config: GenerateConfig, k: int, i: in
 
     trajectory, radar, synth, scene = setup.trajectory, setup.radar, setup.synthesizer, setup.world.scene
     pose = RadarPose(trajectory.positions_m[i], trajectory.rotation(i), trajectory.velocity(i))
-    frame_time = float(trajectory.times_s[i])
     with timer.stage("tracing"):
         settings = TracerSettings(rays=config.rays, max_depth=config.max_depth,
                                   seed=stage_seed(config.seed, k, SeedStage.TRACER, i))
         traced = trace(scene, pose, radar.wavelength_m, settings)
     with timer.stage("synthesis"):
-        single, multi = split_signals(synth, traced.paths, frame_time)
-        codes = synth.receive(single + multi, "first_loop", frame_time)
+        # the paths describe this frame's pose: its first chirp is their time origin (a frame's own
+        # motion moves them only over its chirps, never by the time since the walk began)
+        single, multi = split_signals(synth, traced.paths)
+        codes = synth.receive(single + multi, "first_loop")
     with timer.stage("lidar"):
         lidar = lidar_image(scan(scene, pose, setup.lidar, frame_index=i))
     with timer.stage("dsp"):

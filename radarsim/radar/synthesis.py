@@ -130,6 +130,11 @@ class Synthesizer:
         """Noise-free beat signal at the ADC input [sqrt(W)], ``[chirp, rx, sample]`` complex128
         (the transform in ``nufft_precision``; up to ``DIRECT_MAX_PATHS`` paths summed directly).
 
+        ``frame_start_s`` is the time of the frame's first chirp after the instant the paths
+        describe: each path's length moves by ``length_rate_m_per_s`` × (that time + the chirp's
+        start). Paths traced at the frame's own pose take 0; only a path list reused for later
+        frames (a static scene seen by a moving radar) takes the time since it was traced.
+
         ``method="nufft"`` evaluates the phases of a loop's channels in one Dr.Jit kernel
         (``_nufft_inputs``) and sums each channel with one finufft call; ``method="direct"``
         evaluates every channel's phase with NumPy and sums by brute force (the reference of tests
@@ -284,11 +289,10 @@ class Synthesizer:
                      + 1j * np.clip(np.round(codes.imag), -limit, limit - 1))
         return codes.astype(np.complex64)
 
-    def cube(self, frames: list[Paths], chirps: Literal["first_loop", "all"] | np.ndarray = "first_loop",
-             first_frame_start_s: float = 0.0) -> np.ndarray:
-        """ADC cube ``[frame, chirp, rx, sample]`` complex64 from one path list per frame."""
-        period = self.config.frame_period_s
-        return np.stack([self.frame(p, chirps, first_frame_start_s + k * period) for k, p in enumerate(frames)])
+    def cube(self, frames: list[Paths], chirps: Literal["first_loop", "all"] | np.ndarray = "first_loop") -> np.ndarray:
+        """ADC cube ``[frame, chirp, rx, sample]`` complex64 from one path list per frame, each
+        describing its own frame's start (as the tracer's paths of that frame's pose do)."""
+        return np.stack([self.frame(p, chirps) for p in frames])
 
 
 def _check_finite(paths: Paths, frame_start_s: float) -> None:

@@ -105,6 +105,33 @@ def test_corner_reflector_scene(tmp_path):
     assert len(lidar_cols) > 0 and abs(np.median(lidar_az) - 20.0) < 4.0
 
 
+def test_a_moving_radar_sees_the_reflector_where_each_frame_stands(tmp_path):
+    """The radar walks at 1 m/s towards a trihedral 4 m ahead, its poses stamped 100 s into a
+    capture: every frame's brightest pixel sits at that frame's distance, since each frame's paths
+    describe its own pose (the time since the capture began must not move them)."""
+    import trimesh
+
+    from radarsim.scene.meshes import trihedral_mesh
+
+    apex = np.array([4.0, 0.0, 1.0])
+    vertices, faces = trihedral_mesh(apex, [-1.0, 0.0, 0.0], 0.25)
+    scene = trimesh.Scene()
+    scene.add_geometry(trimesh.Trimesh(vertices, np.concatenate([faces, faces[:, ::-1]]), process=False),
+                       node_name="trihedral", geom_name="trihedral")
+    scene.export(tmp_path / "reflector.glb")
+    (tmp_path / "materials.toml").write_text('[materials]\n"trihedral*" = "metal"\n')
+    stamps_s, x_m = [100.0, 100.05, 101.0, 101.05], [0.0, 0.05, 1.0, 1.05]
+    (tmp_path / "walk.tum").write_text("".join(f"{t} {x} 0 1.0 0 0 0 1\n" for t, x in zip(stamps_s, x_m, strict=True)))
+    out = tmp_path / "walk"
+    generate(GenerateConfig(out=str(out), mesh=str(tmp_path / "reflector.glb"),
+                            materials=str(tmp_path / "materials.toml"), poses=[str(tmp_path / "walk.tum")],
+                            trajectories=1, frames=4, rays=200_000, workers=1, realism_defaults=False), progress=False)
+    ds = RadarHDDataset.open(out)
+    for i, x in enumerate(x_m):
+        row = np.unravel_index(np.argmax(ds.radar("900", i)), (256, 64))[0]
+        assert abs(row - np.searchsorted(np.linspace(0, 10.8, 256), 4.0 - x)) <= 2, f"frame {i}"
+
+
 def test_raw_capture_matches_the_radar_images(tmp_path):
     """--write-bin: the DCA1000 capture holds the ADC codes the radar images were made from."""
     from PIL import Image
