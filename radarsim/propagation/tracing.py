@@ -54,10 +54,24 @@ class TracerSettings:
     elevation_fov_deg: float = 45.0  #: and within ± this elevation
     seed: int = 0
     min_amplitude: float = 0.0  #: drop contributions with |a| below this (0 keeps all)
+    #: mirror planes (``Scene.mirror_planes``: the largest smooth planar surfaces, e.g. a floor)
+    #: every hit is connected to the radar's image in (0 = none): the last reflection off such a
+    #: plane is computed by the image method instead of sampled by the glossy next-event term
+    mirror_planes: int = 0
+    #: path regularisation (Kaplanyan & Dachsbacher 2013): after a sampled bounce, the next-event
+    #: glossy lobe is at least this wide [deg half-width] (0 = off). A sharp lobe that happens to
+    #: point at the radar after a random bounce is a rare, huge contribution (a 1° metal lobe peaks
+    #: 2,000× above the diffuse term): widening it spreads that power over neighbouring paths at the
+    #: cost of blurring multi-bounce glints by this angle. First-bounce glints keep their own lobe.
+    regularize_deg: float = 0.0
 
     def __post_init__(self) -> None:
         if self.rays < 1 or self.max_depth < 1:
             raise ValueError("rays and max_depth must be >= 1")
+        if self.mirror_planes < 0:
+            raise ValueError("mirror_planes must be >= 0")
+        if not 0 <= self.regularize_deg < 90:
+            raise ValueError("regularize_deg must be in [0, 90)")
         if not 0 < self.azimuth_fov_deg <= 180 or not 0 < self.elevation_fov_deg <= 90:
             raise ValueError("azimuth_fov_deg must be in (0, 180] and elevation_fov_deg in (0, 90]")
 
@@ -119,7 +133,7 @@ def trace(scene: Scene, pose: RadarPose, wavelength_m: float, settings: TracerSe
 
     mi = mitsuba()
     frequency_hz = frequency_hz or SPEED_OF_LIGHT_M_PER_S / wavelength_m
-    tables = _SceneTables.build(mi, scene, frequency_hz)
+    tables = _SceneTables.build(mi, scene, frequency_hz, settings.mirror_planes, pose.position_m)
     dr = tables.dr
     rng = mi.PCG32(size=settings.rays,
                    initstate=dr.opaque(mi.UInt64, (0x853C49E6748FEA9B + 0x9E3779B97F4A7C15 * settings.seed) % 2**64))
@@ -130,11 +144,14 @@ def trace(scene: Scene, pose: RadarPose, wavelength_m: float, settings: TracerSe
     d_omega = settings.solid_angle_sr / settings.rays
     scale = d_omega * wavelength_m**2 / (4 * np.pi) ** 2
 
+    # the Phong exponent whose lobe has the regularisation's half-width (inf: no regularisation)
+    regularized_exponent = (float(np.log(0.5) / np.log(np.cos(np.radians(settings.regularize_deg))))
+                            if settings.regularize_deg > 0 else None)
     material_history, returns, counts = [], [], []
     for depth in range(1, settings.max_depth + 1):
         hit = _intersect(tables, wave)
         material_history.append(hit.material_or_none)
-        back = _shade(tables, wave, hit, radar, scale, depth, settings.min_amplitude)
+        back = _shade(tables, wave, hit, radar, scale, depth, settings.min_amplitude, regularized_exponent)
         returns.append(back)
         # quirk kept for identical figures: an aliased in-place `&=` made these count the rays that
         # hit and the shadow rays that returned, not every ray cast
@@ -142,10 +159,16 @@ def trace(scene: Scene, pose: RadarPose, wavelength_m: float, settings: TracerSe
         if depth == settings.max_depth:
             dr.eval(material_history[-1], *back.arrays(), *counts[-2:])  # one kernel for the last bounce
             break
+        # a connection through a mirror adds one reflection, so the last bounce has none
+        mirrored = [_mirror_return(tables, wave, hit, radar, scale, depth, j, settings.min_amplitude)
+                    for j in range(len(tables.planes))]
+        returns.extend(mirrored)
+        counts.extend(2 * dr.count(m.visible) for m in mirrored)
         wave = _continue(tables, rng, wave, hit)
         # evaluate the wavefront once per bounce, so later reads never recompute earlier bounces
         dr.eval(wave.ray.o, wave.ray.d, wave.throughput, wave.length_m, wave.phase, wave.active,
-                wave.transmissions, material_history[-1], *back.arrays(), *counts[-2:])
+                wave.transmissions, wave.transmitted, material_history[-1], *back.arrays(),
+                *(a for m in mirrored for a in m.arrays()), *counts)
     rays_cast = sum(int(c[0] if hasattr(c, "__len__") else c) for c in counts)
     return _collect(tables, returns, material_history, d_sensor, pose, settings.max_depth, rays_cast)
 
@@ -168,9 +191,13 @@ class _SceneTables:
     diffuse_fraction: Any  #: [m] k_d
     face_material: Any  #: [faces] material index
     face_normals: Any  #: [faces · 3]
+    #: this frame's mirror planes: (id Int32, normal Vector3f, offset Float, material UInt32, k_d Float) each
+    planes: tuple = ()
+    face_plane: Any = None  #: [faces] Int32 candidate mirror plane of each face, −1 for none (None without planes)
 
     @classmethod
-    def build(cls, mi, scene: Scene, frequency_hz: float) -> _SceneTables:
+    def build(cls, mi, scene: Scene, frequency_hz: float, mirror_planes: int = 0,
+              radar_m: np.ndarray | None = None) -> _SceneTables:
         import drjit as dr
 
         mi_scene = scene.mitsuba_scene()
@@ -178,11 +205,25 @@ class _SceneTables:
         used = np.zeros(len(scene.materials), bool)
         used[np.unique(scene.face_material)] = True
         transmissive = any(m.transmits and u for m, u in zip(scene.materials, used, strict=True))
+        planes, face_plane = (), None
+        candidates = scene.mirror_planes() if mirror_planes else None
+        if candidates is not None and len(candidates):
+            # the planes nearest the radar that it stands in front of, padded with planes no face
+            # lies in (id −2, in front of nothing); every value opaque, so a new frame or scene
+            # reuses the compiled kernels
+            chosen = list(candidates.nearest(np.zeros(3) if radar_m is None else radar_m, mirror_planes))
+            rows = [(int(k), candidates.normals[k], float(candidates.offsets_m[k]), int(candidates.material[k]))
+                    for k in chosen] + [(-2, np.array([0.0, 0.0, 1.0]), 1e9, 0)] * (mirror_planes - len(chosen))
+            planes = tuple((dr.opaque(mi.Int32, k), dr.opaque(mi.Vector3f, [float(c) for c in n]),
+                            dr.opaque(mi.Float, d), dr.opaque(mi.UInt32, m),
+                            dr.opaque(mi.Float, float(scene.materials[m].diffuse_fraction)))
+                           for k, n, d, m in rows)
+            face_plane = mi.Int32(candidates.face_plane.astype(np.int32))
         return cls(mi, dr, mi_scene, *tables, transmissive,
                    mi.Float(np.array([m.lobe_exponent() for m in scene.materials], dtype=np.float32)),
                    mi.Float(np.array([m.diffuse_fraction for m in scene.materials], dtype=np.float32)),
                    mi.UInt32(scene.face_material.astype(np.uint32)),
-                   mi.Float(scene.face_normals().astype(np.float32).ravel()))
+                   mi.Float(scene.face_normals().astype(np.float32).ravel()), planes, face_plane)
 
     def nearest(self, ray, active):
         """The nearest hit of each active ray: distance ``t``, ``prim_index``, ``is_valid()``.
@@ -220,6 +261,7 @@ class _Wavefront:
     phase: Any  #: sum of reflection and transmission phases so far [rad]
     active: Any  #: still travelling
     transmissions: Any  #: UInt32, thin layers passed so far
+    transmitted: Any = None  #: Bool, the last interaction was a pass through a thin layer
 
 
 @dataclass(frozen=True)
@@ -237,6 +279,7 @@ class _Hit:
     lobe_exponent: Any
     diffuse_fraction: Any
     mirror: Any  #: mirror direction of the incoming ray
+    plane: Any = None  #: Int32 mirror plane of the face hit, −1 for none (None without mirror planes)
 
 
 @dataclass(frozen=True)
@@ -280,7 +323,7 @@ def _launch(mi, dr, rng, settings: TracerSettings, radar, rotation) -> tuple[Any
                             rot[1][0] * d_sensor.x + rot[1][1] * d_sensor.y + rot[1][2] * d_sensor.z,
                             rot[2][0] * d_sensor.x + rot[2][1] * d_sensor.y + rot[2][2] * d_sensor.z)
     return d_sensor, _Wavefront(mi.Ray3f(radar, direction), mi.Float(1.0), mi.Float(0.0), mi.Float(0.0), mi.Bool(True),
-                                mi.UInt32(0))
+                                mi.UInt32(0), mi.Bool(False))
 
 
 def _intersect(tables: _SceneTables, wave: _Wavefront) -> _Hit:
@@ -301,11 +344,21 @@ def _intersect(tables: _SceneTables, wave: _Wavefront) -> _Hit:
                 position + normal * _OFFSET_M,
                 dr.gather(mi.Float, tables.lobe_exponent, material, active),
                 dr.gather(mi.Float, tables.diffuse_fraction, material, active),
-                ray.d + 2 * cos_i * normal)
+                ray.d + 2 * cos_i * normal,
+                None if tables.face_plane is None else dr.select(active, dr.gather(mi.Int32, tables.face_plane, prim,
+                                                                                   active), -1))
+
+
+def _on_frame_plane(tables: _SceneTables, hit: _Hit):
+    """Whether each hit lies on one of this frame's mirror planes."""
+    on = tables.mi.Bool(False)
+    for plane_id, *_ in tables.planes:
+        on = on | (hit.plane == plane_id)
+    return on
 
 
 def _shade(tables: _SceneTables, wave: _Wavefront, hit: _Hit, radar, scale: float, depth: int,
-           min_amplitude: float) -> _Return:
+           min_amplitude: float, regularized_exponent: float | None = None) -> _Return:
     """Next-event estimation: a shadow ray from the hit to the radar, weighted by the radar
     equation |a|² = β·dΩ·λ²·f_r·cos θ_o/((4π)²·d²), R taken at the half vector."""
     mi, dr = tables.mi, tables.dr
@@ -324,12 +377,62 @@ def _shade(tables: _SceneTables, wave: _Wavefront, hit: _Hit, radar, scale: floa
             visible = visible & ~tables.mi_scene.ray_test(shadow, visible)
     half = dr.normalize(w_o - wave.ray.d)
     r_back, phi_back = tables.fresnel(hit.material, dr.dot(half, w_o))
-    lobe = _glossy_lobe(dr, w_o, hit.mirror, hit.lobe_exponent)
+    exponent = hit.lobe_exponent
+    if regularized_exponent is not None and depth > 1:
+        exponent = dr.minimum(exponent, dr.opaque(mi.Float, regularized_exponent))
+    lobe = _glossy_lobe(dr, w_o, hit.mirror, exponent)
+    if hit.plane is not None and depth > 1:
+        # the glossy return off a mirror plane after an earlier reflection is that reflection's
+        # mirror connection (``_mirror_return``), computed there instead of sampled here
+        lobe = dr.select(_on_frame_plane(tables, hit) & ~wave.transmitted, 0.0, lobe)
     f_r = _brdf(dr, r_back, hit.diffuse_fraction, lobe, cos_o)
     power = wave.throughput * through * scale * f_r * cos_o / (distance * distance)
     visible = visible & (power > min_amplitude**2)
     return _Return(visible, hit.length_m + distance, power, wave.phase + phi_back + through_phase, w_o, depth,
                    hit.position, depth - wave.transmissions)
+
+
+def _mirror_return(tables: _SceneTables, wave: _Wavefront, hit: _Hit, radar, scale: float, depth: int, j: int,
+                   min_amplitude: float) -> _Return:
+    """The image method through mirror plane ``j``: from the hit towards the radar's image in the
+    plane, off the plane's specular point q and back to the radar. |a|² = β·dΩ·λ²·f_r·cos θ_o·
+    (1 − k_d,q)·R_q/((4π)²·D²), D the distance from the hit to the image (the unfolded path), f_r
+    the hit's BRDF towards q; both legs must be clear (thin layers pass on the way back, as for
+    shadow rays) and q must lie on a face of the plane."""
+    mi, dr = tables.mi, tables.dr
+    plane_id, normal, offset, material, k_d = tables.planes[j]
+    side_radar = dr.dot(normal, radar) - offset
+    image = radar - 2 * side_radar * normal
+    to_image = image - hit.origin
+    distance = dr.norm(to_image)
+    w_o = to_image / distance
+    cos_o = dr.dot(w_o, hit.normal)
+    cos_q = -dr.dot(w_o, normal)
+    side_hit = dr.dot(normal, hit.origin) - offset
+    active = hit.active & (side_radar > 1e-3) & (side_hit > 0) & (cos_o > 0) & (cos_q > 1e-4) & (hit.plane != plane_id)
+    t_plane = side_hit / dr.maximum(cos_q, 1e-4)
+    leg = tables.nearest(mi.Ray3f(hit.origin, w_o), active)
+    landed = dr.gather(mi.Int32, tables.face_plane, dr.select(active & leg.is_valid(), leg.prim_index, 0), active)
+    active = active & leg.is_valid() & (landed == plane_id) & (dr.abs(leg.t - t_plane) < 1e-3 + 1e-4 * t_plane)
+    q = hit.origin + w_o * t_plane
+    back_origin = q + normal * _OFFSET_M
+    to_radar = radar - back_origin
+    back_distance = dr.norm(to_radar)
+    shadow = mi.Ray3f(back_origin, to_radar / back_distance)
+    shadow.maxt = back_distance * (1 - 1e-5)
+    through, through_phase = mi.Float(1.0), mi.Float(0.0)
+    if tables.transmissive:
+        through, through_phase, active = _shadow_through_layers(tables, shadow, active)
+    else:
+        active = active & ~tables.mi_scene.ray_test(shadow, active)
+    half = dr.normalize(w_o - wave.ray.d)
+    r_hit, phi_hit = tables.fresnel(hit.material, dr.dot(half, w_o))
+    f_r = _brdf(dr, r_hit, hit.diffuse_fraction, _glossy_lobe(dr, w_o, hit.mirror, hit.lobe_exponent), cos_o)
+    r_q, phi_q = tables.fresnel(material, cos_q)
+    power = wave.throughput * through * scale * f_r * cos_o * (1 - k_d) * r_q / (distance * distance)
+    active = active & (power > min_amplitude**2)
+    return _Return(active, hit.length_m + distance, power, wave.phase + phi_hit + phi_q + through_phase,
+                   shadow.d, depth, q, depth - wave.transmissions + 1)
 
 
 def _shadow_through_layers(tables: _SceneTables, shadow, visible):
@@ -382,7 +485,7 @@ def _continue(tables: _SceneTables, rng, wave: _Wavefront, hit: _Hit) -> _Wavefr
     pdf = k_d * cos_new / np.pi + (1 - k_d) * lobe
     f_new = _brdf(dr, r_i, k_d, lobe, cos_new)
     weight = dr.select(active & (pdf > 0), f_new * cos_new / pdf, 0.0)
-    origin, phase, transmissions = hit.origin, wave.phase + phi_i, wave.transmissions
+    origin, phase, transmissions, transmitted = hit.origin, wave.phase + phi_i, wave.transmissions, mi.Bool(False)
     if tables.transmissive:  # pass a thin layer with probability T/(R + T), weights keep it unbiased
         t_i, t_phase = tables.transmission(hit.material, hit.cos_i)
         p_through = dr.select(t_i > 0, t_i / (t_i + r_i), 0.0)
@@ -393,8 +496,9 @@ def _continue(tables: _SceneTables, rng, wave: _Wavefront, hit: _Hit) -> _Wavefr
         origin = dr.select(through, hit.position - hit.normal * _OFFSET_M, origin)
         phase = dr.select(through, wave.phase + t_phase, phase)
         transmissions = dr.select(through, transmissions + 1, transmissions)
+        transmitted = through
     throughput = wave.throughput * weight
-    return _Wavefront(mi.Ray3f(origin, new_d), throughput, hit.length_m, phase, active, transmissions)
+    return _Wavefront(mi.Ray3f(origin, new_d), throughput, hit.length_m, phase, active, transmissions, transmitted)
 
 
 def _collect(tables: _SceneTables, returns: list[_Return], material_history: list, d_sensor, pose: RadarPose,

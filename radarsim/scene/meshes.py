@@ -34,6 +34,7 @@ class Scene:
     mesh_names: list[str] = field(default_factory=list)  #: source mesh of each group
     face_mesh: np.ndarray | None = None  #: [f] int, index into ``mesh_names``
     _mi_scene: object = field(default=None, repr=False)
+    _mirrors: dict = field(default_factory=dict, repr=False)
 
     @property
     def n_faces(self) -> int:
@@ -57,6 +58,20 @@ class Scene:
         n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
         return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
 
+    def mirror_planes(self, max_planes: int = 32, min_area_m2: float = 2.0,
+                      min_specular_share: float = 0.5) -> MirrorPlanes:
+        """Up to ``max_planes`` of the largest planar surfaces that reflect mostly specularly, the
+        candidates the tracer's image method chooses from per frame: coplanar faces of one material
+        (normals within 0.06°, offsets within 1 cm) whose material sends at least
+        ``min_specular_share`` of its scattered power into the glossy lobe, at least
+        ``min_area_m2`` in all, and facing into the scene (a plane whose front lies outside the
+        scene's bounding box, such as a floor slab's underside, is left out). In an office: the
+        floor (unless carpeted), walls, partitions and glass fronts."""
+        key = (max_planes, min_area_m2, min_specular_share)
+        if key not in self._mirrors:
+            self._mirrors[key] = _find_mirror_planes(self, *key)
+        return self._mirrors[key]
+
     def trimesh(self):
         import trimesh
 
@@ -64,6 +79,62 @@ class Scene:
 
     def material_names(self) -> list[str]:
         return [m.name for m in self.materials]
+
+
+@dataclass(frozen=True)
+class MirrorPlanes:
+    """Planes n·x = d (n the faces' normal), their material, extent and each face's plane."""
+
+    normals: np.ndarray  #: [k, 3] unit normals
+    offsets_m: np.ndarray  #: [k] d [m]
+    material: np.ndarray  #: [k] int, index into ``Scene.materials``
+    lower_m: np.ndarray  #: [k, 3] bounding box of the plane's faces
+    upper_m: np.ndarray  #: [k, 3]
+    face_plane: np.ndarray  #: [f] int, the plane a face lies in, −1 for none
+
+    def __len__(self) -> int:
+        return len(self.offsets_m)
+
+    def nearest(self, position_m: np.ndarray, count: int) -> np.ndarray:
+        """Indices of the ``count`` planes nearest to ``position_m`` (distance to their faces'
+        bounding box) that it lies in front of; fewer where fewer qualify."""
+        position = np.asarray(position_m, dtype=np.float64)
+        in_front = self.normals @ position - self.offsets_m > 1e-3
+        gap = np.maximum(np.maximum(self.lower_m - position, position - self.upper_m), 0.0)
+        distance = np.where(in_front, np.linalg.norm(gap, axis=1), np.inf)
+        order = np.argsort(distance, kind="stable")[:count]
+        return order[np.isfinite(distance[order])]
+
+
+def _find_mirror_planes(scene: Scene, max_planes: int, min_area_m2: float, min_specular: float) -> MirrorPlanes:
+    v = scene.vertices_m[scene.faces]
+    area = 0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
+    normals = scene.face_normals()
+    offsets = np.einsum("ij,ij->i", normals, v[:, 0])
+    # the farthest the scene reaches along each face's normal: a face there faces out of the scene
+    lo, hi = scene.vertices_m.min(axis=0), scene.vertices_m.max(axis=0)
+    support = np.where(normals > 0, normals * hi, normals * lo).sum(axis=1)
+    specular = np.array([1 - m.diffuse_fraction >= min_specular for m in scene.materials])[scene.face_material]
+    candidate = np.flatnonzero(specular & (area > 0) & (offsets < support - 1e-6))
+    keys = np.column_stack([np.round(normals * 1e3), np.round(offsets * 100), scene.face_material])[candidate]
+    groups, inverse = np.unique(keys, axis=0, return_inverse=True)
+    inverse = inverse.ravel()
+    group_area = np.bincount(inverse, weights=area[candidate], minlength=len(groups))
+    chosen = [g for g in np.argsort(-group_area, kind="stable")[:max_planes] if group_area[g] >= min_area_m2]
+    face_plane = np.full(scene.n_faces, -1, dtype=np.int64)
+    rows = []
+    for k, g in enumerate(chosen):
+        members = candidate[inverse == g]
+        face_plane[members] = k
+        n = normals[members].mean(axis=0)
+        n /= np.linalg.norm(n)
+        corners = v[members].reshape(-1, 3)
+        rows.append((n, float(np.average(offsets[members], weights=area[members])),
+                     int(scene.face_material[members[0]]), corners.min(axis=0), corners.max(axis=0)))
+    columns = list(zip(*rows, strict=True)) if rows else [np.zeros((0, 3)), [], [], np.zeros((0, 3)), np.zeros((0, 3))]
+    return MirrorPlanes(np.array(columns[0], dtype=np.float64).reshape(-1, 3), np.array(columns[1], dtype=np.float64),
+                        np.array(columns[2], dtype=np.int64), np.array(columns[3], dtype=np.float64).reshape(-1, 3),
+                        np.array(columns[4], dtype=np.float64).reshape(-1, 3), face_plane)
 
 
 def build_scene(meshes: list[tuple[str, np.ndarray, np.ndarray, str]], library: dict[str, RadarMaterial]) -> Scene:

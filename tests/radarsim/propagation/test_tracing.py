@@ -244,3 +244,78 @@ def test_new_poses_and_seeds_reuse_the_compiled_kernels():
     finally:
         dr.set_flag(dr.JitFlag.KernelHistory, False)
     assert compiled == [0, 0, 0]
+
+
+LIB["mirror"] = RadarMaterial("mirror", 1.0, 1e7, roughness_deg=0.5, diffuse_fraction=0.0)
+LIB["white"] = RadarMaterial("white", 1.0, 1e7, roughness_deg=10.0, diffuse_fraction=1.0)  # Lambertian, R ≈ 1
+
+
+def floor_and_plate_scene(plate_m=0.3, distance_m=3.0, height_m=1.0):
+    floor = quad_mesh([-1.0, -5.0, -height_m], [12.0, 0.0, 0.0], [0.0, 10.0, 0.0])  # facing up (u × v)
+    target = quad_mesh([distance_m, -plate_m / 2, -plate_m / 2], [0.0, plate_m, 0.0], [0.0, 0.0, plate_m])
+    return build_scene([("floor", *floor, "mirror"), ("plate", *target, "white")], LIB)
+
+
+def test_mirror_planes_are_the_largest_smooth_planes_facing_into_the_scene():
+    scene = floor_and_plate_scene()
+    planes = scene.mirror_planes()
+    assert len(planes) == 1  # the plate is Lambertian and small
+    assert np.allclose(planes.normals[0], [0, 0, 1]) and planes.offsets_m[0] == pytest.approx(-1.0)
+    assert np.all(planes.face_plane[:2] == 0) and np.all(planes.face_plane[2:] == -1)
+    assert list(planes.nearest([0.0, 0.0, 0.0], 2)) == [0]
+    assert len(planes.nearest([0.0, 0.0, -2.0], 2)) == 0  # below the floor: in front of no plane
+    # a floor slab: its top is a mirror, its underside faces out of the scene
+    slab = build_scene([("slab", *box_mesh([0, 0, -0.05], [10.0, 10.0, 0.1]), "metal"),
+                        ("ceiling", *box_mesh([0, 0, 3.05], [10.0, 10.0, 0.1]), "ceiling_board")], LIB)
+    planes = slab.mirror_planes()
+    big = [k for k in range(len(planes)) if np.allclose(np.abs(planes.normals[k]), [0, 0, 1])]
+    assert len(big) == 1 and np.allclose(planes.normals[big[0]], [0, 0, 1]) and abs(planes.offsets_m[big[0]]) < 1e-9
+
+
+def lambertian_plate_powers(d, h, plate_m, n=201):
+    """Brute-force quadrature over the plate (x = d, facing the radar at the origin, a mirror floor
+    at z = −h) of the Lambertian radar equation ∫ cos θ_i·cos θ_o/(r_i²·r_o²) dA for the direct
+    return, one floor bounce (either way) and two, r' and θ' measured from the radar's image."""
+    y, z = np.meshgrid(*(np.linspace(-plate_m / 2, plate_m / 2, n),) * 2)
+    image_z = z + 2 * h  # the point as seen from the radar's image at z = −2h
+    r, r_image = np.sqrt(d**2 + y**2 + z**2), np.sqrt(d**2 + y**2 + image_z**2)
+    cos, cos_image = d / r, d / r_image
+    direct = np.mean(cos * cos / r**4)
+    return {"direct": direct, "one": np.mean(cos * cos_image / (r**2 * r_image**2)) / direct,
+            "two": np.mean(cos_image**2 / r_image**4) / direct}
+
+
+def test_floor_bounces_of_a_plate_match_the_image_method_and_reciprocity():
+    """A Lambertian plate 3 m ahead, 1 m above a mirror floor: besides the direct return (length 2d)
+    the floor adds the one-bounce ghost d + D (D = √(d² + 4h²), the distance to the radar's
+    image) both ways round, out via the floor and back direct (sampled: the floor's glossy lobe)
+    and the reverse (the image method, ``mirror_planes``), and the two-bounce ghost 2D; their powers
+    relative to the direct one against quadrature over the plate (R ≈ 1 everywhere)."""
+    d, h, size = 3.0, 1.0, 0.3
+    big_d = np.hypot(d, 2 * h)
+    expected = lambertian_plate_powers(d, h, size)
+    settings = TracerSettings(rays=600_000, max_depth=3, azimuth_fov_deg=5.0, elevation_fov_deg=40.0,
+                              mirror_planes=2)
+    traced = trace(floor_and_plate_scene(size, d, h), ORIGIN, WAVELENGTH_M, settings)
+    floor_first = traced.materials[:, 0] == 0  # materials are numbered in scene order: the floor first
+
+    # path lengths over the plate: direct 2d + 0.02 m, one bounce d + D ± 0.1 m, two 2D ± 0.2 m
+    windows = {"direct": (2 * d - 0.05, 2 * d + 0.1), "one": (d + big_d - 0.2, d + big_d + 0.2),
+               "two": (2 * big_d - 0.3, 2 * big_d + 0.3)}
+
+    def db(paths, window, mask=True):
+        low, high = windows[window]
+        inside = (paths.length_m > low) & (paths.length_m < high) & mask
+        return 10 * np.log10(np.sum(np.abs(paths.amplitude[inside]) ** 2))
+
+    paths = traced.paths
+    direct = db(paths, "direct")
+    assert db(paths, "one", floor_first) - direct == pytest.approx(10 * np.log10(expected["one"]), abs=0.5)
+    assert db(paths, "one", ~floor_first) - direct == pytest.approx(10 * np.log10(expected["one"]), abs=0.5)
+    assert db(paths, "two") - direct == pytest.approx(10 * np.log10(expected["two"]), abs=0.5)
+    # computed, not sampled: no single path carries a visible share of a ghost (sampled by the
+    # floor's glossy lobe instead, one path carried 60-95 % of the two-bounce ghost's power)
+    for window in ("one", "two"):
+        low, high = windows[window]
+        inside = np.abs(paths.amplitude[(paths.length_m > low) & (paths.length_m < high)]) ** 2
+        assert inside.max() < 1e-3 * inside.sum()
