@@ -25,7 +25,7 @@ from radarsim.analysis.statistics import HISTOGRAM_BINS, STRUCTURE_KEYS, frame_s
 
 #: weights of the realism distance (see ``realism_distance``)
 DISTANCE_TERMS = {"radar_nonzero_log10_emd": 2.0, "radar_range_emd_m": 1.0, "radar_histogram_total_variation": 2.0,
-                  "structure_log10_emd": 2.0}
+                  "structure_log10_emd": 2.0, "placement_emd": 2.0}
 CLASSIFIERS = ("features", "cnn")
 
 
@@ -34,7 +34,9 @@ def realism_distance(distances: dict) -> float:
     log10(non-zero pixels) distributions (a factor 10 everywhere costs 2) + radar range-occupancy
     EMD [m] + 2 × intensity-histogram total variation + 2 × the mean log10 EMD of the blob and band
     statistics (blobs, blob area, width and range extent, range bands, peak-to-floor; a factor 10
-    in all of them costs 2). 0 = identical."""
+    in all of them costs 2) + 2 × the mean EMD of the shares of lit pixels in front of and behind
+    the lidar's first wall (``lidar_relative_placement``: where returns lie against the frame's own
+    geometry; swapping real frames' 0.18 / 0.67 costs ~1). 0 = identical."""
     return sum(weight * distances[key] for key, weight in DISTANCE_TERMS.items())
 
 

@@ -206,9 +206,10 @@ LOG_STRUCTURE_KEYS = ("blobs", "blob_area_px", "blob_width_columns", "blob_range
 def compare_statistics(a: dict, b: dict) -> dict:
     """Distances between two datasets' statistics (``a`` − ``b``): ratios of means, EMDs of the
     per-frame distributions, ``<structure>_log10_emd`` for each of ``LOG_STRUCTURE_KEYS`` and their
-    mean ``structure_log10_emd``, ``background_fraction_emd`` and ``<placement>_emd`` (shares,
-    0–1) for each of ``PLACEMENT_KEYS``."""
+    mean ``structure_log10_emd``, ``background_fraction_emd``, and ``<placement>_emd`` (shares,
+    0–1) for each of ``PLACEMENT_KEYS`` with their mean ``placement_emd``."""
     rng_grid = np.linspace(0, 10.8, 256)
+    placement = {f"{key}_emd": _sample_emd(a["placement"][key], b["placement"][key]) for key in PLACEMENT_KEYS}
     structure = {f"{key}_log10_emd": _sample_emd(np.log10(a["structure"][key] + 1.0),
                                                  np.log10(b["structure"][key] + 1.0))
                  for key in LOG_STRUCTURE_KEYS}
@@ -217,7 +218,8 @@ def compare_statistics(a: dict, b: dict) -> dict:
         "structure_log10_emd": float(np.mean(list(structure.values()))),
         "background_fraction_emd": _sample_emd(a["structure"]["background_fraction"],
                                                b["structure"]["background_fraction"]),
-        **{f"{key}_emd": _sample_emd(a["placement"][key], b["placement"][key]) for key in PLACEMENT_KEYS},
+        **placement,
+        "placement_emd": float(np.mean(list(placement.values()))),
         "radar_nonzero_mean_ratio": float(a["radar_nonzero"].mean() / max(b["radar_nonzero"].mean(), 1e-12)),
         # spread matters too: frames swamped by noise and frames with one dominant peak average out
         "radar_nonzero_log10_emd": _sample_emd(np.log10(a["radar_nonzero"] + 1.0), np.log10(b["radar_nonzero"] + 1.0)),

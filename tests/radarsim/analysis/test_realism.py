@@ -49,10 +49,11 @@ def test_bootstrap_interval_resamples_trajectories_not_frames():
 
 def test_realism_distance_is_zero_for_identical_statistics():
     same = {"radar_nonzero_log10_emd": 0.0, "radar_range_emd_m": 0.0, "radar_histogram_total_variation": 0.0,
-            "structure_log10_emd": 0.0}
+            "structure_log10_emd": 0.0, "placement_emd": 0.0}
     assert realism_distance(same) == 0.0
     assert realism_distance({**same, "radar_nonzero_log10_emd": 1.0}) == pytest.approx(2.0)
     assert realism_distance({**same, "structure_log10_emd": 1.0}) == pytest.approx(2.0)
+    assert realism_distance({**same, "placement_emd": 0.5}) == pytest.approx(1.0)
 
 
 def test_knobs_override_then_randomise_per_trajectory():

@@ -87,3 +87,21 @@ def test_lidar_relative_placement_of_a_drawn_frame():
     assert shares["behind_lidar_share"] == pytest.approx(20 / 40)
     assert lidar_relative_placement(np.zeros_like(radar), lidar) == {"front_of_lidar_share": 0.0,
                                                                       "behind_lidar_share": 0.0}
+
+
+def test_placement_distance_sees_returns_moved_in_front_of_the_wall(tmp_path):
+    """Two datasets with the same lidar wall at row 100: radar at the wall against radar 50 rows in
+    front of it; every lit pixel changes side, so the front-share EMD is 1 and the mean 0.5."""
+    for name, row in (("at", 102), ("front", 50)):
+        for i in range(3):
+            radar = np.zeros((256, 64), np.uint8)
+            radar[row] = 200
+            lidar = np.zeros((256, 512), np.uint8)
+            lidar[100] = 255
+            write_png(frame_path(tmp_path / name, "radar", "1", i), radar)
+            write_png(frame_path(tmp_path / name, "lidar", "1", i), lidar)
+    at, front = (frame_statistics(RadarHDDataset.open(tmp_path / n), every=1) for n in ("at", "front"))
+    d = compare_statistics(front, at)
+    assert d["front_of_lidar_share_emd"] == pytest.approx(1.0) and d["behind_lidar_share_emd"] == pytest.approx(0.0)
+    assert d["placement_emd"] == pytest.approx(0.5)
+    assert compare_statistics(at, at)["placement_emd"] == 0.0
