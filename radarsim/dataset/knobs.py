@@ -11,18 +11,25 @@ RECEIVER_KNOBS = ("leakage_db", "leakage_length_m", "phase_noise_rad_rms", "chan
 KNOB_GROUPS = ("office", "receiver", "radar")
 
 
-#: Knob values that make synthetic radar frames look like real RadarHD captures (chosen by
-#: ``benchmarks/realism_sweep.py`` against the real training set, see docs/architecture.md):
-#: on by default, ``realism_defaults=False`` (``--no-realism-defaults``) gives the datasheet physics.
-#: Best of 30 candidates over four rounds (realism distance 2.24 → 1.27). The noise figure is an
-#: effective one: 10 dB above the AWR1843 datasheet's 15 dB, standing for the noise sources the
-#: model lacks (LO phase noise skirts, spurs, interference).
+#: Knob values that make synthetic radar frames look like real RadarHD captures: on by default,
+#: ``realism_defaults=False`` (``--no-realism-defaults``) gives the datasheet physics. Fitted on real
+#: trajectories' twins (``radarsim twin-calibrate``, 20 Optuna trials, training walks 112 and 126,
+#: after the session-6 time-reference fix) and kept because they also improved what the fit never
+#: saw: the twins of held-out training walks (CFAR Chamfer −0.036 m, resolved) and the realism
+#: distance of default walks against the real training set (1.85 → 1.66; README "Realism v3").
+#: Rougher, more diffuse surfaces and an uncalibrated board's channel mismatch spread returns over
+#: azimuth as the real images do; the noise figure is an effective one (6.6 dB above the datasheet's
+#: 15 dB: the noise the model lacks); the element pattern's elevation exponent 8.1 is a beam a
+#: little narrower than cos⁶.
 REALISM_DEFAULTS: dict[str, float] = {
-    "office.roughness_scale": 3.0,
-    "office.diffuse_scale": 2.0,
-    "receiver.channel_phase_rms_deg": 60.0,
-    "receiver.channel_gain_rms_db": 3.0,
-    "radar.noise_figure_db": 25.0,
+    "office.roughness_scale": 4.1,
+    "office.diffuse_scale": 4.2,
+    "office.permittivity_scale": 1.5,
+    "receiver.channel_phase_rms_deg": 47.0,
+    "receiver.channel_gain_rms_db": 1.9,
+    "receiver.element_azimuth_exponent": 1.3,
+    "receiver.element_elevation_exponent": 8.1,
+    "radar.noise_figure_db": 21.6,
 }
 
 
