@@ -371,10 +371,7 @@ def _shade(tables: _SceneTables, wave: _Wavefront, hit: _Hit, radar, scale: floa
     shadow.maxt = distance * (1 - 1e-5)
     through, through_phase = mi.Float(1.0), mi.Float(0.0)
     if depth > 1:  # a first hit's shadow ray retraces the primary ray, which reached it unobstructed
-        if tables.transmissive:
-            through, through_phase, visible = _shadow_through_layers(tables, shadow, visible)
-        else:
-            visible = visible & ~tables.mi_scene.ray_test(shadow, visible)
+        through, through_phase, visible = _clear_towards_radar(tables, shadow, visible)
     half = dr.normalize(w_o - wave.ray.d)
     r_back, phi_back = tables.fresnel(hit.material, dr.dot(half, w_o))
     exponent = hit.lobe_exponent
@@ -420,11 +417,7 @@ def _mirror_return(tables: _SceneTables, wave: _Wavefront, hit: _Hit, radar, sca
     back_distance = dr.norm(to_radar)
     shadow = mi.Ray3f(back_origin, to_radar / back_distance)
     shadow.maxt = back_distance * (1 - 1e-5)
-    through, through_phase = mi.Float(1.0), mi.Float(0.0)
-    if tables.transmissive:
-        through, through_phase, active = _shadow_through_layers(tables, shadow, active)
-    else:
-        active = active & ~tables.mi_scene.ray_test(shadow, active)
+    through, through_phase, active = _clear_towards_radar(tables, shadow, active)
     half = dr.normalize(w_o - wave.ray.d)
     r_hit, phi_hit = tables.fresnel(hit.material, dr.dot(half, w_o))
     f_r = _brdf(dr, r_hit, hit.diffuse_fraction, _glossy_lobe(dr, w_o, hit.mirror, hit.lobe_exponent), cos_o)
@@ -433,6 +426,14 @@ def _mirror_return(tables: _SceneTables, wave: _Wavefront, hit: _Hit, radar, sca
     active = active & (power > min_amplitude**2)
     return _Return(active, hit.length_m + distance, power, wave.phase + phi_hit + phi_q + through_phase,
                    shadow.d, depth, q, depth - wave.transmissions + 1)
+
+
+def _clear_towards_radar(tables: _SceneTables, shadow, visible):
+    """A shadow ray's power transmittance, phase and visibility: through thin layers when the scene
+    has any (``_shadow_through_layers``), else a plain any-hit test."""
+    if tables.transmissive:
+        return _shadow_through_layers(tables, shadow, visible)
+    return tables.mi.Float(1.0), tables.mi.Float(0.0), visible & ~tables.mi_scene.ray_test(shadow, visible)
 
 
 def _shadow_through_layers(tables: _SceneTables, shadow, visible):
