@@ -122,19 +122,19 @@ def _find_mirror_planes(scene: Scene, max_planes: int, min_area_m2: float, min_s
     group_area = np.bincount(inverse, weights=area[candidate], minlength=len(groups))
     chosen = [g for g in np.argsort(-group_area, kind="stable")[:max_planes] if group_area[g] >= min_area_m2]
     face_plane = np.full(scene.n_faces, -1, dtype=np.int64)
-    rows = []
+    plane_normals, plane_offsets, plane_material = np.zeros((len(chosen), 3)), np.zeros(len(chosen)), []
+    lower, upper = np.zeros((len(chosen), 3)), np.zeros((len(chosen), 3))
     for k, g in enumerate(chosen):
         members = candidate[inverse == g]
         face_plane[members] = k
         n = normals[members].mean(axis=0)
-        n /= np.linalg.norm(n)
+        plane_normals[k] = n / np.linalg.norm(n)
+        plane_offsets[k] = np.average(offsets[members], weights=area[members])
+        plane_material.append(int(scene.face_material[members[0]]))
         corners = v[members].reshape(-1, 3)
-        rows.append((n, float(np.average(offsets[members], weights=area[members])),
-                     int(scene.face_material[members[0]]), corners.min(axis=0), corners.max(axis=0)))
-    columns = list(zip(*rows, strict=True)) if rows else [np.zeros((0, 3)), [], [], np.zeros((0, 3)), np.zeros((0, 3))]
-    return MirrorPlanes(np.array(columns[0], dtype=np.float64).reshape(-1, 3), np.array(columns[1], dtype=np.float64),
-                        np.array(columns[2], dtype=np.int64), np.array(columns[3], dtype=np.float64).reshape(-1, 3),
-                        np.array(columns[4], dtype=np.float64).reshape(-1, 3), face_plane)
+        lower[k], upper[k] = corners.min(axis=0), corners.max(axis=0)
+    return MirrorPlanes(plane_normals, plane_offsets, np.array(plane_material, dtype=np.int64), lower, upper,
+                        face_plane)
 
 
 def build_scene(meshes: list[tuple[str, np.ndarray, np.ndarray, str]], library: dict[str, RadarMaterial]) -> Scene:
