@@ -30,7 +30,7 @@ from a small sphere then scale as R⁻⁴ and the specular return of a large pla
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -105,7 +105,7 @@ class TracedPaths:
     paths: Paths
     materials: np.ndarray  #: [p, max_depth] material index of each interaction, −1 beyond the last
     last_hit_m: np.ndarray  #: [p, 3] world position of the last interaction
-    rays_cast: int  #: primary + continuation + shadow rays, for throughput figures
+    rays_cast: int  #: rays handed to the BVH (primary, continuation, shadow and layer rays), for throughput figures
 
 
 def fresnel_tables(scene: Scene, frequency_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -147,29 +147,30 @@ def trace(scene: Scene, pose: RadarPose, wavelength_m: float, settings: TracerSe
     # the Phong exponent whose lobe has the regularisation's half-width (inf: no regularisation)
     regularized_exponent = (float(np.log(0.5) / np.log(np.cos(np.radians(settings.regularize_deg))))
                             if settings.regularize_deg > 0 else None)
-    material_history, returns, counts = [], [], []
+    material_history, returns, cast = [], [], []
     for depth in range(1, settings.max_depth + 1):
         hit = _intersect(tables, wave)
         material_history.append(hit.material_or_none)
         back = _shade(tables, wave, hit, radar, scale, depth, settings.min_amplitude, regularized_exponent)
         returns.append(back)
-        # quirk kept for identical figures: an aliased in-place `&=` made these count the rays that
-        # hit and the shadow rays that returned, not every ray cast
-        counts.extend((dr.count(hit.active), dr.count(back.visible)))
+        # the masks of the rays cast are evaluated with the bounce and counted after it: a reduction
+        # before that evaluation is a kernel of its own that traces the bounce a second time
         if depth == settings.max_depth:
-            dr.eval(material_history[-1], *back.arrays(), *counts[-2:])  # one kernel for the last bounce
+            dr.eval(material_history[-1], *back.arrays(), *tables.queries)  # one kernel for the last bounce
+            cast += tables.take_query_counts()
             break
         # a connection through a mirror adds one reflection, so the last bounce has none
         mirrored = [_mirror_return(tables, wave, hit, radar, scale, depth, j, settings.min_amplitude)
                     for j in range(len(tables.planes))]
         returns.extend(mirrored)
-        counts.extend(2 * dr.count(m.visible) for m in mirrored)
         wave = _continue(tables, rng, wave, hit)
         # evaluate the wavefront once per bounce, so later reads never recompute earlier bounces
         dr.eval(wave.ray.o, wave.ray.d, wave.throughput, wave.length_m, wave.phase, wave.active,
                 wave.transmissions, wave.transmitted, material_history[-1], *back.arrays(),
-                *(a for m in mirrored for a in m.arrays()), *counts)
-    rays_cast = sum(int(c[0] if hasattr(c, "__len__") else c) for c in counts)
+                *(a for m in mirrored for a in m.arrays()), *tables.queries)
+        cast += tables.take_query_counts()
+    # read only now: reading a count waits for its bounce, while the next bounce could be recorded
+    rays_cast = sum(int(count[0]) * factor for count, factor in cast)
     return _collect(tables, returns, material_history, d_sensor, pose, settings.max_depth, rays_cast)
 
 
@@ -194,6 +195,9 @@ class _SceneTables:
     #: this frame's mirror planes: (id Int32, normal Vector3f, offset Float, material UInt32, k_d Float) each
     planes: tuple = ()
     face_plane: Any = None  #: [faces] Int32 candidate mirror plane of each face, −1 for none (None without planes)
+    #: (active mask, rays) of each query since the last count: what ``TracedPaths.rays_cast`` counts
+    queries: list = field(default_factory=list)
+    query_widths: list = field(default_factory=list)
 
     @classmethod
     def build(cls, mi, scene: Scene, frequency_hz: float, mirror_planes: int = 0,
@@ -230,7 +234,28 @@ class _SceneTables:
         ``ray_intersect`` with minimal ray flags (no UVs or shading frames), not
         ``ray_intersect_preliminary``: on the LLVM backend the preliminary query costs 2.5× as much
         per ray here and its inactive lanes cost as much as active ones (``bench_tracer.py``)."""
+        self._record(ray, active)
         return self.mi_scene.ray_intersect(ray, self.mi.RayFlags.Minimal, False, active)
+
+    def occluded(self, ray, active):
+        """Whether each active ray hits anything before ``ray.maxt`` (an any-hit test)."""
+        self._record(ray, active)
+        return self.mi_scene.ray_test(ray, active)
+
+    def _record(self, ray, active) -> None:
+        dr = self.dr
+        self.queries.append(active)
+        self.query_widths.append(max(dr.width(ray.o), dr.width(ray.d), dr.width(active)))
+
+    def take_query_counts(self) -> list[tuple[Any, int]]:
+        """The queries since the last call as (count of active rays, rays per count): the counts are
+        reductions of the masks, which must be evaluated by then, and are read later."""
+        dr = self.dr
+        counts = [(dr.count(active), width if dr.width(active) == 1 else 1)
+                  for active, width in zip(self.queries, self.query_widths, strict=True)]
+        self.queries.clear()
+        self.query_widths.clear()
+        return counts
 
     def _lookup(self, power_table, phase_table, material, cos_theta):
         mi, dr = self.mi, self.dr
@@ -433,7 +458,7 @@ def _clear_towards_radar(tables: _SceneTables, shadow, visible):
     has any (``_shadow_through_layers``), else a plain any-hit test."""
     if tables.transmissive:
         return _shadow_through_layers(tables, shadow, visible)
-    return tables.mi.Float(1.0), tables.mi.Float(0.0), visible & ~tables.mi_scene.ray_test(shadow, visible)
+    return tables.mi.Float(1.0), tables.mi.Float(0.0), visible & ~tables.occluded(shadow, visible)
 
 
 def _shadow_through_layers(tables: _SceneTables, shadow, visible):
@@ -465,7 +490,7 @@ def _shadow_through_layers(tables: _SceneTables, shadow, visible):
         pending = passes & (remaining > 0)
     ray = mi.Ray3f(origin, shadow.d)  # still more faces beyond the last layer allowed: blocked
     ray.maxt = remaining
-    return through, phase, visible & ~(pending & tables.mi_scene.ray_test(ray, pending))
+    return through, phase, visible & ~(pending & tables.occluded(ray, pending))
 
 
 def _continue(tables: _SceneTables, rng, wave: _Wavefront, hit: _Hit) -> _Wavefront:
@@ -516,9 +541,13 @@ def _collect(tables: _SceneTables, returns: list[_Return], material_history: lis
     counts = [dr.width(idx) for _, idx in kept]
     n = sum(counts)
     length, amplitude, reflections = np.empty(n), np.empty(n, np.complex128), np.empty(n, np.int32)
-    towards, departure, last_hits = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    # [n, 3] views of [3, n] arrays: each axis is written (and later read, e.g. by the synthesis's
+    # ``departure.T``) contiguously
+    towards, departure, last_hits = (np.empty((3, n)).T for _ in range(3))
     materials = np.full((n, max_depth), -1, dtype=np.int32)
-    start = 0
+    # every set's columns are gathered in one evaluation (one kernel launch per set, no wait
+    # between them), then copied into the frame's arrays
+    sets = []
     for (back, idx), count in zip(kept, counts, strict=True):
         if count == 0:
             continue
@@ -530,10 +559,13 @@ def _collect(tables: _SceneTables, returns: list[_Return], material_history: lis
 
         magnitude = dr.sqrt(take(back.power))
         sin, cos = dr.sincos(take(back.phase))
-        columns = [take(back.length_m), magnitude * cos, magnitude * sin, take(mi.UInt32(back.reflections), mi.UInt32),
-                   *(take(c) for c in (*back.towards_radar, *d_sensor, *back.position)),
-                   *(take(m, mi.Int32) for m in material_history[:back.depth])]
-        dr.eval(*columns)
+        sets.append((count, [take(back.length_m), magnitude * cos, magnitude * sin,
+                             take(mi.UInt32(back.reflections), mi.UInt32),
+                             *(take(c) for c in (*back.towards_radar, *d_sensor, *back.position)),
+                             *(take(m, mi.Int32) for m in material_history[:back.depth])]))
+    dr.eval(*(c for _, columns in sets for c in columns))
+    start = 0
+    for count, columns in sets:
         rows = slice(start, start + count)
         length[rows], amplitude[rows].real, amplitude[rows].imag, reflections[rows] = (c.numpy() for c in columns[:4])
         for k, target in enumerate((towards, departure, last_hits)):
@@ -542,7 +574,7 @@ def _collect(tables: _SceneTables, returns: list[_Return], material_history: lis
         for depth, history in enumerate(columns[13:]):
             materials[rows, depth] = history.numpy()
         start += count
-    arrival = -(towards @ inverse.T)  # from the radar towards the hit
+    arrival = -(inverse @ towards.T).T  # from the radar towards the hit
     rate = None if pose.velocity_m_per_s is None else -(departure + arrival) @ (inverse @ pose.velocity_m_per_s)
     return TracedPaths(Paths(length, amplitude, departure, arrival, rate, reflections), materials, last_hits,
                        rays_cast)

@@ -56,10 +56,12 @@ class ReceiverOptions:
     channel_gain_rms_db: float = 0.0
     channel_phase_rms_deg: float = 0.0
     nufft_eps: float = 1e-9  #: finufft relative tolerance (double precision)
-    #: "single": the phases in float64, then finufft in float32 at eps 1e-6 (1.6x faster); its error
-    #: is below Σ|a|·(N·π·2⁻²⁴ + 2e-6) (ω rounded to float32, finufft's tolerance); on default frames
-    #: measured 1.2e-3 of the thermal noise's σ per sample (−58 dB) and 1.6e-5 of the peak (the
-    #: bound: 0.13 σ); "double": float64 at ``nufft_eps``
+    #: "single": each chirp's delay and phase in float64, each RX channel's offset from it and finufft
+    #: in float32 at eps 1e-6; its error is below Σ|a|·(N·π·2⁻²⁴ + 2e-6 + 2e-5) (ω rounded to
+    #: float32, finufft's tolerance, the float32 channel offsets: a few roundings of terms below 4
+    #: cycles); on two default office frames (100k rays) measured 1.7–1.9e-3 of the thermal noise's
+    #: σ per sample (−55 dB) and 2.1–2.4e-5 of the peak, against 1.5–1.8e-3 with float64 channel
+    #: phases (the bound: 0.28 σ); "double": float64 at ``nufft_eps``
     nufft_precision: Literal["single", "double"] = "single"
     #: the AWR1843BOOST element pattern G0·cos(az)^qa·cos(el)^qe of the default array (``cosine_pattern``;
     #: an explicitly given ``Synthesizer.array`` keeps its own)
@@ -199,13 +201,23 @@ class Synthesizer:
         """Every (chirp, rx) channel's finufft points ω [rad/sample] and weights (the IF high-pass
         and the N/2 mode shift applied), ``[chirp · rx, p]``, float32 / complex64 for a "single"
         ``nufft_precision`` and float64 / complex128 for "double": the phases of all channels of a
-        loop in one Dr.Jit kernel (float64; the chirp times and element positions
-        enter as opaque values and the inputs as aligned buffers, so a new frame compiles nothing)."""
+        loop in one Dr.Jit kernel (the chirp times and element positions enter as opaque values and
+        the inputs as aligned buffers, so a new frame compiles nothing).
+
+        Each chirp's delay τ₀ from its TX element, with its phase in cycles reduced to [0, 1), is
+        computed once per path in float64; each RX element then moves τ by δτ = −rx·u_arr/c (a few
+        mm: at most 2 cycles of phase) and the channel's phase, beat frequency and weights follow
+        from τ₀ and δτ in the channel precision (float32 for "single", so the sincos, the
+        high-pass and the weights run at twice the vector width). Exact rearrangement:
+        φ(τ₀ + δτ) = φ(τ₀) + f0·δτ − S·(τ₀·δτ + δτ²/2) + S·δτ·t_adc."""
         import drjit as dr
 
         from radarsim.backend import aligned_arrays, drjit_llvm
 
-        f64 = drjit_llvm().Float64
+        llvm = drjit_llvm()
+        f64 = llvm.Float64
+        single = self.options.nufft_precision == "single"
+        work = llvm.Float32 if single else f64
         c = self.config
         assert self.array is not None
         f0, slope, fs, half = c.start_frequency_hz, c.slope_hz_per_s, c.sample_rate_hz, c.adc_samples // 2
@@ -213,21 +225,30 @@ class Synthesizer:
             f64, paths.length_m, paths.length_rate_m_per_s, *paths.departure.T, *paths.arrival.T, voltages.real,
             voltages.imag)
         departure, arrival = directions[:3], directions[3:]
+        v_re, v_im, arrival_w = work(v_re), work(v_im), [work(a) for a in arrival]
         corners = (c.hpf1_corner_hz, c.hpf2_corner_hz) if self.options.if_highpass else ()
-        rx_offsets = [sum(arrival[i] * dr.opaque(f64, float(x)) for i, x in enumerate(position))
-                      for position in self.array.rx_positions_m[: c.rx_channels]]
+        rx_delays = [sum(arrival_w[i] * dr.opaque(work, -float(x) / C) for i, x in enumerate(position))
+                     for position in self.array.rx_positions_m[: c.rx_channels]]
         outputs = []
         for start, t in zip(chirp_start_s, tx, strict=True):
             moved = length + rate * dr.opaque(f64, float(start))
             tx_offset = sum(departure[i] * dr.opaque(f64, float(x)) for i, x in enumerate(self.array.tx_positions_m[t]))
-            for rx_offset in rx_offsets:
-                tau = (moved - tx_offset - rx_offset) / C
-                beat = slope * tau + (f0 / C) * rate
-                cycles = f0 * tau - 0.5 * slope * tau * tau + beat * c.adc_start_time_s
-                omega = (2 * np.pi / fs) * beat
+            tau0 = (moved - tx_offset) / C
+            beat0 = slope * tau0 + (f0 / C) * rate
+            omega0 = (2 * np.pi / fs) * beat0
+            omega0 = omega0 - (2 * np.pi) * dr.round(omega0 / (2 * np.pi))  # [−π, π]
+            # finufft returns modes k = −N/2 … N/2−1; sample n = k + N/2 needs the factor exp(i·N/2·ω):
+            # its cycles join the phase's here, in float64, so that the channels add small terms only
+            cycles0 = f0 * tau0 - 0.5 * slope * tau0 * tau0 + beat0 * c.adc_start_time_s + (half / (2 * np.pi)) * omega0
+            fraction0, tau0_w, omega0, beat0 = work(cycles0 - dr.floor(cycles0)), work(tau0), work(omega0), work(beat0)
+            for dtau in rx_delays:
+                # δ cycles of the phase, the beat (S·δτ) and the N/2 shift, each at most a few cycles
+                cycles = fraction0 + (f0 + slope * c.adc_start_time_s + half * slope / fs) * dtau \
+                    - slope * (tau0_w * dtau + 0.5 * dtau * dtau)
+                beat = beat0 + slope * dtau
+                omega = omega0 + (2 * np.pi * slope / fs) * dtau
                 omega = omega - (2 * np.pi) * dr.round(omega / (2 * np.pi))  # [−π, π]
-                # finufft returns modes k = −N/2 … N/2−1; sample n = k + N/2 needs the factor exp(i·N/2·ω)
-                sin, cos = dr.sincos((2 * np.pi) * (cycles - dr.floor(cycles)) + half * omega)
+                sin, cos = dr.sincos((2 * np.pi) * (cycles - dr.floor(cycles)))
                 w_re, w_im = v_re * cos - v_im * sin, v_re * sin + v_im * cos
                 f2 = beat * beat
                 for corner in corners:  # (j f/fc) / (1 + j f/fc) = (f² + j f fc) / (f² + fc²)
@@ -235,7 +256,6 @@ class Synthesizer:
                     w_re, w_im = w_re * h_re - w_im * h_im, w_re * h_im + w_im * h_re
                 outputs.append((omega, w_re, w_im))
         dr.eval(outputs)
-        single = self.options.nufft_precision == "single"
         omegas = np.empty((len(outputs), len(paths)), dtype=np.float32 if single else np.float64)
         weights = np.empty((len(outputs), len(paths)), dtype=np.complex64 if single else np.complex128)
         for k, (omega, w_re, w_im) in enumerate(outputs):
@@ -247,7 +267,10 @@ class Synthesizer:
         import finufft
 
         eps = self.options.nufft_eps if omega.dtype == np.float64 else max(self.options.nufft_eps, SINGLE_NUFFT_EPS)
-        return finufft.nufft1d1(omega, weights, self.config.adc_samples, eps=eps, isign=1, nthreads=1)
+        # spread_sort=0: the fine grid (2N points) fits in the L1 cache, so sorting the points first costs
+        # more than it saves (26 % of a 125k-point call here, same result)
+        return finufft.nufft1d1(omega, weights, self.config.adc_samples, eps=eps, isign=1, nthreads=1,
+                                spread_sort=0)
 
     def leakage_paths(self) -> Paths:
         """The TX→RX coupling as one short path per frame (power leakage_db below P_tx at the RX)."""

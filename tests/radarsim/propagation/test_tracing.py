@@ -246,6 +246,28 @@ def test_new_poses_and_seeds_reuse_the_compiled_kernels():
     assert compiled == [0, 0, 0]
 
 
+def test_each_bounce_is_one_kernel_and_every_ray_cast_is_counted():
+    """A bounce's queries, shading and continuation run as one kernel: a reduction over a mask
+    that the bounce's evaluation does not write (as ``dr.count`` of a hit mask once did) is a
+    kernel of its own that traces the bounce again. ``rays_cast`` counts every query's active
+    rays: one bounce casts the primary rays only, hit or miss."""
+    import drjit as dr
+
+    scene = ghost_scene()
+    settings = TracerSettings(rays=20_000, max_depth=3)
+    trace(scene, ORIGIN, WAVELENGTH_M, settings)
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        dr.kernel_history()
+        trace(scene, ORIGIN, WAVELENGTH_M, settings)
+        sizes = [h["operation_count"] for h in dr.kernel_history() if h.get("type") == dr.KernelType.JIT]
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    # the bounce kernels have several hundred operations; compaction and counting a few dozen
+    assert sum(1 for n in sizes if n > 200) == settings.max_depth
+    assert trace(scene, ORIGIN, WAVELENGTH_M, TracerSettings(rays=20_000, max_depth=1)).rays_cast == 20_000
+
+
 LIB["mirror"] = RadarMaterial("mirror", 1.0, 1e7, roughness_deg=0.5, diffuse_fraction=0.0)
 LIB["white"] = RadarMaterial("white", 1.0, 1e7, roughness_deg=10.0, diffuse_fraction=1.0)  # Lambertian, R ≈ 1
 

@@ -68,12 +68,14 @@ def test_nufft_equals_the_brute_force_sum(np_rng):
 
 
 def test_single_precision_nufft_stays_within_its_stated_bound(np_rng):
-    """float32 points and weights: |error| <= Σ|a|·(N·π·2⁻²⁴ + 2e-6) per sample (ReceiverOptions)."""
+    """float32 points, channel phases and weights: |error| <= Σ|a|·(N·π·2⁻²⁴ + 2e-6 + 2e-5) per
+    sample (ReceiverOptions)."""
     from radarsim.radar.synthesis import SINGLE_NUFFT_EPS
 
     paths = random_paths(np_rng, 2000)
     synth = clean(nufft_precision="single")
-    bound = np.abs(synth.path_voltages(paths)).sum() * (CONFIG.adc_samples * np.pi * 2.0**-24 + 2 * SINGLE_NUFFT_EPS)
+    per_path = CONFIG.adc_samples * np.pi * 2.0**-24 + 2 * SINGLE_NUFFT_EPS + 2e-5
+    bound = np.abs(synth.path_voltages(paths)).sum() * per_path
     for chirps, start_s in CASES[::2]:
         fast = synth.signal(paths, chirps, start_s)
         slow = synth.signal(paths, chirps, start_s, method="direct")
