@@ -534,6 +534,14 @@ def _collect(tables: _SceneTables, returns: list[_Return], material_history: lis
     first."""
     mi, dr = tables.mi, tables.dr
     inverse = np.asarray(pose.rotation, dtype=np.float64).T  # world → sensor
+    # the arrival direction in the sensor frame and dL/dt are computed in the gather kernel: the
+    # rotation and velocity enter as opaque values (a new pose compiles nothing)
+    rows_inverse = [[dr.opaque(mi.Float, float(v)) for v in row] for row in inverse]
+    moving = pose.velocity_m_per_s is not None
+    if moving:
+        velocity = np.asarray(pose.velocity_m_per_s, dtype=np.float64)
+        v_world = [dr.opaque(mi.Float, float(v)) for v in velocity]
+        v_sensor = [dr.opaque(mi.Float, float(v)) for v in inverse @ velocity]
     # single-bounce returns first, then multi-bounce ones: the multipath split takes two slices
     single_bounce = [mi.UInt32(back.reflections) <= 1 for back in returns]
     kept = [(back, dr.compress(back.visible & (single if first else ~single)))
@@ -541,9 +549,10 @@ def _collect(tables: _SceneTables, returns: list[_Return], material_history: lis
     counts = [dr.width(idx) for _, idx in kept]
     n = sum(counts)
     length, amplitude, reflections = np.empty(n), np.empty(n, np.complex128), np.empty(n, np.int32)
+    rate = np.empty(n) if moving else None
     # [n, 3] views of [3, n] arrays: each axis is written (and later read, e.g. by the synthesis's
     # ``departure.T``) contiguously
-    towards, departure, last_hits = (np.empty((3, n)).T for _ in range(3))
+    arrival, departure, last_hits = (np.empty((3, n)).T for _ in range(3))
     materials = np.full((n, max_depth), -1, dtype=np.int32)
     # every set's columns are gathered in one evaluation (one kernel launch per set, no wait
     # between them), then copied into the frame's arrays
@@ -559,23 +568,28 @@ def _collect(tables: _SceneTables, returns: list[_Return], material_history: lis
 
         magnitude = dr.sqrt(take(back.power))
         sin, cos = dr.sincos(take(back.phase))
-        sets.append((count, [take(back.length_m), magnitude * cos, magnitude * sin,
-                             take(mi.UInt32(back.reflections), mi.UInt32),
-                             *(take(c) for c in (*back.towards_radar, *d_sensor, *back.position)),
-                             *(take(m, mi.Int32) for m in material_history[:back.depth])]))
-    dr.eval(*(c for _, columns in sets for c in columns))
+        towards, leaving = [take(c) for c in back.towards_radar], [take(c) for c in d_sensor]
+        # from the radar towards the last hit, in the sensor frame
+        arriving = [-sum(r * t for r, t in zip(row, towards, strict=True)) for row in rows_inverse]
+        columns = [take(back.length_m), magnitude * cos, magnitude * sin, take(mi.UInt32(back.reflections), mi.UInt32),
+                   *arriving, *leaving, *(take(c) for c in back.position)]
+        if moving:  # dL/dt = −(u_dep + u_arr)·v, as towards·v_world − u_dep·v_sensor
+            columns.append(sum(t * v for t, v in zip(towards, v_world, strict=True))
+                           - sum(d * v for d, v in zip(leaving, v_sensor, strict=True)))
+        sets.append((count, columns, [take(m, mi.Int32) for m in material_history[:back.depth]]))
+    dr.eval(*(c for _, columns, history in sets for c in (*columns, *history)))
     start = 0
-    for count, columns in sets:
+    for count, columns, history in sets:
         rows = slice(start, start + count)
         length[rows], amplitude[rows].real, amplitude[rows].imag, reflections[rows] = (c.numpy() for c in columns[:4])
-        for k, target in enumerate((towards, departure, last_hits)):
+        for k, target in enumerate((arrival, departure, last_hits)):
             for axis in range(3):
                 target[rows, axis] = columns[4 + 3 * k + axis].numpy()
-        for depth, history in enumerate(columns[13:]):
-            materials[rows, depth] = history.numpy()
+        if moving:
+            rate[rows] = columns[13].numpy()
+        for depth, materials_at in enumerate(history):
+            materials[rows, depth] = materials_at.numpy()
         start += count
-    arrival = -(inverse @ towards.T).T  # from the radar towards the hit
-    rate = None if pose.velocity_m_per_s is None else -(departure + arrival) @ (inverse @ pose.velocity_m_per_s)
     return TracedPaths(Paths(length, amplitude, departure, arrival, rate, reflections), materials, last_hits,
                        rays_cast)
 
