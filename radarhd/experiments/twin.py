@@ -371,6 +371,8 @@ CALIBRATION_SPACE: dict[str, tuple[float, float, bool]] = {
     "office.permittivity_scale": (0.5, 2.0, True),  #: every material's ε' and σ (one scale for all)
     "receiver.element_azimuth_exponent": (0.3, 4.0, True),  #: the element pattern cos(az)^qa ...
     "receiver.element_elevation_exponent": (1.0, 12.0, True),  #: ... · cos(el)^qe
+    #: an uncalibrated board's range bias (feed and front-end delays: returns appear further)
+    "radar.range_bias_m": (0.0, 0.5, False),
 }
 #: the categorical choices: whether thin layers transmit, and what the fitted walls are made of
 CALIBRATION_CHOICES: dict[str, tuple] = {"office.transmission": (1.0, 0.0),

@@ -77,6 +77,12 @@ class RadarConfig(BaseModel):
                                                           "complex tone [dBm]")
     hpf1_corner_hz: float = Field(175e3, gt=0, description="IF high-pass 1 corner (TI: 175, 235, 350, 700 kHz)")
     hpf2_corner_hz: float = Field(350e3, gt=0, description="IF high-pass 2 corner (TI: 350, 700 kHz)")
+    range_bias_m: float = Field(0.0, ge=-1.0, le=1.0,
+                                description="range bias [m]: every scene return appears this much further "
+                                            "than its path says (RF feed and front-end delays of an uncalibrated "
+                                            "board, which TI's SDK removes with compRangeBiasAndRxChanPhase and "
+                                            "RadarHD's own processing does not; a radar mounted behind its lidar); "
+                                            "not the TX→RX leakage, which sits at leakage_length_m")
 
     @model_validator(mode="after")
     def _check(self) -> RadarConfig:

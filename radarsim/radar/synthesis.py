@@ -7,9 +7,10 @@ path of delay τ the complex beat sample is
 
 with τ = L/c evaluated at each chirp's own ramp start (so motion gives the TX-to-TX phase steps of
 TDM-MIMO), L the path length from the transmitting element to the receiving element
-(``L − tx·u_dep − rx·u_arr`` in the far field), −S·τ²/2 the residual video phase, and f0·L̇/c the
-intra-chirp Doppler shift. The term S·L̇·t²/c (range migration within one ramp, below 0.02 rad at
-4 m/s) is neglected; ``beat_signal_exact`` keeps it, for tests.
+(``L − tx·u_dep − rx·u_arr`` in the far field, plus twice the board's ``range_bias_m``), −S·τ²/2
+the residual video phase, and f0·L̇/c the intra-chirp Doppler shift. The term S·L̇·t²/c (range
+migration within one ramp, below 0.02 rad at 4 m/s) is neglected; ``beat_signal_exact`` keeps it,
+for tests.
 
 Amplitudes: a path's ``amplitude`` is the complex field ratio without antenna gains, so that the
 received power is P_tx · G_tx(departure) · G_rx(arrival) · |amplitude|² (the tracer applies the
@@ -128,9 +129,13 @@ class Synthesizer:
         return paths.amplitude * np.sqrt(gain * power_scale)
 
     def signal(self, paths: Paths, chirps: Literal["first_loop", "all"] | np.ndarray = "first_loop",
-               frame_start_s: float = 0.0, method: Literal["nufft", "direct"] = "nufft") -> np.ndarray:
+               frame_start_s: float = 0.0, method: Literal["nufft", "direct"] = "nufft",
+               range_bias_m: float | None = None) -> np.ndarray:
         """Noise-free beat signal at the ADC input [sqrt(W)], ``[chirp, rx, sample]`` complex128
         (the transform in ``nufft_precision``; up to ``DIRECT_MAX_PATHS`` paths summed directly).
+
+        Every path is ``range_bias_m`` further than its length says (default: the config's; the
+        TX→RX leakage takes 0, its ``leakage_length_m`` is already where it appears).
 
         ``frame_start_s`` is the time of the frame's first chirp after the instant the paths
         describe: each path's length moves by ``length_rate_m_per_s`` × (that time + the chirp's
@@ -143,6 +148,7 @@ class Synthesizer:
         and benchmarks).
         """
         c = self.config
+        bias_m = c.range_bias_m if range_bias_m is None else float(range_bias_m)
         idx = self.chirp_indices(chirps)
         out = np.zeros((len(idx), c.rx_channels, c.adc_samples), dtype=np.complex128)
         if len(paths) == 0 or len(idx) == 0:
@@ -161,22 +167,23 @@ class Synthesizer:
                 sl = slice(b, b + block)
                 jobs = [(ci, r) for ci in range(len(idx[sl])) for r in range(c.rx_channels)]
                 if method == "direct":
-                    tau = self._channel_delays(paths, starts[sl], tx[sl])  # (chirp, rx, p)
+                    tau = self._channel_delays(paths, starts[sl], tx[sl], bias_m)  # (chirp, rx, p)
                     work = partial(self._direct_sum, voltages=voltages, paths=paths)
                     results = pool.map(lambda job, tau=tau, work=work: work(tau[job]), jobs)
                 else:
-                    omegas, weights = self._nufft_inputs(paths, voltages, starts[sl], tx[sl])
+                    omegas, weights = self._nufft_inputs(paths, voltages, starts[sl], tx[sl], bias_m)
                     results = pool.map(self._nufft_sum, omegas, weights)
                 for (ci, r), samples in zip(jobs, results, strict=True):
                     out[b + ci, r] = samples
         return out
 
-    def _channel_delays(self, paths: Paths, chirp_start_s: np.ndarray, tx: np.ndarray) -> np.ndarray:
+    def _channel_delays(self, paths: Paths, chirp_start_s: np.ndarray, tx: np.ndarray,
+                        range_bias_m: float = 0.0) -> np.ndarray:
         """τ [s] of every (chirp, rx, path) at the chirp's ramp start, ``[chirp, rx, p]``."""
         assert self.array is not None
         tx_offset = paths.departure @ self.array.tx_positions_m.T  # (p, tx)
         rx_offset = paths.arrival @ self.array.rx_positions_m[: self.config.rx_channels].T  # (p, rx)
-        moved = paths.length_rate_m_per_s[None, None, :] * chirp_start_s[:, None, None]
+        moved = paths.length_rate_m_per_s[None, None, :] * chirp_start_s[:, None, None] + 2 * range_bias_m
         length = paths.length_m[None, None, :] + moved - tx_offset.T[tx][:, None, :] - rx_offset.T[None, :, :]
         return length / C
 
@@ -197,7 +204,7 @@ class Synthesizer:
         return out
 
     def _nufft_inputs(self, paths: Paths, voltages: np.ndarray, chirp_start_s: np.ndarray,
-                      tx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                      tx: np.ndarray, range_bias_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """Every (chirp, rx) channel's finufft points ω [rad/sample] and weights (the IF high-pass
         and the N/2 mode shift applied), ``[chirp · rx, p]``, float32 / complex64 for a "single"
         ``nufft_precision`` and float64 / complex128 for "double": the phases of all channels of a
@@ -230,8 +237,9 @@ class Synthesizer:
         rx_delays = [sum(arrival_w[i] * dr.opaque(work, -float(x) / C) for i, x in enumerate(position))
                      for position in self.array.rx_positions_m[: c.rx_channels]]
         outputs = []
+        bias = dr.opaque(f64, 2 * range_bias_m)  # the two-way range bias, on every path
         for start, t in zip(chirp_start_s, tx, strict=True):
-            moved = length + rate * dr.opaque(f64, float(start))
+            moved = length + rate * dr.opaque(f64, float(start)) + bias
             tx_offset = sum(departure[i] * dr.opaque(f64, float(x)) for i, x in enumerate(self.array.tx_positions_m[t]))
             tau0 = (moved - tx_offset) / C
             beat0 = slope * tau0 + (f0 / C) * rate
@@ -294,7 +302,7 @@ class Synthesizer:
         add linearly, so callers may synthesise subsets separately (the multipath labels do)."""
         o = self.options
         if o.leakage_db is not None:
-            signal = signal + self.signal(self.leakage_paths(), chirps, frame_start_s)
+            signal = signal + self.signal(self.leakage_paths(), chirps, frame_start_s, range_bias_m=0.0)
         if o.channel_gain_rms_db > 0 or o.channel_phase_rms_deg > 0:
             tx = self.config.chirp_tx()[self.chirp_indices(chirps)]
             signal = signal * self.channel_error[tx][:, : self.config.rx_channels, None]
@@ -356,7 +364,7 @@ def beat_signal_exact(synth: Synthesizer, paths: Paths, chirps: np.ndarray, fram
     for ci, (start, t_idx) in enumerate(zip(starts, tx, strict=True)):
         for r in range(c.rx_channels):
             length = (paths.length_m[:, None] + paths.length_rate_m_per_s[:, None] * (start + t[None, :])
-                      - tx_off[:, t_idx, None] - rx_off[:, r, None])  # (p, n)
+                      + 2 * c.range_bias_m - tx_off[:, t_idx, None] - rx_off[:, r, None])  # (p, n)
             tau = length / C
             phase = 2 * np.pi * (c.start_frequency_hz * tau + c.slope_hz_per_s * tau * t[None, :]
                                  - 0.5 * c.slope_hz_per_s * tau**2)

@@ -25,6 +25,32 @@ def test_two_targets_three_range_bins_apart_are_resolved():
     assert np.argmax(profile[95:110]) + 95 in (100, 103)
 
 
+def test_range_bias_moves_every_return_by_itself_and_nothing_else():
+    """A board's range bias b: the signal of paths of length L equals the unbiased signal of paths
+    of length L + 2b (fast and brute-force sums, every channel), so a target's range peak moves
+    by b = 3 bins."""
+    from dataclasses import replace
+
+    bias = 3 * CONFIG.range_bin_m
+    biased = clean(nufft_precision="double")
+    biased.config = CONFIG.model_copy(update={"range_bias_m": bias})
+    paths = target(100 * CONFIG.range_bin_m, 0.5, velocity=[0.3, -0.2, 0.0])
+    longer = replace(paths, length_m=paths.length_m + 2 * bias)
+    for method in ("nufft", "direct"):
+        expected = clean(nufft_precision="double").signal(longer, "first_loop", 0.0, method="direct")
+        got = biased.signal(paths, "first_loop", 0.0, method=method)
+        assert np.abs(got - expected).max() <= NUFFT_RTOL * np.abs(expected).max()
+    profile = np.abs(range_fft(biased.frame(paths)[0, 0]))
+    assert np.argmax(profile) == round(paths.length_m[0] / 2 / CONFIG.range_bin_m) + 3
+    # the TX→RX leakage stays at its own electrical length
+    leaky = ReceiverOptions(thermal_noise=False, quantize=False, leakage_db=-60.0, if_highpass=False)
+    unbiased_leak, biased_leak = (Synthesizer(config, awr1843boost(pattern=isotropic_pattern()), leaky)
+                                  for config in (CONFIG, biased.config))
+    empty = Paths.empty()
+    assert np.array_equal(biased_leak.frame(empty), unbiased_leak.frame(empty))
+    assert np.abs(biased_leak.frame(empty)).max() > 0
+
+
 def test_point_scatterer_power_falls_40_db_per_decade():
     bin_m = CONFIG.range_bin_m
     synth = clean()
