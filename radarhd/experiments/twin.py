@@ -371,9 +371,11 @@ CALIBRATION_SPACE: dict[str, tuple[float, float, bool]] = {
     "office.permittivity_scale": (0.5, 2.0, True),  #: every material's ε' and σ (one scale for all)
     "receiver.element_azimuth_exponent": (0.3, 4.0, True),  #: the element pattern cos(az)^qa ...
     "receiver.element_elevation_exponent": (1.0, 12.0, True),  #: ... · cos(el)^qe
-    #: an uncalibrated board's range bias (feed and front-end delays: returns appear further)
-    "radar.range_bias_m": (0.0, 0.5, False),
 }
+#: ``radar.range_bias_m`` is left out: it lowers the fit's CFAR Chamfer (0.300 → 0.268 m at 0.3 m on
+#: twins of 112 and 126) by putting returns behind the walls, while the real radar images align
+#: best with the unbiased twins' (image correlation against a range shift peaks at −0.04 m), so a
+#: fit would buy the missing behind-wall returns with a bias the real board does not have
 #: the categorical choices: whether thin layers transmit, and what the fitted walls are made of
 CALIBRATION_CHOICES: dict[str, tuple] = {"office.transmission": (1.0, 0.0),
                                          "wall_material": ("plasterboard", "concrete", "glass", "brick")}
