@@ -1,0 +1,111 @@
+"""One realism knob scanned on real-to-sim twins: for each value, the chosen frames of each real
+trajectory are re-simulated at their poses (the other knobs at ``REALISM_DEFAULTS``) and each real
+radar frame is compared with its twin (median CFAR Chamfer / MHD, image and range-profile
+correlation, as ``radarsim twin`` reports them), and the range shift of the twin images that
+aligns them best with the real ones (mean Pearson correlation over frames against a shift of
+whole rows).
+
+    .venv/bin/python benchmarks/twin_knob_scan.py ../shared/data/radarhd_dataset5/train \\
+        --trajs 112,126 --knob radar.range_bias_m --values 0,0.1,0.2,0.3 --out runs/bias_scan
+
+Use training trajectories only (a scan selects); the real test set is for final figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import ROOT  # noqa: E402
+
+ROW_M = 10.8 / 255  #: one radar image row [m]
+
+
+def best_shift(real, twin, traj: str, frames: list[int], shifts: np.ndarray) -> np.ndarray:
+    """Mean correlation of real radar frames with their twins shifted by ``shifts`` rows (further)."""
+    total, n = np.zeros(len(shifts)), 0
+    for j, frame in enumerate(frames):
+        r, t = real.radar(traj, frame).astype(np.float64), twin.radar(traj, j).astype(np.float64)
+        if r.sum() == 0 or t.sum() == 0:
+            continue
+        for k, s in enumerate(shifts):
+            moved = np.zeros_like(t)
+            if s >= 0:
+                moved[s:] = t[: len(t) - s]
+            else:
+                moved[:s] = t[-s:]
+            a, b = r - r.mean(), moved - moved.mean()
+            total[k] += (a * b).sum() / np.sqrt((a * a).sum() * (b * b).sum() + 1e-12)
+        n += 1
+    return total / max(n, 1)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("real", type=Path, help="real RadarHD dataset (training trajectories)")
+    parser.add_argument("--trajs", required=True, help="comma-separated real trajectories")
+    parser.add_argument("--knob", required=True,
+                        help="knob name as in `radarsim generate --set`, e.g. radar.range_bias_m")
+    parser.add_argument("--values", required=True, help="comma-separated values of the knob (its unit)")
+    parser.add_argument("--frames", type=int, default=24, help="frames per trajectory")
+    parser.add_argument("--stride", type=int, default=25, help="every n-th real frame")
+    parser.add_argument("--out", type=Path, default=ROOT / "runs" / "twin_knob_scan")
+    args = parser.parse_args()
+
+    from radarhd.data import RadarHDDataset
+    from radarhd.experiments.twin import (
+        AGREEMENT_CFAR_DB,
+        TwinSettings,
+        agreement_rows,
+        simulate_twin,
+        summarise_agreement,
+        twin_frames,
+        twin_geometry,
+        write_twin_files,
+    )
+    from radarsim.dataset.knobs import REALISM_DEFAULTS, check_knobs
+
+    check_knobs({args.knob: None})
+    trajs = args.trajs.split(",")
+    real = RadarHDDataset.open(args.real, trajs)
+    settings = TwinSettings()
+    geometry = {}
+    for traj in trajs:
+        print(f"{traj}: poses, floor plan", flush=True)
+        g = twin_geometry(real, traj, settings)
+        geometry[traj] = (g, twin_frames(len(g.poses) - 1, 0, args.frames, args.stride))
+    shifts = np.arange(-10, 16)
+    results = {}
+    for value in (float(v) for v in args.values.split(",")):
+        folder = args.out / f"{args.knob}={value:g}"
+        rows, alignment = [], []
+        for traj, (g, frames) in geometry.items():
+            paths = write_twin_files(g, folder, frames, settings)
+            simulate_twin(paths, traj, len(frames), folder / "dataset" / traj, overrides={**REALISM_DEFAULTS,
+                          args.knob: value}, realism_defaults=False, progress=False)
+            twin = RadarHDDataset.open(folder / "dataset" / traj)
+            rows += agreement_rows(real, twin, traj, frames, g.poses[frames, :3, 3], AGREEMENT_CFAR_DB)
+            alignment.append(best_shift(real, twin, traj, frames, shifts))
+        summary = summarise_agreement(rows)
+        curve = np.mean(alignment, axis=0)
+        results[value] = {"twin": summary["twin"]["median"], "other_pose": summary["other_pose"]["median"],
+                          "best_shift_m": float(shifts[np.argmax(curve)] * ROW_M),
+                          "correlation_by_shift": {f"{s * ROW_M:+.3f}": float(c)
+                                                   for s, c in zip(shifts, curve, strict=True)}}
+        twin_median = summary["twin"]["median"]
+        print(f"{args.knob} = {value:g}: Chamfer {twin_median['chamfer_m']:.3f} m, MHD {twin_median['mhd_m']:.3f} m, "
+              f"image corr {twin_median['image_corr']:.3f}, range corr {twin_median['range_corr']:.3f}; "
+              f"real aligns best with the twin shifted {results[value]['best_shift_m']:+.3f} m", flush=True)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "scan.json").write_text(json.dumps({"knob": args.knob, "trajectories": trajs, "frames": args.frames,
+                                                    "stride": args.stride, "results": results}, indent=1))
+    print(f"wrote {args.out / 'scan.json'}")
+
+
+if __name__ == "__main__":
+    main()
