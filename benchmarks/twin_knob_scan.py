@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +55,8 @@ def main() -> None:
     parser.add_argument("--values", required=True, help="comma-separated values of the knob (its unit)")
     parser.add_argument("--frames", type=int, default=24, help="frames per trajectory")
     parser.add_argument("--stride", type=int, default=25, help="every n-th real frame")
+    parser.add_argument("--floor-material", default=None, help="radar material of the twins' floor (default: "
+                        "the floor plan's, carpet)")
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "twin_knob_scan")
     args = parser.parse_args()
 
@@ -74,6 +77,8 @@ def main() -> None:
     trajs = args.trajs.split(",")
     real = RadarHDDataset.open(args.real, trajs)
     settings = TwinSettings()
+    if args.floor_material:
+        settings = replace(settings, floorplan=replace(settings.floorplan, floor_material=args.floor_material))
     geometry = {}
     for traj in trajs:
         print(f"{traj}: poses, floor plan", flush=True)
