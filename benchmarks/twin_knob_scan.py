@@ -71,6 +71,7 @@ def main() -> None:
         twin_geometry,
         write_twin_files,
     )
+    from radarsim.analysis.statistics import lidar_relative_placement
     from radarsim.dataset.knobs import REALISM_DEFAULTS, check_knobs
 
     check_knobs({args.knob: None})
@@ -88,7 +89,7 @@ def main() -> None:
     results = {}
     for value in (float(v) for v in args.values.split(",")):
         folder = args.out / f"{args.knob}={value:g}"
-        rows, alignment = [], []
+        rows, alignment, placement = [], [], {"twin": [], "real": []}
         for traj, (g, frames) in geometry.items():
             paths = write_twin_files(g, folder, frames, settings)
             simulate_twin(paths, traj, len(frames), folder / "dataset" / traj, overrides={**REALISM_DEFAULTS,
@@ -96,16 +97,25 @@ def main() -> None:
             twin = RadarHDDataset.open(folder / "dataset" / traj)
             rows += agreement_rows(real, twin, traj, frames, g.poses[frames, :3, 3], AGREEMENT_CFAR_DB)
             alignment.append(best_shift(real, twin, traj, frames, shifts))
+            for j, frame in enumerate(frames):
+                placement["twin"].append(lidar_relative_placement(twin.radar(traj, j), real.lidar(traj, frame)))
+                placement["real"].append(lidar_relative_placement(real.radar(traj, frame), real.lidar(traj, frame)))
         summary = summarise_agreement(rows)
         curve = np.mean(alignment, axis=0)
         results[value] = {"twin": summary["twin"]["median"], "other_pose": summary["other_pose"]["median"],
                           "best_shift_m": float(shifts[np.argmax(curve)] * ROW_M),
+                          "placement_vs_real_lidar": {who: {k: float(np.median([p[k] for p in values]))
+                                                            for k in ("front_of_lidar_share", "behind_lidar_share")}
+                                                      for who, values in placement.items()},
                           "correlation_by_shift": {f"{s * ROW_M:+.3f}": float(c)
                                                    for s, c in zip(shifts, curve, strict=True)}}
         twin_median = summary["twin"]["median"]
         print(f"{args.knob} = {value:g}: Chamfer {twin_median['chamfer_m']:.3f} m, MHD {twin_median['mhd_m']:.3f} m, "
               f"image corr {twin_median['image_corr']:.3f}, range corr {twin_median['range_corr']:.3f}; "
-              f"real aligns best with the twin shifted {results[value]['best_shift_m']:+.3f} m", flush=True)
+              f"real aligns best with the twin shifted {results[value]['best_shift_m']:+.3f} m; in front of / behind "
+              "the real lidar's first wall: " + ", ".join(
+                  f"{who} {p['front_of_lidar_share']:.2f} / {p['behind_lidar_share']:.2f}"
+                  for who, p in results[value]["placement_vs_real_lidar"].items()), flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "scan.json").write_text(json.dumps({"knob": args.knob, "trajectories": trajs, "frames": args.frames,
                                                     "stride": args.stride, "results": results}, indent=1))
