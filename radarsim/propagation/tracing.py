@@ -30,7 +30,8 @@ from a small sphere then scale as R⁻⁴ and the specular return of a large pla
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import os
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -135,19 +136,63 @@ def trace(scene: Scene, pose: RadarPose, wavelength_m: float, settings: TracerSe
     frequency_hz = frequency_hz or SPEED_OF_LIGHT_M_PER_S / wavelength_m
     tables = _SceneTables.build(mi, scene, frequency_hz, settings.mirror_planes, pose.position_m)
     dr = tables.dr
-    rng = mi.PCG32(size=settings.rays,
-                   initstate=dr.opaque(mi.UInt64, (0x853C49E6748FEA9B + 0x9E3779B97F4A7C15 * settings.seed) % 2**64))
     # per-frame values enter the kernels as opaque variables, not as constants: a new pose or seed
-    # reuses the compiled kernels instead of recompiling them every frame
+    # reuses the compiled kernels (and the recording of the frozen bounces) instead of recompiling
+    initstate = dr.opaque(mi.UInt64, (0x853C49E6748FEA9B + 0x9E3779B97F4A7C15 * settings.seed) % 2**64)
     radar = dr.opaque(mi.Point3f, [float(v) for v in pose.position_m])
-    d_sensor, wave = _launch(mi, dr, rng, settings, radar, pose.rotation)
+    rotation = [[dr.opaque(mi.Float, float(v)) for v in row] for row in np.asarray(pose.rotation, dtype=np.float64)]
+    bounces = _frozen_bounces() if FREEZE else _bounces
+    frame = bounces(tables, radar, rotation, initstate, replace(settings, seed=0), float(wavelength_m))
+    # read only now: a count waits for its bounce
+    rays_cast = sum(int(dr.count(active)[0]) * (width if dr.width(active) == 1 else 1)
+                    for active, width in frame.queries)
+    return _collect(tables, frame.returns, frame.material_history, frame.d_sensor, pose, settings.max_depth,
+                    rays_cast)
+
+
+#: run the bounces as a frozen function (``dr.freeze``): the first frame of a given scene layout and
+#: settings records its kernel launches, later frames replay them without running the Python of
+#: ``_bounces`` again; set to False (or ``RADARSIM_NO_FREEZE=1``) to trace every frame in Python
+FREEZE = os.environ.get("RADARSIM_NO_FREEZE", "") in ("", "0")
+_FROZEN = None
+
+
+def _frozen_bounces():
+    global _FROZEN
+    if _FROZEN is None:
+        import drjit as dr
+
+        # recordings are kept per input layout (scene sizes, settings, mirror planes); an LRU bound
+        # keeps a long test session or many scenes from piling them up
+        _FROZEN = dr.freeze(_bounces, limit=32, warn_after=64)
+    return _FROZEN
+
+
+@dataclass(frozen=True)
+class _Frame:
+    """What the bounces hand to ``_collect``, plus the masks of every query (for ``rays_cast``)."""
+
+    returns: list
+    material_history: list
+    d_sensor: Any
+    queries: list  #: (active mask, rays per mask element) of every query, evaluated
+
+
+def _bounces(tables: _SceneTables, radar, rotation, initstate, settings: TracerSettings, wavelength_m: float) -> _Frame:
+    """Launch the wavefront and run every bounce, one evaluation (one kernel) per bounce. Every input
+    that changes from frame to frame is a Dr.Jit value (opaque), so a frozen replay fits any frame."""
+    mi, dr = tables.mi, tables.dr
+    tables.queries.clear()
+    tables.query_widths.clear()
+    rng = mi.PCG32(size=settings.rays, initstate=initstate)
+    d_sensor, wave = _launch(mi, dr, rng, settings, radar, rotation)
     d_omega = settings.solid_angle_sr / settings.rays
     scale = d_omega * wavelength_m**2 / (4 * np.pi) ** 2
 
     # the Phong exponent whose lobe has the regularisation's half-width (inf: no regularisation)
     regularized_exponent = (float(np.log(0.5) / np.log(np.cos(np.radians(settings.regularize_deg))))
                             if settings.regularize_deg > 0 else None)
-    material_history, returns, cast = [], [], []
+    material_history, returns, queries = [], [], []
     for depth in range(1, settings.max_depth + 1):
         hit = _intersect(tables, wave)
         material_history.append(hit.material_or_none)
@@ -157,7 +202,7 @@ def trace(scene: Scene, pose: RadarPose, wavelength_m: float, settings: TracerSe
         # before that evaluation is a kernel of its own that traces the bounce a second time
         if depth == settings.max_depth:
             dr.eval(material_history[-1], *back.arrays(), *tables.queries)  # one kernel for the last bounce
-            cast += tables.take_query_counts()
+            queries += tables.take_queries()
             break
         # a connection through a mirror adds one reflection, so the last bounce has none
         mirrored = [_mirror_return(tables, wave, hit, radar, scale, depth, j, settings.min_amplitude)
@@ -168,10 +213,8 @@ def trace(scene: Scene, pose: RadarPose, wavelength_m: float, settings: TracerSe
         dr.eval(wave.ray.o, wave.ray.d, wave.throughput, wave.length_m, wave.phase, wave.active,
                 wave.transmissions, wave.transmitted, material_history[-1], *back.arrays(),
                 *(a for m in mirrored for a in m.arrays()), *tables.queries)
-        cast += tables.take_query_counts()
-    # read only now: reading a count waits for its bounce, while the next bounce could be recorded
-    rays_cast = sum(int(count[0]) * factor for count, factor in cast)
-    return _collect(tables, returns, material_history, d_sensor, pose, settings.max_depth, rays_cast)
+        queries += tables.take_queries()
+    return _Frame(returns, material_history, d_sensor, queries)
 
 
 # --- the stages; Dr.Jit arrays are [n] per ray (vectors [n] × 3), in the world frame -------------
@@ -247,15 +290,12 @@ class _SceneTables:
         self.queries.append(active)
         self.query_widths.append(max(dr.width(ray.o), dr.width(ray.d), dr.width(active)))
 
-    def take_query_counts(self) -> list[tuple[Any, int]]:
-        """The queries since the last call as (count of active rays, rays per count): the counts are
-        reductions of the masks, which must be evaluated by then, and are read later."""
-        dr = self.dr
-        counts = [(dr.count(active), width if dr.width(active) == 1 else 1)
-                  for active, width in zip(self.queries, self.query_widths, strict=True)]
+    def take_queries(self) -> list[tuple[Any, int]]:
+        """The queries since the last call as (active mask, rays of a width-1 mask), and forget them."""
+        taken = list(zip(self.queries, self.query_widths, strict=True))
         self.queries.clear()
         self.query_widths.clear()
-        return counts
+        return taken
 
     def _lookup(self, power_table, phase_table, material, cos_theta):
         mi, dr = self.mi, self.dr
@@ -343,7 +383,7 @@ def _launch(mi, dr, rng, settings: TracerSettings, radar, rotation) -> tuple[Any
     cos_el = dr.safe_sqrt(1 - sin_el * sin_el)
     s_az, c_az = dr.sincos(az)
     d_sensor = mi.Vector3f(cos_el * c_az, cos_el * s_az, sin_el)
-    rot = [[dr.opaque(mi.Float, float(v)) for v in row] for row in np.asarray(rotation, dtype=np.float64)]
+    rot = rotation  # sensor → world, rows of opaque Dr.Jit floats
     direction = mi.Vector3f(rot[0][0] * d_sensor.x + rot[0][1] * d_sensor.y + rot[0][2] * d_sensor.z,
                             rot[1][0] * d_sensor.x + rot[1][1] * d_sensor.y + rot[1][2] * d_sensor.z,
                             rot[2][0] * d_sensor.x + rot[2][1] * d_sensor.y + rot[2][2] * d_sensor.z)

@@ -268,6 +268,29 @@ def test_each_bounce_is_one_kernel_and_every_ray_cast_is_counted():
     assert trace(scene, ORIGIN, WAVELENGTH_M, TracerSettings(rays=20_000, max_depth=1)).rays_cast == 20_000
 
 
+def test_frozen_bounces_replay_on_the_scene_and_pose_they_are_given():
+    """``dr.freeze`` replays the recorded bounces: alternating two scenes and moving the radar, the
+    paths equal those traced in Python every frame, bit for bit."""
+    import radarsim.propagation.tracing as tracing
+
+    scenes = [ghost_scene(), floor_and_plate_scene()]
+    frames = [(scenes[k % 2], RadarPose.looking([0.05 * k, 0.02 * k, 0.0], yaw_deg=2.0 * k, velocity_m_per_s=[1, 0, 0]),
+               TracerSettings(rays=4_000, max_depth=3, seed=k)) for k in range(5)]
+
+    def traced(freeze: bool):
+        previous, tracing.FREEZE = tracing.FREEZE, freeze
+        try:
+            return [trace(scene, pose, WAVELENGTH_M, settings) for scene, pose, settings in frames]
+        finally:
+            tracing.FREEZE = previous
+
+    for frozen, plain in zip(traced(True), traced(False), strict=True):
+        assert len(plain.paths) > 0 and frozen.rays_cast == plain.rays_cast
+        for name in ("length_m", "amplitude", "departure", "arrival", "length_rate_m_per_s", "bounces"):
+            assert np.array_equal(getattr(frozen.paths, name), getattr(plain.paths, name))
+        assert np.array_equal(frozen.materials, plain.materials)
+
+
 LIB["mirror"] = RadarMaterial("mirror", 1.0, 1e7, roughness_deg=0.5, diffuse_fraction=0.0)
 LIB["white"] = RadarMaterial("white", 1.0, 1e7, roughness_deg=10.0, diffuse_fraction=1.0)  # Lambertian, R ≈ 1
 
