@@ -57,6 +57,8 @@ def main() -> None:
     parser.add_argument("--stride", type=int, default=25, help="every n-th real frame")
     parser.add_argument("--floor-material", default=None, help="radar material of the twins' floor (default: "
                         "the floor plan's, carpet)")
+    parser.add_argument("--ceiling-material", default=None, help="radar material of the twins' ceiling (default: "
+                        "ceiling_board)")
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "twin_knob_scan")
     args = parser.parse_args()
 
@@ -78,8 +80,10 @@ def main() -> None:
     trajs = args.trajs.split(",")
     real = RadarHDDataset.open(args.real, trajs)
     settings = TwinSettings()
-    if args.floor_material:
-        settings = replace(settings, floorplan=replace(settings.floorplan, floor_material=args.floor_material))
+    surfaces = {key: value for key, value in (("floor_material", args.floor_material),
+                                              ("ceiling_material", args.ceiling_material)) if value}
+    if surfaces:
+        settings = replace(settings, floorplan=replace(settings.floorplan, **surfaces))
     geometry = {}
     for traj in trajs:
         print(f"{traj}: poses, floor plan", flush=True)

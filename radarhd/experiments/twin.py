@@ -180,6 +180,18 @@ def as_json(value):
     return json.loads(json.dumps(asdict(value) if hasattr(value, "__dataclass_fields__") else value, default=str))
 
 
+def same_record(before, now, defaults=None) -> bool:
+    """Whether a recorded run or setup (``before``, read back from JSON) equals ``now``; a key that
+    ``before`` lacks matches when ``now`` holds its value in ``defaults`` (a setting added since
+    that record was written, at its default), so older twins and calibrations resume."""
+    if isinstance(before, dict) and isinstance(now, dict):
+        defaults = defaults if isinstance(defaults, dict) else {}
+        return set(before) <= set(now) and all(
+            same_record(before[k], v, defaults.get(k)) if k in before else (k in defaults and v == defaults[k])
+            for k, v in now.items())
+    return before == now
+
+
 def twin_geometry(dataset: RadarHDDataset, traj: str, settings: TwinSettings = TwinSettings()) -> TwinGeometry:
     """Poses, loop check and floor plan of a real trajectory, from its lidar alone."""
     clouds = lidar_clouds(dataset, traj)
@@ -212,7 +224,7 @@ def check_same_run(out: Path, traj: str, run: dict) -> None:
     record = out / "twin" / f"{traj}.json"
     if record.exists():
         before, run = json.loads(record.read_text()).get("run"), as_json(run)
-        if before != run:
+        if not same_record(before, run, {"settings": as_json(TwinSettings())}):
             changed = sorted(k for k in run if (before or {}).get(k) != run[k])
             raise ValueError(f"{out} holds a twin of {traj} made with other settings ({', '.join(changed) or 'all'}); "
                              "give another --out or delete that folder")
@@ -448,7 +460,8 @@ def calibrate_twins(real_path: Path | str, trajectories: Sequence[str], out: Pat
              "seed": seed, "settings": as_json(settings), "cfar_db": cfar_db,
              # recorded only when not the original objective, so studies begun before it existed resume
              **({"objective": objective} if objective != "chamfer" else {})}
-    if study.user_attrs.get("setup", setup) != as_json(setup):
+    stored = study.user_attrs.get("setup", as_json(setup))
+    if not same_record(stored, as_json(setup), {"settings": as_json(TwinSettings())}):
         raise ValueError(f"{out} holds a calibration of other trajectories, frames or settings; give another --out")
     study.set_user_attr("setup", setup)
     # a resumed study draws on from where it stopped (a fixed seed would repeat the first trials);

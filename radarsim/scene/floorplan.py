@@ -10,7 +10,7 @@ What a horizontal lidar slice cannot know, and what stands in for it (``Floorpla
 - materials: walls are ``wall_material`` (plasterboard: the common office partition, thin and
   transmissive); furniture and small obstacles are metal with probability ``metal_share``, wood
   otherwise (the procedural office's prior), drawn with ``seed``; floor ``floor_material``, ceiling
-  ceiling board.
+  ``ceiling_material`` (ceiling board).
 - thickness and what lies behind a wall: a wall is a ``wall_thickness_m`` slab whose face sits on
   the fitted line, on the side the walk saw it from; rooms the lidar never saw are not there.
 - glass: the lidar sees through it, so glass fronts are missing or appear as their frames.
@@ -58,6 +58,7 @@ class FloorplanSettings:
     object_max_m: float = 0.5  #: leftover groups wider than this are boxed on a grid of this size
     wall_material: str = "plasterboard"
     floor_material: str = "carpet"
+    ceiling_material: str = "ceiling_board"
     metal_share: float = 0.4
     seed: int = 0
 
@@ -125,7 +126,7 @@ class Floorplan:
         lo, hi = self.bounds()
         centre, size = (lo + hi) / 2, hi - lo
         out.append(("floor", *box_mesh([*centre, -0.025], [*size, 0.05]), s.floor_material))
-        out.append(("ceiling", *box_mesh([*centre, s.height_m + 0.025], [*size, 0.05]), "ceiling_board"))
+        out.append(("ceiling", *box_mesh([*centre, s.height_m + 0.025], [*size, 0.05]), s.ceiling_material))
         return out
 
     def bounds(self, margin_m: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
@@ -181,7 +182,7 @@ def fit_floorplan(points_xy: np.ndarray, viewpoints_xy: np.ndarray,
         raise ImportError("floor plans need scikit-image: pip install 'radarsim-radarhd[twin]'") from exc
 
     s = settings
-    unknown = [m for m in (s.wall_material, s.floor_material) if m not in default_library()]
+    unknown = [m for m in (s.wall_material, s.floor_material, s.ceiling_material) if m not in default_library()]
     if unknown:
         raise ValueError(f"unknown radar material {unknown[0]!r} for the floor plan; known: "
                          f"{', '.join(sorted(default_library()))}")

@@ -196,3 +196,22 @@ def test_the_shipped_defaults_are_a_point_of_the_calibration_space():
     assert all(point[k] == v for k, v in REALISM_DEFAULTS.items())
     assert all(lo <= point[k] <= hi for k, (lo, hi, _) in CALIBRATION_SPACE.items())
     assert all(point[k] in choices for k, choices in CALIBRATION_CHOICES.items())
+
+
+def test_records_made_before_a_setting_existed_still_match_at_its_default():
+    """A twin or calibration recorded before ``ceiling_material`` existed resumes when the new setting
+    is at its default, and not when it differs or a recorded value changed."""
+    from dataclasses import replace
+
+    from radarhd.experiments.twin import TwinSettings, as_json, same_record
+
+    defaults = {"settings": as_json(TwinSettings())}
+    now = {"rays": 100_000, "settings": as_json(TwinSettings())}
+    before = json.loads(json.dumps(now))
+    del before["settings"]["floorplan"]["ceiling_material"]
+    assert same_record(before, now, defaults)
+    other = {"rays": 100_000, "settings": as_json(replace(TwinSettings(), floorplan=replace(
+        TwinSettings().floorplan, ceiling_material="glass")))}
+    assert not same_record(before, other, defaults)
+    assert not same_record({**before, "rays": 50_000}, now, defaults)
+    assert not same_record({**before, "unknown": 1}, now, defaults)
