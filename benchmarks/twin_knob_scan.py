@@ -46,6 +46,19 @@ def best_shift(real, twin, traj: str, frames: list[int], shifts: np.ndarray) -> 
     return total / max(n, 1)
 
 
+def front_pixels(radar: np.ndarray, lidar: np.ndarray) -> tuple[int, int]:
+    """Lit pixels of a radar frame in front of its lidar's first wall (``lidar_relative_placement``'s
+    rule), and how many of them lie in streak rows (at least a quarter of the row's columns lit)."""
+    from radarsim.analysis.statistics import PLACEMENT_MARGIN_ROWS, lidar_to_radar_columns
+
+    walls = lidar_to_radar_columns(lidar) > 0
+    seen = walls.any(axis=0)
+    first = np.where(seen, walls.argmax(axis=0), radar.shape[0])
+    front = (radar > 0) & seen[None, :] & (np.arange(radar.shape[0])[:, None] < first[None, :] - PLACEMENT_MARGIN_ROWS)
+    streak = (radar > 0).mean(axis=1) >= 0.25
+    return int(front.sum()), int(front[streak].sum())
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("real", type=Path, help="real RadarHD dataset (training trajectories)")
@@ -94,6 +107,7 @@ def main() -> None:
     for value in (float(v) for v in args.values.split(",")):
         folder = args.out / f"{args.knob}={value:g}"
         rows, alignment, placement = [], [], {"twin": [], "real": []}
+        fronts = {"twin": np.zeros(2), "real": np.zeros(2)}
         for traj, (g, frames) in geometry.items():
             paths = write_twin_files(g, folder, frames, settings)
             simulate_twin(paths, traj, len(frames), folder / "dataset" / traj, overrides={**REALISM_DEFAULTS,
@@ -104,6 +118,8 @@ def main() -> None:
             for j, frame in enumerate(frames):
                 placement["twin"].append(lidar_relative_placement(twin.radar(traj, j), real.lidar(traj, frame)))
                 placement["real"].append(lidar_relative_placement(real.radar(traj, frame), real.lidar(traj, frame)))
+                fronts["twin"] += front_pixels(twin.radar(traj, j), real.lidar(traj, frame))
+                fronts["real"] += front_pixels(real.radar(traj, frame), real.lidar(traj, frame))
         summary = summarise_agreement(rows)
         curve = np.mean(alignment, axis=0)
         results[value] = {"twin": summary["twin"]["median"], "other_pose": summary["other_pose"]["median"],
@@ -111,6 +127,8 @@ def main() -> None:
                           "placement_vs_real_lidar": {who: {k: float(np.median([p[k] for p in values]))
                                                             for k in ("front_of_lidar_share", "behind_lidar_share")}
                                                       for who, values in placement.items()},
+                          "front_pixels": {who: int(v[0]) for who, v in fronts.items()},
+                          "front_in_streak_rows_share": {who: float(v[1] / max(v[0], 1)) for who, v in fronts.items()},
                           "correlation_by_shift": {f"{s * ROW_M:+.3f}": float(c)
                                                    for s, c in zip(shifts, curve, strict=True)}}
         twin_median = summary["twin"]["median"]
@@ -119,7 +137,10 @@ def main() -> None:
               f"real aligns best with the twin shifted {results[value]['best_shift_m']:+.3f} m; in front of / behind "
               "the real lidar's first wall: " + ", ".join(
                   f"{who} {p['front_of_lidar_share']:.2f} / {p['behind_lidar_share']:.2f}"
-                  for who, p in results[value]["placement_vs_real_lidar"].items()), flush=True)
+                  for who, p in results[value]["placement_vs_real_lidar"].items())
+              + "; front pixels " + ", ".join(f"{who} {n} ({results[value]['front_in_streak_rows_share'][who]:.2f} in "
+                                              "streak rows)" for who, n in results[value]["front_pixels"].items()),
+              flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "scan.json").write_text(json.dumps({"knob": args.knob, "trajectories": trajs, "frames": args.frames,
                                                     "stride": args.stride, "results": results}, indent=1))
