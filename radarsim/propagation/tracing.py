@@ -144,8 +144,7 @@ def trace(scene: Scene, pose: RadarPose, wavelength_m: float, settings: TracerSe
     bounces = _frozen_bounces() if FREEZE else _bounces
     frame = bounces(tables, radar, rotation, initstate, replace(settings, seed=0), float(wavelength_m))
     # read only now: a count waits for its bounce
-    rays_cast = sum(int(dr.count(active)[0]) * (width if dr.width(active) == 1 else 1)
-                    for active, width in frame.queries)
+    rays_cast = sum(int(dr.count(active)[0]) * rays for active, rays in frame.queries)
     return _collect(tables, frame.returns, frame.material_history, frame.d_sensor, pose, settings.max_depth,
                     rays_cast)
 
@@ -182,8 +181,6 @@ def _bounces(tables: _SceneTables, radar, rotation, initstate, settings: TracerS
     """Launch the wavefront and run every bounce, one evaluation (one kernel) per bounce. Every input
     that changes from frame to frame is a Dr.Jit value (opaque), so a frozen replay fits any frame."""
     mi, dr = tables.mi, tables.dr
-    tables.queries.clear()
-    tables.query_widths.clear()
     rng = mi.PCG32(size=settings.rays, initstate=initstate)
     d_sensor, wave = _launch(mi, dr, rng, settings, radar, rotation)
     d_omega = settings.solid_angle_sr / settings.rays
@@ -201,7 +198,7 @@ def _bounces(tables: _SceneTables, radar, rotation, initstate, settings: TracerS
         # the masks of the rays cast are evaluated with the bounce and counted after it: a reduction
         # before that evaluation is a kernel of its own that traces the bounce a second time
         if depth == settings.max_depth:
-            dr.eval(material_history[-1], *back.arrays(), *tables.queries)  # one kernel for the last bounce
+            dr.eval(material_history[-1], *back.arrays(), *(a for a, _ in tables.queries))  # one kernel, last bounce
             queries += tables.take_queries()
             break
         # a connection through a mirror adds one reflection, so the last bounce has none
@@ -212,7 +209,7 @@ def _bounces(tables: _SceneTables, radar, rotation, initstate, settings: TracerS
         # evaluate the wavefront once per bounce, so later reads never recompute earlier bounces
         dr.eval(wave.ray.o, wave.ray.d, wave.throughput, wave.length_m, wave.phase, wave.active,
                 wave.transmissions, wave.transmitted, material_history[-1], *back.arrays(),
-                *(a for m in mirrored for a in m.arrays()), *tables.queries)
+                *(a for m in mirrored for a in m.arrays()), *(a for a, _ in tables.queries))
         queries += tables.take_queries()
     return _Frame(returns, material_history, d_sensor, queries)
 
@@ -238,9 +235,8 @@ class _SceneTables:
     #: this frame's mirror planes: (id Int32, normal Vector3f, offset Float, material UInt32, k_d Float) each
     planes: tuple = ()
     face_plane: Any = None  #: [faces] Int32 candidate mirror plane of each face, −1 for none (None without planes)
-    #: (active mask, rays) of each query since the last count: what ``TracedPaths.rays_cast`` counts
+    #: (active mask, rays per mask element) of each query not yet taken: what ``rays_cast`` counts
     queries: list = field(default_factory=list)
-    query_widths: list = field(default_factory=list)
 
     @classmethod
     def build(cls, mi, scene: Scene, frequency_hz: float, mirror_planes: int = 0,
@@ -286,15 +282,15 @@ class _SceneTables:
         return self.mi_scene.ray_test(ray, active)
 
     def _record(self, ray, active) -> None:
+        """Keep the query's mask; a width-1 mask (all rays alike) stands for every ray of the query."""
         dr = self.dr
-        self.queries.append(active)
-        self.query_widths.append(max(dr.width(ray.o), dr.width(ray.d), dr.width(active)))
+        rays = max(dr.width(ray.o), dr.width(ray.d)) if dr.width(active) == 1 else 1
+        self.queries.append((active, rays))
 
     def take_queries(self) -> list[tuple[Any, int]]:
-        """The queries since the last call as (active mask, rays of a width-1 mask), and forget them."""
-        taken = list(zip(self.queries, self.query_widths, strict=True))
+        """The queries since the last call as (active mask, rays per mask element), and forget them."""
+        taken = list(self.queries)
         self.queries.clear()
-        self.query_widths.clear()
         return taken
 
     def _lookup(self, power_table, phase_table, material, cos_theta):
@@ -375,15 +371,14 @@ def _brdf(dr, reflectance, diffuse_fraction, lobe, cos_out):
     return reflectance * ((1 - diffuse_fraction) * lobe / dr.maximum(cos_out, 1e-3) + diffuse_fraction / np.pi)
 
 
-def _launch(mi, dr, rng, settings: TracerSettings, radar, rotation) -> tuple[Any, _Wavefront]:
+def _launch(mi, dr, rng, settings: TracerSettings, radar, rot) -> tuple[Any, _Wavefront]:
     """Primary rays uniform in azimuth and sin(elevation): their sensor-frame directions, and the
-    wavefront leaving the radar."""
+    wavefront leaving the radar (``rot``: the sensor → world rotation, rows of opaque floats)."""
     az = (2 * rng.next_float32() - 1) * np.radians(settings.azimuth_fov_deg)
     sin_el = (2 * rng.next_float32() - 1) * np.sin(np.radians(settings.elevation_fov_deg))
     cos_el = dr.safe_sqrt(1 - sin_el * sin_el)
     s_az, c_az = dr.sincos(az)
     d_sensor = mi.Vector3f(cos_el * c_az, cos_el * s_az, sin_el)
-    rot = rotation  # sensor → world, rows of opaque Dr.Jit floats
     direction = mi.Vector3f(rot[0][0] * d_sensor.x + rot[0][1] * d_sensor.y + rot[0][2] * d_sensor.z,
                             rot[1][0] * d_sensor.x + rot[1][1] * d_sensor.y + rot[1][2] * d_sensor.z,
                             rot[2][0] * d_sensor.x + rot[2][1] * d_sensor.y + rot[2][2] * d_sensor.z)
