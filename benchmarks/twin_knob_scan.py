@@ -29,6 +29,8 @@ ROW_M = 10.8 / 255  #: one radar image row [m]
 
 def best_shift(real, twin, traj: str, frames: list[int], shifts: np.ndarray) -> np.ndarray:
     """Mean correlation of real radar frames with their twins shifted by ``shifts`` rows (further)."""
+    from radarsim.analysis.statistics import _correlation
+
     total, n = np.zeros(len(shifts)), 0
     for j, frame in enumerate(frames):
         r, t = real.radar(traj, frame).astype(np.float64), twin.radar(traj, j).astype(np.float64)
@@ -40,22 +42,18 @@ def best_shift(real, twin, traj: str, frames: list[int], shifts: np.ndarray) -> 
                 moved[s:] = t[: len(t) - s]
             else:
                 moved[:s] = t[-s:]
-            a, b = r - r.mean(), moved - moved.mean()
-            total[k] += (a * b).sum() / np.sqrt((a * a).sum() * (b * b).sum() + 1e-12)
+            total[k] += _correlation(r, moved)
         n += 1
     return total / max(n, 1)
 
 
 def front_pixels(radar: np.ndarray, lidar: np.ndarray) -> tuple[int, int]:
     """Lit pixels of a radar frame in front of its lidar's first wall (``lidar_relative_placement``'s
-    rule), and how many of them lie in streak rows (at least a quarter of the row's columns lit)."""
-    from radarsim.analysis.statistics import PLACEMENT_MARGIN_ROWS, lidar_to_radar_columns
+    rule), and how many of them lie in streak rows (``BAND_ROW_SHARE`` of the row's columns lit)."""
+    from radarsim.analysis.statistics import BAND_ROW_SHARE, lidar_relative_masks
 
-    walls = lidar_to_radar_columns(lidar) > 0
-    seen = walls.any(axis=0)
-    first = np.where(seen, walls.argmax(axis=0), radar.shape[0])
-    front = (radar > 0) & seen[None, :] & (np.arange(radar.shape[0])[:, None] < first[None, :] - PLACEMENT_MARGIN_ROWS)
-    streak = (radar > 0).mean(axis=1) >= 0.25
+    _, front, _ = lidar_relative_masks(radar, lidar)
+    streak = (radar > 0).mean(axis=1) >= BAND_ROW_SHARE
     return int(front.sum()), int(front[streak].sum())
 
 

@@ -107,16 +107,23 @@ def lidar_relative_placement(radar: np.ndarray, lidar: np.ndarray,
     share beyond it (through walls, multipath ghosts). Columns without a lidar return are left out;
     both 0 when no lit pixel is left. Real RadarHD frames put most of their pixels behind the first
     wall (docs: realism)."""
+    lit, front, behind = lidar_relative_masks(radar, lidar, margin_rows)
+    n = int(lit.sum())
+    if n == 0:
+        return dict.fromkeys(PLACEMENT_KEYS, 0.0)
+    return {"front_of_lidar_share": float(front.sum() / n), "behind_lidar_share": float(behind.sum() / n)}
+
+
+def lidar_relative_masks(radar: np.ndarray, lidar: np.ndarray,
+                         margin_rows: int = PLACEMENT_MARGIN_ROWS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``[256, 64]`` masks of ``lidar_relative_placement``: the lit radar pixels in columns with a
+    lidar return, and those of them in front of and behind the first wall."""
     walls = lidar_to_radar_columns(lidar) > 0
     seen = walls.any(axis=0)
     first = np.where(seen, walls.argmax(axis=0), radar.shape[0])
     lit = (radar > 0) & seen[None, :]
-    n = int(lit.sum())
-    if n == 0:
-        return dict.fromkeys(PLACEMENT_KEYS, 0.0)
     rows = np.arange(radar.shape[0])[:, None]
-    return {"front_of_lidar_share": float((lit & (rows < first - margin_rows)).sum() / n),
-            "behind_lidar_share": float((lit & (rows > first + margin_rows)).sum() / n)}
+    return lit, lit & (rows < first - margin_rows), lit & (rows > first + margin_rows)
 
 
 def frame_statistics(dataset: RadarHDDataset, every: int = 10) -> dict:
