@@ -1,7 +1,7 @@
 """Radar tracer throughput beside plain Mitsuba ``ray_intersect`` on the same scene and machine,
 paths and time per frame at the default settings, and peak memory.
 
-    .venv/bin/python benchmarks/bench_tracer.py [--rays 200000,1000000] [--out runs/bench/tracer.json]
+    .venv/bin/python benchmarks/bench_tracer.py [--rays 200000,1000000] [--rounds 3] [--out runs/bench/tracer.json]
 
 The room is exported as a Sionna RT scene (XML + PLY, ``radarsim.scene.office.write_sionna_xml``)
 and read back, so both tracers see the same triangles and materials. Each ray count is timed at a
@@ -10,6 +10,10 @@ venv exists (``runs/sionna-venv``, as ``crosscheck_sionna.py`` makes it), Sionna
 PathSolver on the same scene, pose and depth, specular + diffuse and specular only: the ratio
 ours / Sionna is printed per case. "Rays cast" counts every ray the tracer casts (primary,
 continuation and shadow rays), so the ratio to plain ``ray_intersect`` compares like with like.
+
+This VM's speed drifts (up to 2× over minutes), so the measurements run in ``--rounds`` rounds,
+each timing plain ``ray_intersect``, our tracer and Sionna RT one after the other; every ratio is
+formed within its round, and the summary gives the median and range of the rounds' ratios.
 """
 
 from __future__ import annotations
@@ -104,7 +108,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--rays", default="200000,1000000", help="primary rays per frame, comma-separated")
     parser.add_argument("--depth", type=int, default=3)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=3, help="timed calls per case and round (median)")
+    parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds of ours, plain and Sionna RT")
     parser.add_argument("--sionna-python", type=Path, default=ROOT / "runs" / "sionna-venv" / "bin" / "python")
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "bench" / "tracer.json")
     args = parser.parse_args()
@@ -156,50 +161,79 @@ def main() -> None:
         dr.eval(si.t, si.p, si.n, si.prim_index)
         dr.sync_thread()
 
-    plain_t = time_repeated(plain, args.repeats)
-    preliminary_t = time_repeated(preliminary, args.repeats)
-    incoherent_t = time_repeated(incoherent, args.repeats)
-    plain_rate = n / plain_t["median_s"]
-    ours = []
-    for rays in ray_counts:
-        settings = TracerSettings(rays=rays, max_depth=args.depth)
-        traced = trace(scene, RadarPose.looking(positions[0]), wavelength, settings)
-        fixed = time_repeated(lambda s=settings: trace(scene, RadarPose.looking(positions[0]), wavelength, s),
-                              args.repeats)
-        step = iter(range(10**6))
+    def measure_ours() -> list[dict]:
+        rows = []
+        for rays in ray_counts:
+            settings = TracerSettings(rays=rays, max_depth=args.depth)
+            traced = trace(scene, RadarPose.looking(positions[0]), wavelength, settings)
+            fixed = time_repeated(lambda s=settings: trace(scene, RadarPose.looking(positions[0]), wavelength, s),
+                                  args.repeats)
+            step = iter(range(10**6))
 
-        def moving(s=settings, step=step):
-            k = next(step)
-            return trace(scene, RadarPose.looking(positions[k % len(positions)], 0.5 * k, [1.0, 0.0, 0.0]),
-                         wavelength, TracerSettings(rays=s.rays, max_depth=s.max_depth, seed=k))
+            def moving(s=settings, step=step):
+                k = next(step)
+                return trace(scene, RadarPose.looking(positions[k % len(positions)], 0.5 * k, [1.0, 0.0, 0.0]),
+                             wavelength, TracerSettings(rays=s.rays, max_depth=s.max_depth, seed=k))
 
-        ours.append({"rays": rays, "fixed_pose": fixed, "moving_pose": time_repeated(moving, args.repeats),
-                     "rays_cast_per_frame": traced.rays_cast, "paths_per_frame": len(traced.paths),
-                     "rays_cast_per_s": traced.rays_cast / fixed["median_s"]})
-    sionna = sionna_timings(args.sionna_python, xml, ray_counts, args.depth, args.repeats, positions)
+            rows.append({"rays": rays, "fixed_pose": fixed, "moving_pose": time_repeated(moving, args.repeats),
+                         "rays_cast_per_frame": traced.rays_cast, "paths_per_frame": len(traced.paths),
+                         "rays_cast_per_s": traced.rays_cast / fixed["median_s"]})
+        return rows
+
+    rounds = []
+    for r in range(args.rounds):
+        plain_t = time_repeated(plain, args.repeats)
+        preliminary_t = time_repeated(preliminary, args.repeats)
+        incoherent_t = time_repeated(incoherent, args.repeats)
+        ours = measure_ours()
+        sionna = sionna_timings(args.sionna_python, xml, ray_counts, args.depth, args.repeats, positions)
+        plain_rate = n / plain_t["median_s"]
+        ratios = []
+        for row in ours:
+            row["share_of_plain_ray_intersect"] = row["rays_cast_per_s"] / plain_rate
+            for run in (sionna or {}).get("runs", []):
+                if run["rays"] == row["rays"]:
+                    ours_s = row["moving_pose"]["median_s"] if run["moving"] else row["fixed_pose"]["median_s"]
+                    ratios.append({"rays": row["rays"], "diffuse": run["diffuse"], "moving": run["moving"],
+                                   "ours_s": ours_s, "sionna_s": run["median_s"],
+                                   "ours_over_sionna": ours_s / run["median_s"]})
+        rounds.append({"plain_ray_intersect": {**plain_t, "rays": n, "rays_per_s": plain_rate},
+                       "ray_intersect_preliminary": {**preliminary_t, "rays_per_s": n / preliminary_t["median_s"]},
+                       "plain_ray_intersect_incoherent": {**incoherent_t, "rays_per_s": n / incoherent_t["median_s"]},
+                       "tracer": ours, "sionna": sionna, "ratios": ratios})
+        print(f"round {r + 1}: {scene.n_faces} triangles ({xml.name}), {mi.variant()}, depth {args.depth}: plain "
+              f"ray_intersect {plain_rate / 1e6:.2f} M rays/s (incoherent {n / incoherent_t['median_s'] / 1e6:.2f}, "
+              f"preliminary {n / preliminary_t['median_s'] / 1e6:.2f})")
+        for row in ours:
+            print(f"  {row['rays']:>8d} rays: ours {row['fixed_pose']['median_s']:.3f} s per frame at a fixed pose, "
+                  f"{row['moving_pose']['median_s']:.3f} s moving; {row['paths_per_frame']} paths; "
+                  f"{row['rays_cast_per_s'] / 1e6:.2f} M rays cast/s "
+                  f"({row['share_of_plain_ray_intersect'] * 100:.0f} % of plain ray_intersect)")
+            for q in ratios:
+                if q["rays"] == row["rays"]:
+                    kind = "specular + diffuse" if q["diffuse"] else "specular only"
+                    print(f"      Sionna RT {sionna['version']} {kind}, {'moving' if q['moving'] else 'fixed'}: "
+                          f"{q['sionna_s']:.3f} s (ours / Sionna {q['ours_over_sionna']:.2f})")
+    summary = []
+    for k, row in enumerate(rounds[0]["tracer"]):
+        shares = [rnd["tracer"][k]["share_of_plain_ray_intersect"] for rnd in rounds]
+        line = (f"{row['rays']:>8d} rays over {len(rounds)} rounds: rays cast {np.median(shares) * 100:.0f} % of plain "
+                f"ray_intersect (median; {min(shares) * 100:.0f}–{max(shares) * 100:.0f} %)")
+        entry = {"rays": row["rays"], "share_of_plain_median": float(np.median(shares)), "share_of_plain_range":
+                 [min(shares), max(shares)], "ours_over_sionna": []}
+        for j, q in enumerate(r for r in rounds[0]["ratios"] if r["rays"] == row["rays"]):
+            values = [[x for x in rnd["ratios"] if x["rays"] == row["rays"]][j]["ours_over_sionna"] for rnd in rounds]
+            kind = ("diffuse" if q["diffuse"] else "specular") + (", moving" if q["moving"] else ", fixed")
+            line += f"; ours / Sionna ({kind}) {np.median(values):.2f} ({min(values):.2f}–{max(values):.2f})"
+            entry["ours_over_sionna"].append({"diffuse": q["diffuse"], "moving": q["moving"],
+                                              "median": float(np.median(values)), "range": [min(values), max(values)]})
+        summary.append(entry)
+        print(line)
     result = {
         "benchmark": "tracer", "environment": environment(), "variant": mi.variant(), "scene": str(xml),
-        "scene_triangles": scene.n_faces, "max_depth": args.depth,
-        "plain_ray_intersect": {**plain_t, "rays": n, "rays_per_s": plain_rate},
-        "ray_intersect_preliminary": {**preliminary_t, "rays_per_s": n / preliminary_t["median_s"]},
-        "plain_ray_intersect_incoherent": {**incoherent_t, "rays_per_s": n / incoherent_t["median_s"]},
-        "tracer": ours, "sionna": sionna, "peak_rss_mib": peak_rss_mib(),
+        "scene_triangles": scene.n_faces, "max_depth": args.depth, "rounds": rounds, "summary": summary,
+        "peak_rss_mib": peak_rss_mib(),
     }
-    print(f"{scene.n_faces} triangles ({xml.name}), {mi.variant()}, depth {args.depth}: plain ray_intersect "
-          f"{plain_rate / 1e6:.2f} M rays/s (incoherent {n / incoherent_t['median_s'] / 1e6:.2f}, preliminary "
-          f"{n / preliminary_t['median_s'] / 1e6:.2f})")
-    for row in ours:
-        line = (f"  {row['rays']:>8d} rays: ours {row['fixed_pose']['median_s']:.3f} s per frame at a fixed pose, "
-                f"{row['moving_pose']['median_s']:.3f} s moving; {row['paths_per_frame']} paths; "
-                f"{row['rays_cast_per_s'] / 1e6:.2f} M rays cast/s ({row['rays_cast_per_s'] / plain_rate * 100:.0f} % "
-                f"of plain ray_intersect)")
-        for run in (sionna or {}).get("runs", []):
-            if run["rays"] == row["rays"]:
-                kind = "specular + diffuse" if run["diffuse"] else "specular only"
-                ours_s = row["moving_pose"]["median_s"] if run["moving"] else row["fixed_pose"]["median_s"]
-                line += (f"\n      Sionna RT {sionna['version']} {kind}, {'moving' if run['moving'] else 'fixed'}: "
-                         f"{run['median_s']:.3f} s (ours / Sionna {ours_s / run['median_s']:.2f})")
-        print(line)
     write_result(result, args.out)
 
 

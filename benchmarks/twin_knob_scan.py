@@ -57,6 +57,19 @@ def front_pixels(radar: np.ndarray, lidar: np.ndarray) -> tuple[int, int]:
     return int(front.sum()), int(front[streak].sum())
 
 
+#: range bands [m] of ``range_band_shares``
+BAND_EDGES_M = (0.0, 2.0, 4.0, 6.0, 10.8)
+
+
+def range_band_shares(radar: np.ndarray) -> np.ndarray:
+    """Lit pixels of a radar frame per range band (``BAND_EDGES_M``) and their summed levels:
+    ``[2, bands]`` (pixel counts, level sums)."""
+    band = np.digitize(np.linspace(0, 10.8, radar.shape[0]), BAND_EDGES_M[1:-1])
+    lit = radar > 0
+    return np.array([[lit[band == b].sum() for b in range(len(BAND_EDGES_M) - 1)],
+                     [radar[band == b].astype(np.float64).sum() for b in range(len(BAND_EDGES_M) - 1)]])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("real", type=Path, help="real RadarHD dataset (training trajectories)")
@@ -106,6 +119,7 @@ def main() -> None:
         folder = args.out / f"{args.knob}={value:g}"
         rows, alignment, placement = [], [], {"twin": [], "real": []}
         fronts = {"twin": np.zeros(2), "real": np.zeros(2)}
+        bands = {"twin": np.zeros((2, len(BAND_EDGES_M) - 1)), "real": np.zeros((2, len(BAND_EDGES_M) - 1))}
         for traj, (g, frames) in geometry.items():
             paths = write_twin_files(g, folder, frames, settings)
             simulate_twin(paths, traj, len(frames), folder / "dataset" / traj, overrides={**REALISM_DEFAULTS,
@@ -118,6 +132,8 @@ def main() -> None:
                 placement["real"].append(lidar_relative_placement(real.radar(traj, frame), real.lidar(traj, frame)))
                 fronts["twin"] += front_pixels(twin.radar(traj, j), real.lidar(traj, frame))
                 fronts["real"] += front_pixels(real.radar(traj, frame), real.lidar(traj, frame))
+                bands["twin"] += range_band_shares(twin.radar(traj, j))
+                bands["real"] += range_band_shares(real.radar(traj, frame))
         summary = summarise_agreement(rows)
         curve = np.mean(alignment, axis=0)
         results[value] = {"twin": summary["twin"]["median"], "other_pose": summary["other_pose"]["median"],
@@ -127,6 +143,11 @@ def main() -> None:
                                                       for who, values in placement.items()},
                           "front_pixels": {who: int(v[0]) for who, v in fronts.items()},
                           "front_in_streak_rows_share": {who: float(v[1] / max(v[0], 1)) for who, v in fronts.items()},
+                          "range_bands_m": list(BAND_EDGES_M),
+                          "lit_share_by_range": {who: (v[0] / max(v[0].sum(), 1)).round(3).tolist()
+                                                 for who, v in bands.items()},
+                          "mean_level_by_range": {who: (v[1] / np.maximum(v[0], 1)).round(1).tolist()
+                                                  for who, v in bands.items()},
                           "correlation_by_shift": {f"{s * ROW_M:+.3f}": float(c)
                                                    for s, c in zip(shifts, curve, strict=True)}}
         twin_median = summary["twin"]["median"]
@@ -137,7 +158,10 @@ def main() -> None:
                   f"{who} {p['front_of_lidar_share']:.2f} / {p['behind_lidar_share']:.2f}"
                   for who, p in results[value]["placement_vs_real_lidar"].items())
               + "; front pixels " + ", ".join(f"{who} {n} ({results[value]['front_in_streak_rows_share'][who]:.2f} in "
-                                              "streak rows)" for who, n in results[value]["front_pixels"].items()),
+                                              "streak rows)" for who, n in results[value]["front_pixels"].items())
+              + f"; lit share by range {'/'.join(f'{e:g}' for e in BAND_EDGES_M)} m: " + ", ".join(
+                  f"{who} {' '.join(f'{x:.2f}' for x in v)}"
+                  for who, v in results[value]["lit_share_by_range"].items()),
               flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "scan.json").write_text(json.dumps({"knob": args.knob, "trajectories": trajs, "frames": args.frames,

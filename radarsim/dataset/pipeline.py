@@ -42,12 +42,13 @@ class TrajectorySetup:
 @dataclass
 class FrameImages:
     """One frame's outputs: uint8 images radar ``[256 range, 64 azimuth]``, lidar and multipath
-    label ``[256 range, 512 azimuth]``, and the ADC codes ``[chirp, rx, sample]`` (first TDM loop)."""
+    label ``[256 range, 512 azimuth]``, and the ADC codes ``[chirp, rx, sample]`` (first TDM loop)
+    when the dataset keeps them (``write_bin``; otherwise None)."""
 
     radar: np.ndarray
     lidar: np.ndarray
     multipath: np.ndarray
-    adc_codes: np.ndarray
+    adc_codes: np.ndarray | None
 
 
 class StageTimer:
@@ -130,8 +131,9 @@ def simulate_frame(setup: TrajectorySetup, config: GenerateConfig, k: int, i: in
         traced = trace(scene, pose, radar.wavelength_m, settings)
     with timer.stage("synthesis"):
         # the paths describe this frame's pose: its first chirp is their time origin (a frame's own
-        # motion moves them only over its chirps, never by the time since the walk began)
-        single, multi = split_signals(synth, traced.paths)
+        # motion moves them only over its chirps, never by the time since the walk began). Without
+        # the raw capture only the azimuth TX's chirps are synthesised: the images read no other
+        single, multi = split_signals(synth, traced.paths, azimuth_only=not config.write_bin)
         codes = synth.receive(single + multi, "first_loop")
     with timer.stage("lidar"):
         lidar = lidar_image(scan(scene, pose, setup.lidar, frame_index=i))
@@ -139,7 +141,7 @@ def simulate_frame(setup: TrajectorySetup, config: GenerateConfig, k: int, i: in
         heatmap = range_azimuth_heatmap(codes, radar)
         radar_image = radarhd_radar_image(heatmap, radar)
         label = multipath_label_image(heatmap, share_from_signals(single, multi, radar), radar)
-    return FrameImages(radar_image, lidar, label, codes)
+    return FrameImages(radar_image, lidar, label, codes if config.write_bin else None)
 
 
 def resolved_record(config_json: str, config: GenerateConfig, k: int, setup: TrajectorySetup, capture) -> dict:
@@ -170,8 +172,7 @@ def generate_trajectory(config_json: str, k: int, progress=None) -> dict:
     for i in range(len(setup.trajectory)):
         frame = simulate_frame(setup, config, k, i, timer)
         with timer.stage("writing"):
-            writer.write_frame(stage, name, i, frame.radar, frame.lidar, frame.multipath,
-                               frame.adc_codes if config.write_bin else None)
+            writer.write_frame(stage, name, i, frame.radar, frame.lidar, frame.multipath, frame.adc_codes)
         if progress is not None:
             progress.put(1)
     capture = writer.capture_profile(setup.radar, len(setup.trajectory))

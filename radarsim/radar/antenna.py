@@ -18,24 +18,51 @@ from radarsim.constants import SPEED_OF_LIGHT_M_PER_S
 GainPattern = Callable[[np.ndarray], np.ndarray]
 
 
-def cosine_pattern(peak_gain_dbi: float = 10.5, azimuth_exponent: float = 1.2,
-                   elevation_exponent: float = 6.0) -> GainPattern:
-    """Patch-like element pattern G = G0 · cos(az)^qa · cos(el)^qe in front, 0 behind.
+@dataclass(frozen=True)
+class CosinePattern:
+    """Patch-like element pattern G = G0 · cos(az)^qa · cos(el)^qe in front, 0 behind (a
+    ``GainPattern``). Its closed form also runs inside the synthesis kernel (``drjit_log2_gain``)."""
 
-    Defaults approximate the AWR1843BOOST patches (peak about 10.5 dBi, −3 dB near ±50° in azimuth
-    and ±20° in elevation). Any callable with the same signature can replace it.
-    """
-    peak = 10 ** (peak_gain_dbi / 10)
+    peak_gain_dbi: float = 10.5
+    azimuth_exponent: float = 1.2
+    elevation_exponent: float = 6.0
 
-    def gain(directions: np.ndarray) -> np.ndarray:
+    @property
+    def peak(self) -> float:
+        return 10 ** (self.peak_gain_dbi / 10)
+
+    def __call__(self, directions: np.ndarray) -> np.ndarray:
         d = np.asarray(directions, dtype=np.float64)
         x, y = d[..., 0], d[..., 1]
         horizontal = np.sqrt(x**2 + y**2)
         cos_az = np.where(horizontal > 0, x / np.maximum(horizontal, 1e-300), 0.0)
         cos_el = np.clip(horizontal, 0.0, 1.0)
-        return peak * np.clip(cos_az, 0, None) ** azimuth_exponent * cos_el**elevation_exponent
+        return self.peak * np.clip(cos_az, 0, None) ** self.azimuth_exponent * cos_el**self.elevation_exponent
 
-    return gain
+    def drjit_log2_gain(self, x, y, opaque):
+        """log2 G of Dr.Jit direction components ``x, y`` (−inf where G = 0, as 0^q for q > 0),
+        the exponents and peak through ``opaque`` (a new pattern compiles nothing); a zero exponent
+        drops its factor (0^0 = 1, as NumPy)."""
+        import drjit as dr
+
+        horizontal = dr.sqrt(dr.fma(x, x, y * y))
+        log2_gain = opaque(np.log2(self.peak))
+        if self.azimuth_exponent != 0:
+            cos_az = dr.select(horizontal > 0, dr.maximum(x, 0) / horizontal, 0)
+            log2_gain += opaque(self.azimuth_exponent) * dr.log2(cos_az)
+        if self.elevation_exponent != 0:
+            log2_gain += opaque(self.elevation_exponent) * dr.log2(dr.minimum(horizontal, 1))
+        return log2_gain
+
+
+def cosine_pattern(peak_gain_dbi: float = 10.5, azimuth_exponent: float = 1.2,
+                   elevation_exponent: float = 6.0) -> CosinePattern:
+    """The patch-like element pattern G = G0 · cos(az)^qa · cos(el)^qe in front, 0 behind.
+
+    Defaults approximate the AWR1843BOOST patches (peak about 10.5 dBi, −3 dB near ±50° in azimuth
+    and ±20° in elevation). Any callable with the same signature can replace it.
+    """
+    return CosinePattern(peak_gain_dbi, azimuth_exponent, elevation_exponent)
 
 
 def isotropic_pattern(peak_gain_dbi: float = 0.0) -> GainPattern:

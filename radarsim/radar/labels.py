@@ -13,20 +13,31 @@ import numpy as np
 from radarhd.geometry import RADAR_AZIMUTH_BINS, points_to_polar_image
 from radarsim.propagation.paths import Paths
 from radarsim.radar.config import AWR1843_RADARHD, RadarConfig
-from radarsim.radar.dsp import radarhd_kept_bins, range_azimuth_heatmap
+from radarsim.radar.dsp import RADARHD_AZIMUTH_TX, radarhd_kept_bins, range_azimuth_heatmap
 from radarsim.radar.synthesis import Synthesizer
 
 
-def split_signals(synth: Synthesizer, paths: Paths, frame_start_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """Noise-free first-loop signals of the single- and the multi-bounce paths; they add up to
-    the signal of all paths, so a frame costs one synthesis and still gets its labels."""
+def split_signals(synth: Synthesizer, paths: Paths, frame_start_s: float = 0.0,
+                  azimuth_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Noise-free first-loop signals ``[chirp, rx, sample]`` of the single- and the multi-bounce
+    paths; they add up to the signal of all paths, so a frame costs one synthesis and still gets
+    its labels. ``azimuth_only``: only the chirps of the TX that form the azimuth row
+    (``RADARHD_AZIMUTH_TX``, all the RadarHD image and labels read) are synthesised, the others
+    (the elevation TX) stay zero: a third less work when the raw ADC cube is not kept."""
     single = paths.bounces <= 1
     count = int(single.sum())
     if single[:count].all():  # the tracer's order, single-bounce paths first: slices, not copies
         parts = (paths.select(slice(0, count)), paths.select(slice(count, None)))
     else:
         parts = (paths.select(single), paths.select(~single))
-    return tuple(synth.signal(part, "first_loop", frame_start_s) for part in parts)
+    loop = synth.chirp_indices("first_loop")
+    chirps = loop[np.isin(synth.config.chirp_tx()[loop], RADARHD_AZIMUTH_TX)] if azimuth_only else loop
+    signals = []
+    for part in parts:
+        signal = np.zeros((len(loop), synth.config.rx_channels, synth.config.adc_samples), dtype=np.complex128)
+        signal[chirps] = synth.signal(part, chirps, frame_start_s)
+        signals.append(signal)
+    return tuple(signals)
 
 
 def share_from_signals(single: np.ndarray, multi: np.ndarray, config: RadarConfig = AWR1843_RADARHD) -> np.ndarray:

@@ -23,6 +23,7 @@ with clipping. Every sum over paths is a non-uniform DFT evaluated with finufft 
 from __future__ import annotations
 
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from functools import partial
@@ -32,7 +33,7 @@ import numpy as np
 
 from radarsim.constants import BOLTZMANN_J_PER_K, REFERENCE_TEMPERATURE_K, SPEED_OF_LIGHT_M_PER_S
 from radarsim.propagation.paths import Paths
-from radarsim.radar.antenna import AntennaArray, awr1843boost, cosine_pattern
+from radarsim.radar.antenna import AntennaArray, CosinePattern, awr1843boost, cosine_pattern
 from radarsim.radar.config import RadarConfig
 
 C = SPEED_OF_LIGHT_M_PER_S
@@ -57,12 +58,13 @@ class ReceiverOptions:
     channel_gain_rms_db: float = 0.0
     channel_phase_rms_deg: float = 0.0
     nufft_eps: float = 1e-9  #: finufft relative tolerance (double precision)
-    #: "single": each chirp's delay and phase in float64, each RX channel's offset from it and finufft
-    #: in float32 at eps 1e-6; its error is below Σ|a|·(N·π·2⁻²⁴ + 2e-6 + 2e-5) (ω rounded to
-    #: float32, finufft's tolerance, the float32 channel offsets: a few roundings of terms below 4
-    #: cycles); on two default office frames (100k rays) measured 1.7–1.9e-3 of the thermal noise's
-    #: σ per sample (−55 dB) and 2.1–2.4e-5 of the peak, against 1.5–1.8e-3 with float64 channel
-    #: phases (the bound: 0.28 σ); "double": float64 at ``nufft_eps``
+    #: "single": each chirp's delay and phase in float64, each RX channel's offset from it, the
+    #: cosine-pattern antenna gains and finufft in float32 at eps 1e-6; its error is below
+    #: Σ|a|·(N·π·2⁻²⁴ + 2e-6 + 2e-5 + 1e-5) (ω rounded to float32, finufft's tolerance, the float32
+    #: channel offsets: a few roundings of terms below 4 cycles, the gains' exp2 of log2 sums); on
+    #: default office frames (100k rays) measured 1.6–1.9e-3 of the thermal noise's σ per sample
+    #: (−55 dB) and 1.7–2.4e-5 of the peak, against 1.5–1.8e-3 with float64 channel phases and gains
+    #: (the bound: 0.28 σ); "double": float64 at ``nufft_eps``
     nufft_precision: Literal["single", "double"] = "single"
     #: the AWR1843BOOST element pattern G0·cos(az)^qa·cos(el)^qe of the default array (``cosine_pattern``;
     #: an explicitly given ``Synthesizer.array`` keeps its own)
@@ -155,10 +157,13 @@ class Synthesizer:
             return out
         if method not in ("nufft", "direct"):
             raise ValueError(f"method must be 'nufft' or 'direct', got {method!r}")
-        _check_finite(paths, frame_start_s)
+        if not np.isfinite(frame_start_s):
+            raise ValueError(f"frame start time {frame_start_s} is not finite: check the pose file's timestamps")
         if len(paths) <= DIRECT_MAX_PATHS:  # a transform costs more than the sum (the TX leakage)
             method = "direct"
-        voltages = self.path_voltages(paths)
+        if method == "direct":
+            _check_finite(paths)
+            voltages = self.path_voltages(paths)
         starts = frame_start_s + c.chirp_start_times_s()[idx]
         tx = c.chirp_tx()[idx]
         block = max(1, len(c.tx_order))  # one TDM loop at a time bounds the memory to [loop, rx, p]
@@ -171,7 +176,9 @@ class Synthesizer:
                     work = partial(self._direct_sum, voltages=voltages, paths=paths)
                     results = pool.map(lambda job, tau=tau, work=work: work(tau[job]), jobs)
                 else:
-                    omegas, weights = self._nufft_inputs(paths, voltages, starts[sl], tx[sl], bias_m)
+                    omegas, weights = self._nufft_inputs(paths, starts[sl], tx[sl], bias_m)
+                    if len(omegas[0]) == 0:  # every path has zero gain (behind the antennas)
+                        continue
                     results = pool.map(self._nufft_sum, omegas, weights)
                 for (ci, r), samples in zip(jobs, results, strict=True):
                     out[b + ci, r] = samples
@@ -203,13 +210,20 @@ class Synthesizer:
             out += np.exp(1j * np.outer(np.arange(c.adc_samples), omega[sl])) @ weights[sl]
         return out
 
-    def _nufft_inputs(self, paths: Paths, voltages: np.ndarray, chirp_start_s: np.ndarray,
-                      tx: np.ndarray, range_bias_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-        """Every (chirp, rx) channel's finufft points ω [rad/sample] and weights (the IF high-pass
-        and the N/2 mode shift applied), ``[chirp · rx, p]``, float32 / complex64 for a "single"
-        ``nufft_precision`` and float64 / complex128 for "double": the phases of all channels of a
-        loop in one Dr.Jit kernel (the chirp times and element positions enter as opaque values and
-        the inputs as aligned buffers, so a new frame compiles nothing).
+    def _nufft_inputs(self, paths: Paths, chirp_start_s: np.ndarray, tx: np.ndarray,
+                      range_bias_m: float = 0.0) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Every (chirp, rx) channel's finufft points ω [rad/sample] and weights (antenna gains, the
+        IF high-pass and the N/2 mode shift applied), one ``[p']`` array each in chirp-major order
+        (views of Dr.Jit's buffers), float32 / complex64 for a
+        "single" ``nufft_precision`` and float64 / complex128 for "double": the phases of all
+        channels of a loop in one Dr.Jit kernel (the chirp times, element positions and pattern
+        parameters enter as opaque values and the inputs as aligned buffers, so a new frame
+        compiles nothing). Paths of zero voltage (behind either antenna, or of zero amplitude) add
+        nothing and are left out first, so that p' <= p; a non-finite input raises ``ValueError``.
+
+        Antenna gains: ``CosinePattern`` elements (the default array's) are evaluated in the kernel
+        as exp2 of a sum of log2 terms; any other pattern callable runs in NumPy first
+        (``path_voltages``).
 
         Each chirp's delay τ₀ from its TX element, with its phase in cycles reduced to [0, 1), is
         computed once per path in float64; each RX element then moves τ by δτ = −rx·u_arr/c (a few
@@ -228,15 +242,51 @@ class Synthesizer:
         c = self.config
         assert self.array is not None
         f0, slope, fs, half = c.start_frequency_hz, c.slope_hz_per_s, c.sample_rate_hz, c.adc_samples // 2
-        length, rate, *directions, v_re, v_im = aligned_arrays(
-            f64, paths.length_m, paths.length_rate_m_per_s, *paths.departure.T, *paths.arrival.T, voltages.real,
-            voltages.imag)
+        patterns = (self.array.tx_pattern, self.array.rx_pattern)
+        gains_in_kernel = all(isinstance(p, CosinePattern) for p in patterns)
+        amplitude = paths.amplitude if gains_in_kernel else self.path_voltages(paths)
+        columns = aligned_arrays(f64, paths.length_m, paths.length_rate_m_per_s, *paths.departure.T,
+                                 *paths.arrival.T, amplitude.real, amplitude.imag)
+
+        def log2_gain(departure, arrival):  # log2 of G_tx·G_rx, −inf behind either element
+            def opaque(value):
+                return dr.opaque(work, float(value))
+            return (patterns[0].drjit_log2_gain(work(departure[0]), work(departure[1]), opaque)
+                    + patterns[1].drjit_log2_gain(work(arrival[0]), work(arrival[1]), opaque))
+
+        def finite(length, rate, directions, v_re, v_im):
+            return dr.isfinite(length + rate + sum(directions)) & dr.isfinite(v_re + v_im)
+
+        keep = (columns[8] != 0) | (columns[9] != 0)
+        if gains_in_kernel:
+            keep &= log2_gain(columns[2:5], columns[5:8]) != -np.inf
+        keep |= ~finite(columns[0], columns[1], columns[2:8], columns[8], columns[9])  # to be refused below
+        index = dr.compress(keep)
+        if len(index) == 0:  # every path behind the antennas
+            channels = len(chirp_start_s) * c.rx_channels
+            return ([np.empty(0, np.float32 if single else np.float64)] * channels,
+                    [np.empty(0, np.complex64 if single else np.complex128)] * channels)
+        if len(index) < len(paths):
+            columns = [dr.gather(f64, column, index) for column in columns]
+        length, rate, *directions, v_re, v_im = columns
         departure, arrival = directions[:3], directions[3:]
         v_re, v_im, arrival_w = work(v_re), work(v_im), [work(a) for a in arrival]
+        if gains_in_kernel:  # v = a · sqrt(G_tx · G_rx · P_tx · G_rx_chain)
+            power_scale = 10 ** (c.tx_power_dbm / 10) * 1e-3 * 10 ** (c.rx_gain_db / 10)
+            scale = dr.exp2(0.5 * (log2_gain(departure, arrival) + dr.opaque(work, np.log2(power_scale))))
+            v_re, v_im = v_re * scale, v_im * scale
         corners = (c.hpf1_corner_hz, c.hpf2_corner_hz) if self.options.if_highpass else ()
         rx_delays = [sum(arrival_w[i] * dr.opaque(work, -float(x) / C) for i, x in enumerate(position))
                      for position in self.array.rx_positions_m[: c.rx_channels]]
+        kept = len(index)
+        pair = llvm.Array2f if single else llvm.Array2f64
+        # NumPy views each channel's ω and its weights, scattered as interleaved (re, im) pairs into a
+        # buffer of their own (one scatter per target keeps it one kernel), without a copy; a NaN or
+        # inf anywhere (it would crash finufft) raises a flag
         outputs = []
+        flag = dr.zeros(llvm.UInt32, 1)
+        dr.scatter(flag, llvm.UInt32(1), llvm.UInt32(0), active=~finite(length, rate, directions, v_re, v_im))
+        path = dr.arange(llvm.UInt32, kept)
         bias = dr.opaque(f64, 2 * range_bias_m)  # the two-way range bias, on every path
         for start, t in zip(chirp_start_s, tx, strict=True):
             moved = length + rate * dr.opaque(f64, float(start)) + bias
@@ -262,23 +312,24 @@ class Synthesizer:
                 for corner in corners:  # (j f/fc) / (1 + j f/fc) = (f² + j f fc) / (f² + fc²)
                     h_re, h_im = f2 / (f2 + corner**2), beat * corner / (f2 + corner**2)
                     w_re, w_im = w_re * h_re - w_im * h_im, w_re * h_im + w_im * h_re
-                outputs.append((omega, w_re, w_im))
-        dr.eval(outputs)
-        omegas = np.empty((len(outputs), len(paths)), dtype=np.float32 if single else np.float64)
-        weights = np.empty((len(outputs), len(paths)), dtype=np.complex64 if single else np.complex128)
-        for k, (omega, w_re, w_im) in enumerate(outputs):
-            omegas[k], weights[k].real, weights[k].imag = omega.numpy(), w_re.numpy(), w_im.numpy()
+                weights = dr.empty(work, 2 * kept)
+                dr.scatter(weights, pair(w_re, w_im), path)
+                outputs.append((omega, weights))
+        dr.eval(outputs, flag)
+        if flag.numpy()[0]:
+            _check_finite(paths)
+            raise ValueError("non-finite path voltages: check the antenna pattern and the paths' amplitudes")
+        complex_type = np.complex64 if single else np.complex128
+        omegas = [omega.numpy() for omega, _ in outputs]
+        weights = [w.numpy().view(complex_type) for _, w in outputs]
         return omegas, weights
 
     def _nufft_sum(self, omega: np.ndarray, weights: np.ndarray) -> np.ndarray:
-        """Σ_p of one channel with one finufft type-1 call: ``[sample]``."""
-        import finufft
-
+        """Σ_p of one channel with one finufft type-1 transform: ``[sample]``."""
         eps = self.options.nufft_eps if omega.dtype == np.float64 else max(self.options.nufft_eps, SINGLE_NUFFT_EPS)
-        # spread_sort=0: the fine grid (2N points) fits in the L1 cache, so sorting the points first costs
-        # more than it saves (26 % of a 125k-point call here, same result)
-        return finufft.nufft1d1(omega, weights, self.config.adc_samples, eps=eps, isign=1, nthreads=1,
-                                spread_sort=0)
+        plan = _finufft_plan(self.config.adc_samples, eps, weights.dtype)
+        plan.setpts(omega)
+        return plan.execute(weights)
 
     def leakage_paths(self) -> Paths:
         """The TX→RX coupling as one short path per frame (power leakage_db below P_tx at the RX)."""
@@ -326,16 +377,32 @@ class Synthesizer:
         return np.stack([self.frame(p, chirps) for p in frames])
 
 
-def _check_finite(paths: Paths, frame_start_s: float) -> None:
-    """Non-finite inputs would crash finufft (a segfault, not an exception): refuse them here."""
+_PLANS = threading.local()
+
+
+def _finufft_plan(modes: int, eps: float, dtype: np.dtype):
+    """This thread's finufft type-1 plan for ``modes`` modes (made once: a plan's set-up costs
+    0.3 ms, a call's transform of 250k points 4.5 ms). spread_sort=0: the fine grid (2N points)
+    fits in the L1 cache, so sorting the points first costs more than it saves (26 % of a
+    125k-point call here, same result)."""
+    import finufft
+
+    plans = _PLANS.__dict__.setdefault("plans", {})
+    key = (modes, eps, np.dtype(dtype).str)
+    if key not in plans:
+        plans[key] = finufft.Plan(1, (modes,), eps=eps, isign=1, nthreads=1, spread_sort=0,
+                                    dtype=np.dtype(dtype).name)
+    return plans[key]
+
+
+def _check_finite(paths: Paths) -> None:
+    """Non-finite inputs would crash finufft (a segfault, not an exception): name the field."""
     for name in ("length_m", "amplitude", "departure", "arrival", "length_rate_m_per_s"):
         values = getattr(paths, name)
         if not np.all(np.isfinite(values)):
             bad = int(np.count_nonzero(~np.isfinite(values)))
             raise ValueError(f"{bad} non-finite value(s) in the paths' {name} (NaN or inf): check the radar pose "
                              f"(position, velocity, rotation) and the scene that produced them")
-    if not np.isfinite(frame_start_s):
-        raise ValueError(f"frame start time {frame_start_s} is not finite: check the pose file's timestamps")
 
 
 def if_highpass_response(frequency_hz: np.ndarray, *corners_hz: float) -> np.ndarray:

@@ -146,6 +146,11 @@ def test_raw_capture_matches_the_radar_images(tmp_path):
     for i in range(4):
         image = np.asarray(Image.open(out / "radar" / f"R_900_{i}.png"))
         assert np.array_equal(image, frame_to_radarhd_image(cube[i]))
+    # without the capture only the azimuth TX's chirps are synthesised: every image is the same
+    lean = tmp_path / "lean"
+    generate(GenerateConfig(out=str(lean), trajectories=1, **SMALL), progress=False)
+    assert _images(lean) == _images(out) and len(_images(lean)) == 12
+    assert not (lean / "raw").exists()
 
 
 def test_seed_stages_keep_their_values():

@@ -63,3 +63,14 @@ def test_split_signals_add_up_to_the_signal_of_all_paths():
     whole = synth.signal(paths, "first_loop")
     assert np.allclose(single + multi, whole, rtol=0, atol=SIGNAL_RTOL * np.abs(whole).max())
     assert np.allclose(single, synth.signal(paths.select(paths.bounces <= 1), "first_loop"))
+
+
+def test_azimuth_only_signals_leave_the_elevation_chirp_empty_and_the_heatmaps_unchanged():
+    paths = Paths.concatenate([target(3.0, 1.0, z=0.4), with_bounces(target(6.0, -1.0, rcs=0.3), 2)])
+    synth = clean()
+    full = split_signals(synth, paths)
+    lean = split_signals(synth, paths, azimuth_only=True)
+    for f, a in zip(full, lean, strict=True):
+        assert np.array_equal(a[[0, 2]], f[[0, 2]])  # TX0 and TX2 (tx_order 0, 1, 2)
+        assert np.all(a[1] == 0) and np.abs(f[1]).max() > 0
+        assert np.array_equal(range_azimuth_heatmap(a), range_azimuth_heatmap(f))

@@ -93,14 +93,19 @@ def test_nufft_equals_the_brute_force_sum(np_rng):
         assert np.abs(fast - slow).max() <= NUFFT_RTOL * np.abs(slow).max()
 
 
-def test_single_precision_nufft_stays_within_its_stated_bound(np_rng):
-    """float32 points, channel phases and weights: |error| <= Σ|a|·(N·π·2⁻²⁴ + 2e-6 + 2e-5) per
-    sample (ReceiverOptions)."""
+@pytest.mark.parametrize("pattern", ["isotropic", "cosine"])
+def test_single_precision_nufft_stays_within_its_stated_bound(np_rng, pattern):
+    """float32 points, channel phases, weights and (cosine pattern) antenna gains: |error| <=
+    Σ|a|·(N·π·2⁻²⁴ + 2e-6 + 2e-5 + 1e-5) per sample (ReceiverOptions)."""
+    from radarsim.radar.antenna import cosine_pattern
     from radarsim.radar.synthesis import SINGLE_NUFFT_EPS
 
-    paths = random_paths(np_rng, 2000)
+    paths = random_paths(np_rng, 2000) if pattern == "isotropic" else sphere_paths(np_rng, 2000)
     synth = clean(nufft_precision="single")
-    per_path = CONFIG.adc_samples * np.pi * 2.0**-24 + 2 * SINGLE_NUFFT_EPS + 2e-5
+    if pattern == "cosine":
+        synth = Synthesizer(CONFIG, awr1843boost(pattern=cosine_pattern(azimuth_exponent=1.3, elevation_exponent=8.1)),
+                            synth.options)
+    per_path = CONFIG.adc_samples * np.pi * 2.0**-24 + 2 * SINGLE_NUFFT_EPS + 2e-5 + 1e-5
     bound = np.abs(synth.path_voltages(paths)).sum() * per_path
     for chirps, start_s in CASES[::2]:
         fast = synth.signal(paths, chirps, start_s)
@@ -238,3 +243,58 @@ def test_the_element_pattern_knobs_shape_the_default_array():
     default = Synthesizer()
     assert default.array.tx_pattern(direction)[0] == pytest.approx(peak * np.cos(az) ** 1.2 * np.cos(el) ** 6.0,
                                                                    rel=1e-12)
+
+
+def sphere_paths(np_rng, n=400):
+    """Paths leaving and arriving from every direction, some behind the antennas (zero gain)."""
+    paths = random_paths(np_rng, n)
+    for name in ("departure", "arrival"):
+        d = np_rng.normal(size=(n, 3))
+        d[: n // 8, 2] = 0.0  # in the horizontal plane: cos(el) = 1
+        d[n // 8: n // 4, :2] = 0.0  # straight up or down: cos(el) = 0
+        d[n // 4, :] = [1.0, 0.0, 0.0]  # boresight
+        setattr(paths, name, d / np.linalg.norm(d, axis=1, keepdims=True))
+    return paths
+
+
+@pytest.mark.parametrize("exponents", [(1.3, 8.1), (0.0, 6.0), (2.0, 0.0)])
+def test_antenna_gains_in_the_kernel_equal_the_pattern_callable(np_rng, exponents):
+    """The transform evaluates the cosine pattern in Dr.Jit; the brute-force sum calls the NumPy
+    pattern (``path_voltages``): the same signal, zero exponents (0^0 = 1) and paths behind the
+    antennas included."""
+    from radarsim.radar.antenna import cosine_pattern
+
+    paths = sphere_paths(np_rng)
+    pattern = cosine_pattern(azimuth_exponent=exponents[0], elevation_exponent=exponents[1])
+    options = ReceiverOptions(thermal_noise=False, quantize=False, leakage_db=None, nufft_precision="double")
+    synth = Synthesizer(CONFIG, awr1843boost(pattern=pattern), options)
+    for chirps, start_s in CASES:
+        fast = synth.signal(paths, chirps, start_s)
+        slow = synth.signal(paths, chirps, start_s, method="direct")
+        assert np.abs(fast - slow).max() <= NUFFT_RTOL * np.abs(slow).max()
+
+
+def test_paths_behind_the_antennas_are_left_out_of_the_transform(np_rng):
+    """Zero-voltage paths (behind either element, or of zero amplitude) add nothing: the transform
+    gets exactly the others."""
+    paths = sphere_paths(np_rng)
+    paths.amplitude[:5] = 0.0
+    synth = Synthesizer(CONFIG, options=ReceiverOptions(thermal_noise=False, quantize=False, leakage_db=None))
+    nonzero = np.count_nonzero(synth.path_voltages(paths))
+    assert 0 < nonzero < len(paths) - 100
+    omegas, weights = synth._nufft_inputs(paths, CONFIG.chirp_start_times_s()[:3], CONFIG.chirp_tx()[:3])
+    assert len(omegas) == len(weights) == 3 * CONFIG.rx_channels
+    assert all(len(w) == nonzero and np.all(w != 0) for w in weights)
+    behind = paths.select(synth.path_voltages(paths) == 0)
+    assert np.all(synth.signal(behind) == 0)
+
+
+@pytest.mark.parametrize("field", ["length_m", "amplitude", "departure", "arrival", "length_rate_m_per_s"])
+@pytest.mark.parametrize("value", [np.nan, np.inf])
+def test_non_finite_paths_in_the_transform_raise_naming_the_field(np_rng, field, value):
+    """A NaN or inf anywhere would crash finufft (a segfault): the kernel's flag turns it into an
+    error naming the field, also for a path behind the antennas and for the default cosine pattern."""
+    paths = sphere_paths(np_rng, 100)
+    getattr(paths, field)[7] = value
+    with pytest.raises(ValueError, match=f"non-finite value.*paths' {field}"):
+        Synthesizer(CONFIG).signal(paths)
