@@ -60,6 +60,11 @@ class FloorplanSettings:
     floor_material: str = "carpet"
     ceiling_material: str = "ceiling_board"
     metal_share: float = 0.4
+    #: what the lidar slice cannot see, from priors (0 = none): steel door-frame posts at the ends of
+    #: walls (a doorway or a corner ends a wall segment), ``frame_post_m`` square, floor to ceiling
+    frame_post_m: float = 0.0
+    #: metal ceiling lights (0.6 m square, 4 cm deep) on a grid of this spacing over the plan's bounds
+    ceiling_light_spacing_m: float = 0.0
     seed: int = 0
 
 
@@ -123,10 +128,32 @@ class Floorplan:
             centre = (lo + hi) / 2
             out.append((f"obstacle_{k}", *box_mesh([*centre, s.furniture_height_m / 2], [*size, s.furniture_height_m]),
                         _prior_material(rng, s.metal_share)))
+        if s.frame_post_m > 0:
+            out += self._frame_posts()
         lo, hi = self.bounds()
+        if s.ceiling_light_spacing_m > 0:
+            for k, (x, y) in enumerate(np.stack(np.meshgrid(*(np.arange(lo[i] + s.ceiling_light_spacing_m / 2, hi[i],
+                                                                        s.ceiling_light_spacing_m) for i in range(2))),
+                                                 axis=-1).reshape(-1, 2)):
+                out.append((f"ceiling_light_{k}", *box_mesh([x, y, s.height_m - 0.02], [0.6, 0.6, 0.04]), "metal"))
         centre, size = (lo + hi) / 2, hi - lo
         out.append(("floor", *box_mesh([*centre, -0.025], [*size, 0.05]), s.floor_material))
         out.append(("ceiling", *box_mesh([*centre, s.height_m + 0.025], [*size, 0.05]), s.ceiling_material))
+        return out
+
+    def _frame_posts(self) -> list[tuple[str, np.ndarray, np.ndarray, str]]:
+        """A metal post at each end of each wall, on its seen face (a door frame or a corner)."""
+        s, out = self.settings, []
+        half = s.frame_post_m / 2
+        for k, (seg, side) in enumerate(zip(self.segments, self.seen_side, strict=True)):
+            if not self.is_wall(seg):
+                continue
+            d = (seg.end - seg.start) / max(seg.length_m, 1e-9)
+            normal = np.array([-d[1], d[0]]) * side
+            for j, end in enumerate((seg.start + d * half, seg.end - d * half)):
+                centre = end + normal * half
+                out.append((f"frame_post_{k}_{j}", *box_mesh([*centre, s.height_m / 2],
+                                                             [s.frame_post_m, s.frame_post_m, s.height_m]), "metal"))
         return out
 
     def bounds(self, margin_m: float = 1.0) -> tuple[np.ndarray, np.ndarray]:

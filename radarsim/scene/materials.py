@@ -161,7 +161,13 @@ SURFACES = {
     "chipboard": (0.05, 2.0, 18.0, 0.5),
     "floorboard": (0.1, 3.0, 0.0, 0.4),
     "metal": (0.02, 1.0, 0.0, 0.3),
+    #: a hard floor (polished concrete, terrazzo, vinyl on screed): concrete's permittivity, smooth
+    "polished_concrete": (0.02, 1.0, 0.0, 0.5),
 }
+
+
+#: library materials whose permittivity is another ITU-R P.2040 row's
+_ITU_BASE = {"polished_concrete": "concrete"}
 
 
 def default_library(frequency_hz: float = 77e9) -> dict[str, RadarMaterial]:
@@ -171,7 +177,7 @@ def default_library(frequency_hz: float = 77e9) -> dict[str, RadarMaterial]:
     wavelength = 299_792_458.0 / frequency_hz
     lib = {}
     for name, (rms_mm, lobe_deg, thickness_mm, lidar) in SURFACES.items():
-        lib[name] = itu_material(name, frequency_hz, roughness_deg=lobe_deg,
+        lib[name] = itu_material(_ITU_BASE.get(name, name), frequency_hz, name=name, roughness_deg=lobe_deg,
                                  diffuse_fraction=round(rayleigh_diffuse_fraction(rms_mm * 1e-3, wavelength), 4),
                                  lidar_reflectivity=lidar, thickness_m=thickness_mm * 1e-3,
                                  lidar_transparent=name == "glass")

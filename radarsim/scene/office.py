@@ -69,6 +69,9 @@ class OfficeConfig:
     roughness_scale: float = 1.0  #: multiplies every material's roughness
     diffuse_scale: float = 1.0  #: multiplies every material's diffuse (Lambertian) fraction, capped at 1
     permittivity_scale: float = 1.0  #: multiplies every material's complex permittivity (ε' ≥ 1 kept)
+    #: the floor's material, drawn per office from these (library names)
+    floor_materials: tuple[str, ...] = ("floorboard", "carpet")
+    ceiling_material: str = "ceiling_board"
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -83,6 +86,9 @@ class OfficeConfig:
             raise ValueError("diffuse_scale must be >= 0")
         if self.permittivity_scale <= 0:
             raise ValueError("permittivity_scale must be > 0")
+        object.__setattr__(self, "floor_materials", tuple(self.floor_materials))  # a TOML array is a list
+        if not self.floor_materials:
+            raise ValueError("floor_materials needs at least one material")
 
     @property
     def area_m2(self) -> float:
@@ -196,8 +202,8 @@ def generate_office(config: OfficeConfig = OfficeConfig()) -> Office:
     o = Office(config)
     W, D, H = config.width_m, config.depth_m, config.height_m
     t = 0.2  # outer wall thickness
-    o.add("floor", [0, 0, -0.05], [W, D, 0.0], rng.choice(["floorboard", "carpet"]))
-    o.add("ceiling", [0, 0, H], [W, D, H + 0.05], "ceiling_board")
+    o.add("floor", [0, 0, -0.05], [W, D, 0.0], str(rng.choice(list(config.floor_materials))))
+    o.add("ceiling", [0, 0, H], [W, D, H + 0.05], config.ceiling_material)
     for name, lo, hi in (("wall_south", [-t, -t, 0], [W + t, 0, H]), ("wall_north", [-t, D, 0], [W + t, D + t, H]),
                          ("wall_west", [-t, 0, 0], [0, D, H]), ("wall_east", [W, 0, 0], [W + t, D, H])):
         o.add(name, lo, hi, "concrete")

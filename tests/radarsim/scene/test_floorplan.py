@@ -115,3 +115,29 @@ def test_free_space_carving_drops_what_the_scans_looked_through():
     assert near_person.any()  # without carving the person is a cell cluster
     assert not (np.linalg.norm(carved - [3.0, 2.0], axis=1) < 0.1).any()
     assert np.sum(np.abs(carved[:, 0] - 5.0) < 0.06) >= 0.9 * np.sum(np.abs(kept[:, 0] - 5.0) < 0.06)
+
+
+def test_priors_add_frame_posts_at_wall_ends_and_a_grid_of_ceiling_lights():
+    """What the lidar slice cannot see (FloorplanSettings): a metal post at each end of each wall,
+    inside the room on the wall's seen face, and metal lights on a grid just below the ceiling."""
+    from dataclasses import replace
+
+    rng = np.random.default_rng(2)
+    _, points = room(rng)
+    plan = fit_floorplan(points, np.array([[1.0, 1.0], [5.0, 3.0]]))
+    plan = replace(plan, settings=replace(plan.settings, frame_post_m=0.06, ceiling_light_spacing_m=2.0))
+    groups = {name: (v, material) for name, v, f, material in plan.meshes()}
+    posts = [v for name, (v, m) in groups.items() if name.startswith("frame_post_")]
+    assert len(posts) == 2 * len(plan.segments) == 8
+    assert all(groups[n][1] == "metal" for n in groups if n.startswith(("frame_post_", "ceiling_light_")))
+    for v in posts:
+        centre = v[:, :2].mean(axis=0)
+        assert np.all((centre > -END_TOL_M) & (centre < np.array([6.0, 4.0]) + END_TOL_M))  # on the seen face
+        assert np.ptp(v[:, 0]) == pytest.approx(0.06) and np.ptp(v[:, 2]) == pytest.approx(plan.settings.height_m)
+    lo, hi = plan.bounds()
+    expected = np.prod([len(np.arange(lo[i] + 1.0, hi[i], 2.0)) for i in range(2)])
+    lights = [v for name, (v, m) in groups.items() if name.startswith("ceiling_light_")]
+    assert len(lights) == expected > 0
+    assert all(v[:, 2].max() == pytest.approx(plan.settings.height_m) for v in lights)
+    default = {name for name, *_ in fit_floorplan(points, np.array([[1.0, 1.0]])).meshes()}
+    assert not any(n.startswith(("frame_post_", "ceiling_light_")) for n in default)

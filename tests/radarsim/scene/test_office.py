@@ -63,3 +63,21 @@ def test_transmission_knob_makes_every_material_opaque():
     config = OfficeConfig(details=0.0)
     assert any(m.transmits for m in generate_office(config).scene().materials)
     assert not any(m.transmits for m in generate_office(replace(config, transmission=False)).scene().materials)
+
+
+def test_floor_and_ceiling_materials_are_office_settings():
+    from dataclasses import replace
+
+    from radarsim.scene.materials import default_library
+
+    office = generate_office(replace(load_preset("office_default"), floor_materials=["polished_concrete"],
+                                     ceiling_material="metal"))
+    materials = {name.rsplit("_", 1)[0]: material for name, _, _, material in office.boxes}
+    assert materials["floor"] == "polished_concrete" and materials["ceiling"] == "metal"
+    default = {name.rsplit("_", 1)[0]: material for name, _, _, material in generate_office(
+        load_preset("office_default")).boxes}
+    assert default["floor"] in ("floorboard", "carpet") and default["ceiling"] == "ceiling_board"
+    lib = default_library()
+    hard, concrete = lib["polished_concrete"], lib["concrete"]
+    assert hard.relative_permittivity == concrete.relative_permittivity  # concrete, polished smooth
+    assert hard.diffuse_fraction < 0.01 < concrete.diffuse_fraction
