@@ -83,6 +83,8 @@ def main() -> None:
                         "the floor plan's, carpet)")
     parser.add_argument("--ceiling-material", default=None, help="radar material of the twins' ceiling (default: "
                         "ceiling_board)")
+    parser.add_argument("--floorplan", action="append", default=[], metavar="KEY=VALUE",
+                        help="a FloorplanSettings field for the twins' meshes, e.g. frame_post_m=0.06 (repeatable)")
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "twin_knob_scan")
     args = parser.parse_args()
 
@@ -106,6 +108,9 @@ def main() -> None:
     settings = TwinSettings()
     surfaces = {key: value for key, value in (("floor_material", args.floor_material),
                                               ("ceiling_material", args.ceiling_material)) if value}
+    for item in args.floorplan:
+        key, _, value = item.partition("=")
+        surfaces[key] = type(getattr(settings.floorplan, key))(value)
     if surfaces:
         settings = replace(settings, floorplan=replace(settings.floorplan, **surfaces))
     geometry = {}

@@ -480,7 +480,8 @@ def twin_calibrate_command(
     seed: int = 0,
 ) -> None:
     """Calibrate the simulator on twins: Optuna (TPE) over roughness and diffuse scales, transmission,
-    wall material, noise figure [dB] and channel mismatch [deg, dB], on the datasheet physics, each
+    wall material, permittivity (all materials, then floor, ceiling and wood each), the element
+    pattern, noise figure [dB] and channel mismatch [deg, dB], on the datasheet physics, each
     trial scored by --objective over the real frames and their twins (CFAR point sets). Apply
     the result with `radarsim twin --calibration OUT/calibration.json` on other trajectories."""
     from radarhd.experiments.twin import TwinSettings, calibrate_twins

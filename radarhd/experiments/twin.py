@@ -380,7 +380,10 @@ CALIBRATION_SPACE: dict[str, tuple[float, float, bool]] = {
     "radar.noise_figure_db": (12.0, 32.0, False),
     "receiver.channel_phase_rms_deg": (0.0, 60.0, False),
     "receiver.channel_gain_rms_db": (0.0, 3.0, False),
-    "office.permittivity_scale": (0.5, 2.0, True),  #: every material's ε' and σ (one scale for all)
+    "office.permittivity_scale": (0.5, 2.0, True),  #: every material's ε' and σ (the walls' among them) ...
+    "material.carpet.permittivity_scale": (0.5, 2.0, True),  #: ... then the floor's,
+    "material.ceiling_board.permittivity_scale": (0.5, 2.0, True),  #: the ceiling's
+    "material.wood.permittivity_scale": (0.5, 2.0, True),  #: and wooden furniture's on top (metal: a conductor)
     "receiver.element_azimuth_exponent": (0.3, 4.0, True),  #: the element pattern cos(az)^qa ...
     "receiver.element_elevation_exponent": (1.0, 12.0, True),  #: ... · cos(el)^qe
 }

@@ -1,13 +1,17 @@
 """Realism knobs of a generated dataset: dotted names (``office.<OfficeConfig field>``,
-``receiver.<RECEIVER_KNOBS>``, ``radar.<RadarConfig field>``), their tuned defaults, and the check
-of a name."""
+``receiver.<RECEIVER_KNOBS>``, ``radar.<RadarConfig field>``, ``material.<library material>.<MATERIAL_KNOBS>``),
+their tuned defaults, and the check of a name."""
 
 from __future__ import annotations
 
 #: receiver impairments a dataset may override or randomise (``receiver.<name>``)
 RECEIVER_KNOBS = ("leakage_db", "leakage_length_m", "phase_noise_rad_rms", "channel_gain_rms_db",
                   "channel_phase_rms_deg", "element_azimuth_exponent", "element_elevation_exponent")
-#: the knob groups, in the order a trajectory's knobs are recorded
+#: per-material knobs (``material.<name>.<knob>``): a library material's complex permittivity × the
+#: value (ε' and σ alike), after the ``office.*`` knobs; 1 = the datasheet's
+MATERIAL_KNOBS = ("permittivity_scale",)
+#: the knob groups, in the order a trajectory's knobs are recorded (``material`` only when one is set,
+#: so that records of datasets made before it existed stay the same)
 KNOB_GROUPS = ("office", "receiver", "radar")
 
 
@@ -38,10 +42,13 @@ def knob_names() -> dict[str, set[str]]:
     from dataclasses import fields
 
     from radarsim.radar.config import RadarConfig
+    from radarsim.scene.materials import default_library
     from radarsim.scene.office import OfficeConfig
 
-    return {"office": {f.name for f in fields(OfficeConfig)} - {"seed"}, "receiver": set(RECEIVER_KNOBS),
-            "radar": set(RadarConfig.model_fields)}
+    numeric = {"float", "int", "bool", float, int, bool}  # not the seed, the floor's or ceiling's material names
+    return {"office": {f.name for f in fields(OfficeConfig) if f.type in numeric} - {"seed"},
+            "receiver": set(RECEIVER_KNOBS), "radar": set(RadarConfig.model_fields),
+            "material": {f"{m}.{k}" for m in default_library() if not m.startswith("itu_") for k in MATERIAL_KNOBS}}
 
 
 def knob_default(key: str) -> float:
@@ -53,6 +60,8 @@ def knob_default(key: str) -> float:
 
     check_knobs({key: None})
     group, _, name = key.partition(".")
+    if group == "material":
+        return 1.0
     owner = {"office": OfficeConfig, "receiver": ReceiverOptions, "radar": RadarConfig}[group]
     return float(getattr(owner(), name))
 
@@ -65,8 +74,9 @@ def check_knobs(values: dict) -> dict:
         if group not in groups or name not in groups[group]:
             known = ", ".join(f"{g}.{n}" for g in ("office", "receiver") for n in sorted(groups[g]))
             receiver = "|".join(RECEIVER_KNOBS)
-            raise ValueError(f"unknown knob {key!r}: use office.<OfficeConfig field>, receiver.<{receiver}> or "
-                             f"radar.<RadarConfig field> (e.g. {known}, radar.noise_figure_db)")
+            raise ValueError(f"unknown knob {key!r}: use office.<OfficeConfig field>, receiver.<{receiver}>, "
+                             f"radar.<RadarConfig field> or material.<library material>.permittivity_scale (e.g. "
+                             f"{known}, radar.noise_figure_db, material.plasterboard.permittivity_scale)")
     return values
 
 
@@ -75,5 +85,5 @@ def group_knobs(values: dict[str, float]) -> dict[str, dict[str, float]]:
     grouped: dict[str, dict[str, float]] = {group: {} for group in KNOB_GROUPS}
     for key, value in values.items():
         group, _, name = key.partition(".")
-        grouped[group][name] = value
+        grouped.setdefault(group, {})[name] = value
     return grouped

@@ -53,7 +53,18 @@ def build_world(config: GenerateConfig, k: int) -> World:
         return _mesh_world(config, k)
     office_config = replace(load_preset(config.preset), **config.knobs(k)["office"])
     office = generate_office(replace(office_config, seed=office_seed(config, k)))
-    return World(office.scene(), office.obstacles_2d(), (office.config.width_m, office.config.depth_m), np.zeros(3))
+    scene = _material_knobs(office.scene(), config.knobs(k).get("material", {}))
+    return World(scene, office.obstacles_2d(), (office.config.width_m, office.config.depth_m), np.zeros(3))
+
+
+def _material_knobs(scene, knobs: dict[str, float]):
+    """``scene`` with each material's ``material.<name>.permittivity_scale`` knob applied."""
+    from radarsim.scene.materials import scaled_material
+
+    if knobs:
+        scene.materials = [scaled_material(m, permittivity_scale=knobs.get(f"{m.name}.permittivity_scale", 1.0))
+                           for m in scene.materials]
+    return scene
 
 
 #: the ``office.*`` knobs that act on a user mesh (its materials, ``scaled_material``'s arguments);
@@ -73,6 +84,7 @@ def _mesh_world(config: GenerateConfig, k: int) -> World:
     knobs = {name: v for name, v in config.knobs(k)["office"].items() if name in MESH_OFFICE_KNOBS}
     if knobs:
         scene.materials = [scaled_material(m, **knobs) for m in scene.materials]
+    _material_knobs(scene, config.knobs(k).get("material", {}))
     lo, hi = scene.vertices_m.min(axis=0), scene.vertices_m.max(axis=0)
     obstacles = []
     for m in range(len(scene.mesh_names)):

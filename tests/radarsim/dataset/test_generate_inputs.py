@@ -163,3 +163,34 @@ def test_killed_generate_takes_its_workers_with_it(tmp_path):
         for w in workers:
             if _alive(w):
                 os.kill(w, signal.SIGKILL)
+
+
+def test_a_material_knob_scales_that_material_only(tmp_path):
+    """``material.<name>.permittivity_scale``: that library material's ε' and σ × the value, in a
+    procedural office and in a user mesh alike; the others unchanged."""
+    from radarsim.dataset.knobs import check_knobs, knob_default
+    from radarsim.dataset.world import build_world
+
+    base = GenerateConfig(out="unused", trajectories=1, preset="single_room", realism_defaults=False)
+    scaled = base.model_copy(update={"overrides": {"material.concrete.permittivity_scale": 2.0}})
+    before = {m.name: m for m in build_world(base, 0).scene.materials}
+    after = {m.name: m for m in build_world(scaled, 0).scene.materials}
+    assert "concrete" in before and len(before) > 1
+    for name, m in before.items():
+        factor = 2.0 if name == "concrete" else 1.0
+        assert after[name].relative_permittivity == pytest.approx(m.relative_permittivity * factor, rel=1e-12)
+        assert after[name].conductivity_s_per_m == pytest.approx(m.conductivity_s_per_m * factor, rel=1e-12)
+    from radarsim.scene.meshes import box_mesh, write_meshes
+
+    mesh = write_meshes(tmp_path / "room.glb", [("shell", *box_mesh([0, 0, 1.5], [8, 6, 3]), "concrete"),
+                                                 ("desk", *box_mesh([2, 0, 0.4], [1, 1, 0.8]), "wood")])
+    plain, doubled = ({m.name: m.relative_permittivity
+                       for m in build_world(c.model_copy(update={"mesh": str(mesh)}), 0).scene.materials}
+                      for c in (base, scaled))
+    assert set(plain) == {"concrete", "wood"}
+    assert doubled == pytest.approx({n: e * (2.0 if n == "concrete" else 1.0) for n, e in plain.items()})
+    assert knob_default("material.carpet.permittivity_scale") == 1.0
+    for bad in ("material.unobtainium.permittivity_scale", "office.floor_materials", "office.ceiling_material"):
+        with pytest.raises(ValueError, match="unknown knob"):
+            check_knobs({bad: 1.0})
+    assert "material" not in base.knobs(0)  # records of datasets without one stay as they were
