@@ -83,6 +83,7 @@ def main() -> None:
                         "the floor plan's, carpet)")
     parser.add_argument("--ceiling-material", default=None, help="radar material of the twins' ceiling (default: "
                         "ceiling_board)")
+    parser.add_argument("--max-depth", type=int, default=3, help="interactions per path of the twins' tracer")
     parser.add_argument("--floorplan", action="append", default=[], metavar="KEY=VALUE",
                         help="a FloorplanSettings field for the twins' meshes, e.g. frame_post_m=0.06 (repeatable)")
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "twin_knob_scan")
@@ -128,7 +129,7 @@ def main() -> None:
         for traj, (g, frames) in geometry.items():
             paths = write_twin_files(g, folder, frames, settings)
             simulate_twin(paths, traj, len(frames), folder / "dataset" / traj, overrides={**REALISM_DEFAULTS,
-                          args.knob: value}, realism_defaults=False, progress=False)
+                          args.knob: value}, realism_defaults=False, progress=False, max_depth=args.max_depth)
             twin = RadarHDDataset.open(folder / "dataset" / traj)
             rows += agreement_rows(real, twin, traj, frames, g.poses[frames, :3, 3], AGREEMENT_CFAR_DB)
             alignment.append(best_shift(real, twin, traj, frames, shifts))

@@ -297,7 +297,7 @@ def plot_twin(geometry: TwinGeometry, path: Path) -> None:
 
 def simulate_twin(paths: dict[str, Path], traj: str, frames: int, out: Path, *, rays: int = 100_000,
                   seed: int = 0, overrides: dict[str, float] | None = None, realism_defaults: bool = True,
-                  progress: bool = True) -> Path:
+                  progress: bool = True, max_depth: int = 3) -> Path:
     """Re-simulate a twin through ``radarsim generate`` (its mesh, its poses, one trajectory named
     like the real one) into ``out``; resumable like any generated dataset."""
     from radarsim.dataset.config import GenerateConfig
@@ -305,7 +305,7 @@ def simulate_twin(paths: dict[str, Path], traj: str, frames: int, out: Path, *, 
 
     check_twin_names([traj])
     config = GenerateConfig(out=str(out), mesh=str(paths["mesh"]), poses=[str(paths["poses"])], trajectories=1,
-                            frames=frames, first_name=int(traj), seed=seed, rays=rays, workers=1,
+                            frames=frames, first_name=int(traj), seed=seed, rays=rays, workers=1, max_depth=max_depth,
                             overrides=overrides or None, realism_defaults=realism_defaults)
     generate(config, progress=progress)
     return out

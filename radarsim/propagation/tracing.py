@@ -244,11 +244,16 @@ class _SceneTables:
         import drjit as dr
 
         mi_scene = scene.mitsuba_scene()
-        tables = [mi.Float(t.ravel().astype(np.float32)) for t in fresnel_tables(scene, frequency_hz)]
-        used = np.zeros(len(scene.materials), bool)
-        used[np.unique(scene.face_material)] = True
-        transmissive = any(m.transmits and u for m, u in zip(scene.materials, used, strict=True))
-        planes, face_plane = (), None
+        # the arrays that depend on the scene alone are made once per scene and materials: new
+        # arrays every frame (NumPy buffers of varying alignment) made the frozen bounces record again
+        key = (float(frequency_hz), tuple(scene.materials), bool(mirror_planes))
+        arrays = scene._tracer_arrays.get(key)
+        if arrays is None:
+            arrays = cls._scene_arrays(mi, scene, frequency_hz, mirror_planes)
+            scene._tracer_arrays.clear()  # materials changed: the old arrays are stale
+            scene._tracer_arrays[key] = arrays
+        *arrays, face_plane = arrays
+        planes = ()
         candidates = scene.mirror_planes() if mirror_planes else None
         if candidates is not None and len(candidates):
             # the planes nearest the radar that it stands in front of, padded with planes no face
@@ -261,12 +266,25 @@ class _SceneTables:
                             dr.opaque(mi.Float, d), dr.opaque(mi.UInt32, m),
                             dr.opaque(mi.Float, float(scene.materials[m].diffuse_fraction)))
                            for k, n, d, m in rows)
-            face_plane = mi.Int32(candidates.face_plane.astype(np.int32))
-        return cls(mi, dr, mi_scene, *tables, transmissive,
-                   mi.Float(np.array([m.lobe_exponent() for m in scene.materials], dtype=np.float32)),
-                   mi.Float(np.array([m.diffuse_fraction for m in scene.materials], dtype=np.float32)),
-                   mi.UInt32(scene.face_material.astype(np.uint32)),
-                   mi.Float(scene.face_normals().astype(np.float32).ravel()), planes, face_plane)
+        return cls(mi, dr, mi_scene, *arrays, planes, face_plane if planes else None)
+
+    @staticmethod
+    def _scene_arrays(mi, scene: Scene, frequency_hz: float, mirror_planes: int) -> tuple:
+        """The Fresnel tables, whether any used material transmits, the lobe exponents, diffuse
+        fractions, face materials and normals, and each face's candidate mirror plane (None
+        without mirror planes): ``_SceneTables``' fields in order."""
+        tables = [mi.Float(t.ravel().astype(np.float32)) for t in fresnel_tables(scene, frequency_hz)]
+        used = np.zeros(len(scene.materials), bool)
+        used[np.unique(scene.face_material)] = True
+        transmissive = any(m.transmits and u for m, u in zip(scene.materials, used, strict=True))
+        candidates = scene.mirror_planes() if mirror_planes else None
+        face_plane = (mi.Int32(candidates.face_plane.astype(np.int32))
+                      if candidates is not None and len(candidates) else None)
+        return (*tables, transmissive,
+                mi.Float(np.array([m.lobe_exponent() for m in scene.materials], dtype=np.float32)),
+                mi.Float(np.array([m.diffuse_fraction for m in scene.materials], dtype=np.float32)),
+                mi.UInt32(scene.face_material.astype(np.uint32)),
+                mi.Float(scene.face_normals().astype(np.float32).ravel()), face_plane)
 
     def nearest(self, ray, active):
         """The nearest hit of each active ray: distance ``t``, ``prim_index``, ``is_valid()``.

@@ -35,6 +35,8 @@ class Scene:
     face_mesh: np.ndarray | None = None  #: [f] int, index into ``mesh_names``
     _mi_scene: object = field(default=None, repr=False)
     _mirrors: dict = field(default_factory=dict, repr=False)
+    #: the tracer's per-scene arrays (``tracing._SceneTables``), kept for the materials they were made of
+    _tracer_arrays: dict = field(default_factory=dict, repr=False)
 
     @property
     def n_faces(self) -> int:

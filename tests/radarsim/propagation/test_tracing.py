@@ -291,6 +291,31 @@ def test_frozen_bounces_replay_on_the_scene_and_pose_they_are_given():
         assert np.array_equal(frozen.materials, plain.materials)
 
 
+def test_a_walk_through_one_scene_records_the_bounces_once_and_new_materials_are_seen():
+    """The per-scene arrays are made once per scene and materials, so frames of one walk replay one
+    recording (new arrays every frame had made ``dr.freeze`` record again on most frames of some
+    walks); changing the scene's materials makes new arrays, and the paths follow them."""
+    from dataclasses import replace
+
+    import radarsim.propagation.tracing as tracing
+
+    if not tracing.FREEZE:
+        pytest.skip("RADARSIM_NO_FREEZE is set")
+    scene = ghost_scene()
+    frozen = tracing._frozen_bounces()
+    poses = [RadarPose.looking([0.07 * k, 0.03 * k, 0.0], yaw_deg=3.0 * k, velocity_m_per_s=[1, 0, 0]) for k in range(6)]
+    trace(scene, poses[0], WAVELENGTH_M, TracerSettings(rays=2_000, max_depth=3, seed=0))
+    before = frozen.n_recordings
+    for k, pose in enumerate(poses[1:], start=1):
+        trace(scene, pose, WAVELENGTH_M, TracerSettings(rays=2_000, max_depth=3, seed=k))
+    assert frozen.n_recordings == before
+    plain = trace(scene, poses[0], WAVELENGTH_M, TracerSettings(rays=2_000, max_depth=3, seed=0))
+    scene.materials = [replace(m, diffuse_fraction=min(1.0, m.diffuse_fraction + 0.3)) for m in scene.materials]
+    rough = trace(scene, poses[0], WAVELENGTH_M, TracerSettings(rays=2_000, max_depth=3, seed=0))
+    assert not np.array_equal(np.abs(plain.paths.amplitude).sum(), np.abs(rough.paths.amplitude).sum())
+    assert len(scene._tracer_arrays) == 1  # the stale arrays were dropped
+
+
 LIB["mirror"] = RadarMaterial("mirror", 1.0, 1e7, roughness_deg=0.5, diffuse_fraction=0.0)
 LIB["white"] = RadarMaterial("white", 1.0, 1e7, roughness_deg=10.0, diffuse_fraction=1.0)  # Lambertian, R ≈ 1
 
