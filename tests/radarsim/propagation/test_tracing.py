@@ -303,7 +303,8 @@ def test_a_walk_through_one_scene_records_the_bounces_once_and_new_materials_are
         pytest.skip("RADARSIM_NO_FREEZE is set")
     scene = ghost_scene()
     frozen = tracing._frozen_bounces()
-    poses = [RadarPose.looking([0.07 * k, 0.03 * k, 0.0], yaw_deg=3.0 * k, velocity_m_per_s=[1, 0, 0]) for k in range(6)]
+    poses = [RadarPose.looking([0.07 * k, 0.03 * k, 0.0], yaw_deg=3.0 * k, velocity_m_per_s=[1, 0, 0])
+             for k in range(6)]
     trace(scene, poses[0], WAVELENGTH_M, TracerSettings(rays=2_000, max_depth=3, seed=0))
     before = frozen.n_recordings
     for k, pose in enumerate(poses[1:], start=1):
