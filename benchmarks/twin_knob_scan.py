@@ -24,7 +24,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import ROOT  # noqa: E402
 
-ROW_M = 10.8 / 255  #: one radar image row [m]
+from radarhd.geometry import MAX_RANGE_M, RANGE_GRID_M  # noqa: E402
+
+ROW_M = float(RANGE_GRID_M[1])  #: one radar image row [m]
 
 
 def best_shift(real, twin, traj: str, frames: list[int], shifts: np.ndarray) -> np.ndarray:
@@ -58,13 +60,13 @@ def front_pixels(radar: np.ndarray, lidar: np.ndarray) -> tuple[int, int]:
 
 
 #: range bands [m] of ``range_band_shares``
-BAND_EDGES_M = (0.0, 2.0, 4.0, 6.0, 10.8)
+BAND_EDGES_M = (0.0, 2.0, 4.0, 6.0, MAX_RANGE_M)
 
 
 def range_band_shares(radar: np.ndarray) -> np.ndarray:
     """Lit pixels of a radar frame per range band (``BAND_EDGES_M``) and their summed levels:
     ``[2, bands]`` (pixel counts, level sums)."""
-    band = np.digitize(np.linspace(0, 10.8, radar.shape[0]), BAND_EDGES_M[1:-1])
+    band = np.digitize(RANGE_GRID_M, BAND_EDGES_M[1:-1])
     lit = radar > 0
     return np.array([[lit[band == b].sum() for b in range(len(BAND_EDGES_M) - 1)],
                      [radar[band == b].astype(np.float64).sum() for b in range(len(BAND_EDGES_M) - 1)]])

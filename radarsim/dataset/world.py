@@ -51,9 +51,10 @@ def build_world(config: GenerateConfig, k: int) -> World:
 
     if config.mesh:
         return _mesh_world(config, k)
-    office_config = replace(load_preset(config.preset), **config.knobs(k)["office"])
+    knobs = config.knobs(k)
+    office_config = replace(load_preset(config.preset), **knobs["office"])
     office = generate_office(replace(office_config, seed=office_seed(config, k)))
-    scene = _material_knobs(office.scene(), config.knobs(k).get("material", {}))
+    scene = _material_knobs(office.scene(), knobs.get("material", {}))
     return World(scene, office.obstacles_2d(), (office.config.width_m, office.config.depth_m), np.zeros(3))
 
 
@@ -81,10 +82,11 @@ def _mesh_world(config: GenerateConfig, k: int) -> World:
     from radarsim.scene.trajectory import blocks_walking
 
     scene = load_scene(config.mesh, config.materials)
-    knobs = {name: v for name, v in config.knobs(k)["office"].items() if name in MESH_OFFICE_KNOBS}
-    if knobs:
-        scene.materials = [scaled_material(m, **knobs) for m in scene.materials]
-    _material_knobs(scene, config.knobs(k).get("material", {}))
+    knobs = config.knobs(k)
+    office_knobs = {name: v for name, v in knobs["office"].items() if name in MESH_OFFICE_KNOBS}
+    if office_knobs:
+        scene.materials = [scaled_material(m, **office_knobs) for m in scene.materials]
+    _material_knobs(scene, knobs.get("material", {}))
     lo, hi = scene.vertices_m.min(axis=0), scene.vertices_m.max(axis=0)
     obstacles = []
     for m in range(len(scene.mesh_names)):

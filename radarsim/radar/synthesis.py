@@ -122,13 +122,16 @@ class Synthesizer:
             raise ValueError(f"chirps must be 'first_loop', 'all' or indices, got {chirps!r}")
         return np.asarray(chirps, dtype=np.int64)
 
+    def power_scale(self) -> float:
+        """P_tx [W] × the RX chain's gain: a path's power at the ADC input per unit |a|²·G_tx·G_rx."""
+        c = self.config
+        return 10 ** (c.tx_power_dbm / 10) * 1e-3 * 10 ** (c.rx_gain_db / 10)
+
     def path_voltages(self, paths: Paths) -> np.ndarray:
         """Complex amplitude of each path at the ADC input [sqrt(W)], antenna gains included, ``[p]``."""
-        c = self.config
         assert self.array is not None
         gain = self.array.tx_pattern(paths.departure) * self.array.rx_pattern(paths.arrival)
-        power_scale = 10 ** (c.tx_power_dbm / 10) * 1e-3 * 10 ** (c.rx_gain_db / 10)
-        return paths.amplitude * np.sqrt(gain * power_scale)
+        return paths.amplitude * np.sqrt(gain * self.power_scale())
 
     def signal(self, paths: Paths, chirps: Literal["first_loop", "all"] | np.ndarray = "first_loop",
                frame_start_s: float = 0.0, method: Literal["nufft", "direct"] = "nufft",
@@ -272,8 +275,7 @@ class Synthesizer:
         departure, arrival = directions[:3], directions[3:]
         v_re, v_im, arrival_w = work(v_re), work(v_im), [work(a) for a in arrival]
         if gains_in_kernel:  # v = a · sqrt(G_tx · G_rx · P_tx · G_rx_chain)
-            power_scale = 10 ** (c.tx_power_dbm / 10) * 1e-3 * 10 ** (c.rx_gain_db / 10)
-            scale = dr.exp2(0.5 * (log2_gain(departure, arrival) + dr.opaque(work, np.log2(power_scale))))
+            scale = dr.exp2(0.5 * (log2_gain(departure, arrival) + dr.opaque(work, np.log2(self.power_scale()))))
             v_re, v_im = v_re * scale, v_im * scale
         corners = (c.hpf1_corner_hz, c.hpf2_corner_hz) if self.options.if_highpass else ()
         rx_delays = [sum(arrival_w[i] * dr.opaque(work, -float(x) / C) for i, x in enumerate(position))

@@ -148,8 +148,7 @@ class Floorplan:
         for k, (seg, side) in enumerate(zip(self.segments, self.seen_side, strict=True)):
             if not self.is_wall(seg):
                 continue
-            d = (seg.end - seg.start) / max(seg.length_m, 1e-9)
-            normal = np.array([-d[1], d[0]]) * side
+            d, normal = _segment_frame(seg, side)
             for j, end in enumerate((seg.start + d * half, seg.end - d * half)):
                 centre = end + normal * half
                 out.append((f"frame_post_{k}_{j}", *box_mesh([*centre, s.height_m / 2],
@@ -308,11 +307,16 @@ def _seen_side(seg: Segment, viewpoints_xy: np.ndarray) -> int:
     return 1 if np.sum(np.sign((near - mid) @ normal)) >= 0 else -1
 
 
+def _segment_frame(seg: Segment, side: int) -> tuple[np.ndarray, np.ndarray]:
+    """A segment's unit direction and the unit normal towards the side it was seen from (xy)."""
+    d = (seg.end - seg.start) / max(seg.length_m, 1e-9)
+    return d, np.array([-d[1], d[0]]) * side
+
+
 def _slab_mesh(seg: Segment, side: int, depth_m: float, height_m: float) -> tuple[np.ndarray, np.ndarray]:
     """A box on ``seg`` from the floor to ``height_m``, its face on the line and ``depth_m`` deep
     away from the side it was seen from."""
-    d = (seg.end - seg.start) / max(seg.length_m, 1e-9)
-    normal = np.array([-d[1], d[0]]) * side
+    d, normal = _segment_frame(seg, side)
     centre = (seg.start + seg.end) / 2 - normal * depth_m / 2
     vertices, faces = box_mesh([0.0, 0.0, height_m / 2], [seg.length_m, depth_m, height_m])
     rotation = np.array([[d[0], -d[1], 0.0], [d[1], d[0], 0.0], [0.0, 0.0, 1.0]])
