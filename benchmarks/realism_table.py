@@ -25,7 +25,7 @@ from common import environment  # noqa: E402
 
 from radarhd.data import RadarHDDataset
 from radarsim.analysis.realism import realism_distance, two_sample_test
-from radarsim.analysis.statistics import PLACEMENT_KEYS, compare_statistics, frame_statistics
+from radarsim.analysis.statistics import LEVEL_BAND_EDGES_M, PLACEMENT_KEYS, compare_statistics, frame_statistics
 
 COLUMNS = ("radar_nonzero", "blobs", "blob_area_px", "blob_width_columns", "range_bands")
 
@@ -34,7 +34,20 @@ def medians(stats: dict) -> dict[str, float]:
     out = {"radar_nonzero": float(np.median(stats["radar_nonzero"]))}
     out.update({k: float(np.median(stats["structure"][k])) for k in COLUMNS[1:]})
     out.update({k: float(np.median(stats["placement"][k])) for k in PLACEMENT_KEYS})
+    out["band_levels_db"] = np.median(stats["band_levels_db"], axis=0).round(2).tolist()
     return out
+
+
+#: range bands (their lower edges [m], of ``LEVEL_BAND_EDGES_M``) whose peak-relative level the table shows
+LEVEL_COLUMNS_M = (2.0, 4.0, 6.0, 8.0)
+
+
+LEVEL_HEADER = " / ".join(f"{e:g}–{LEVEL_BAND_EDGES_M[LEVEL_BAND_EDGES_M.index(e) + 1]:g}"
+                          for e in LEVEL_COLUMNS_M) + " m"
+
+
+def level_cells(levels: list[float]) -> str:
+    return " / ".join(f"{levels[LEVEL_BAND_EDGES_M.index(edge)]:.0f}" for edge in LEVEL_COLUMNS_M)
 
 
 def main() -> None:
@@ -76,13 +89,15 @@ def main() -> None:
     args.out.with_suffix(".json").write_text(json.dumps(report, indent=1) + "\n")
     header = ["data", "frames", "non-zero px (× real)", "blobs (× real)", "blob area px", "blob width cols",
               "range bands (× real)", "range EMD [m]", "in front of / behind the lidar's first wall",
+              f"brightest at {LEVEL_HEADER}, below the peak [dB]",
               "realism distance",
               *[f"two-sample {c} (95 % CI)" for c in classifiers]]
     lines = [f"Against `{args.real}` (medians per frame: non-zero {real_medians['radar_nonzero']:.0f}, blobs "
              f"{real_medians['blobs']:.0f}, area {real_medians['blob_area_px']:.1f} px, width "
              f"{real_medians['blob_width_columns']:.0f} columns, range bands {real_medians['range_bands']:.0f}; "
              f"lit pixels in front of / behind the lidar's first wall {real_medians['front_of_lidar_share']:.2f} / "
-             f"{real_medians['behind_lidar_share']:.2f}).",
+             f"{real_medians['behind_lidar_share']:.2f}; brightest pixel at {LEVEL_HEADER} below the peak "
+             f"{level_cells(real_medians['band_levels_db'])} dB).",
              "", "| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
     for r in rows:
         m, q = r["medians"], r["ratios"]
@@ -90,7 +105,8 @@ def main() -> None:
                  f"{m['blobs']:.0f} ({q['blobs']:.2f})", f"{m['blob_area_px']:.1f}", f"{m['blob_width_columns']:.0f}",
                  f"{m['range_bands']:.0f} ({q['range_bands']:.2f})",
                  f"{r['distances']['radar_range_emd_m']:.2f}",
-                 f"{m['front_of_lidar_share']:.2f} / {m['behind_lidar_share']:.2f}", f"{r['realism_distance']:.3f}"]
+                 f"{m['front_of_lidar_share']:.2f} / {m['behind_lidar_share']:.2f}", level_cells(m["band_levels_db"]),
+                 f"{r['realism_distance']:.3f}"]
         cells += [f"{r['two_sample'][c]['accuracy'] * 100:.1f} % ({r['two_sample'][c]['interval'][0] * 100:.0f}–"
                   f"{r['two_sample'][c]['interval'][1] * 100:.0f})" for c in classifiers]
         lines.append("| " + " | ".join(cells) + " |")

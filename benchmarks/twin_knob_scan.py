@@ -88,6 +88,9 @@ def main() -> None:
     parser.add_argument("--max-depth", type=int, default=3, help="interactions per path of the twins' tracer")
     parser.add_argument("--floorplan", action="append", default=[], metavar="KEY=VALUE",
                         help="a FloorplanSettings field for the twins' meshes, e.g. frame_post_m=0.06 (repeatable)")
+    parser.add_argument("--set", action="append", default=[], metavar="KNOB=VALUE", dest="base",
+                        help="another knob held at this value for every scanned value, on top of REALISM_DEFAULTS "
+                        "(repeatable), e.g. office.diffuse_scale=0.25")
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "twin_knob_scan")
     args = parser.parse_args()
 
@@ -102,10 +105,16 @@ def main() -> None:
         twin_geometry,
         write_twin_files,
     )
-    from radarsim.analysis.statistics import lidar_relative_placement
+    from radarsim.analysis.statistics import LEVEL_BAND_EDGES_M, band_levels_db, lidar_relative_placement
     from radarsim.dataset.knobs import REALISM_DEFAULTS, check_knobs
 
-    check_knobs({args.knob: None})
+    base = {**REALISM_DEFAULTS}
+    for item in args.base:
+        key, sep, value = item.partition("=")
+        if not sep:
+            parser.error(f"--set {item!r}: give KNOB=VALUE, e.g. office.diffuse_scale=0.25")
+        base[key] = float(value)
+    check_knobs({args.knob: None, **base})
     trajs = args.trajs.split(",")
     real = RadarHDDataset.open(args.real, trajs)
     settings = TwinSettings()
@@ -128,9 +137,10 @@ def main() -> None:
         rows, alignment, placement = [], [], {"twin": [], "real": []}
         fronts = {"twin": np.zeros(2), "real": np.zeros(2)}
         bands = {"twin": np.zeros((2, len(BAND_EDGES_M) - 1)), "real": np.zeros((2, len(BAND_EDGES_M) - 1))}
+        levels = {"twin": [], "real": []}
         for traj, (g, frames) in geometry.items():
             paths = write_twin_files(g, folder, frames, settings)
-            simulate_twin(paths, traj, len(frames), folder / "dataset" / traj, overrides={**REALISM_DEFAULTS,
+            simulate_twin(paths, traj, len(frames), folder / "dataset" / traj, overrides={**base,
                           args.knob: value}, realism_defaults=False, progress=False, max_depth=args.max_depth)
             twin = RadarHDDataset.open(folder / "dataset" / traj)
             rows += agreement_rows(real, twin, traj, frames, g.poses[frames, :3, 3], AGREEMENT_CFAR_DB)
@@ -142,6 +152,8 @@ def main() -> None:
                 fronts["real"] += front_pixels(real.radar(traj, frame), real.lidar(traj, frame))
                 bands["twin"] += range_band_shares(twin.radar(traj, j))
                 bands["real"] += range_band_shares(real.radar(traj, frame))
+                levels["twin"].append(band_levels_db(twin.radar(traj, j)))
+                levels["real"].append(band_levels_db(real.radar(traj, frame)))
         summary = summarise_agreement(rows)
         curve = np.mean(alignment, axis=0)
         results[value] = {"twin": summary["twin"]["median"], "other_pose": summary["other_pose"]["median"],
@@ -156,6 +168,11 @@ def main() -> None:
                                                  for who, v in bands.items()},
                           "mean_level_by_range": {who: (v[1] / np.maximum(v[0], 1)).round(1).tolist()
                                                   for who, v in bands.items()},
+                          "level_bands_m": list(LEVEL_BAND_EDGES_M),
+                          "peak_relative_level_db": {who: np.median(v, axis=0).round(1).tolist()
+                                                     for who, v in levels.items()},
+                          "peak_relative_level_real_minus_twin_db":
+                              np.median(np.subtract(levels["real"], levels["twin"]), axis=0).round(1).tolist(),
                           "correlation_by_shift": {f"{s * ROW_M:+.3f}": float(c)
                                                    for s, c in zip(shifts, curve, strict=True)}}
         twin_median = summary["twin"]["median"]
@@ -169,11 +186,14 @@ def main() -> None:
                                               "streak rows)" for who, n in results[value]["front_pixels"].items())
               + f"; lit share by range {'/'.join(f'{e:g}' for e in BAND_EDGES_M)} m: " + ", ".join(
                   f"{who} {' '.join(f'{x:.2f}' for x in v)}"
-                  for who, v in results[value]["lit_share_by_range"].items()),
+                  for who, v in results[value]["lit_share_by_range"].items())
+              + f"; peak-relative level by range {'/'.join(f'{e:g}' for e in LEVEL_BAND_EDGES_M)} m, real − twin: "
+              + " ".join(f"{x:+.1f}" for x in results[value]["peak_relative_level_real_minus_twin_db"]) + " dB",
               flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "scan.json").write_text(json.dumps({"knob": args.knob, "trajectories": trajs, "frames": args.frames,
-                                                    "stride": args.stride, "results": results}, indent=1))
+    (args.out / "scan.json").write_text(json.dumps({"knob": args.knob, "base": base, "trajectories": trajs,
+                                                    "frames": args.frames, "stride": args.stride, "results": results},
+                                                   indent=1))
     print(f"wrote {args.out / 'scan.json'}")
 
 

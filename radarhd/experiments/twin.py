@@ -375,8 +375,11 @@ def agreement_table(summaries: dict[str, dict]) -> str:
 
 #: what ``calibrate_twins`` fits: knob → (low, high, log scale), relative to the datasheet physics
 CALIBRATION_SPACE: dict[str, tuple[float, float, bool]] = {
-    "office.roughness_scale": (0.3, 5.0, True),
-    "office.diffuse_scale": (0.25, 5.0, True),
+    #: the lobe width up to ×30 (each material's capped at 60°) and the Lambertian share down to
+    #: ×0.05: session-8 calibrations ended at the old bound ×5 (×4.79 of 5), and single-change twin
+    #: scans (session 9) found the best agreement beyond it, a wide lobe with a small Lambertian share
+    "office.roughness_scale": (0.3, 30.0, True),
+    "office.diffuse_scale": (0.05, 5.0, True),
     "radar.noise_figure_db": (12.0, 32.0, False),
     "receiver.channel_phase_rms_deg": (0.0, 60.0, False),
     "receiver.channel_gain_rms_db": (0.0, 3.0, False),

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from radarhd.data import RadarHDDataset
-from radarhd.geometry import LIDAR_AZIMUTH_BINS, RADAR_AZIMUTH_BINS
+from radarhd.geometry import LIDAR_AZIMUTH_BINS, RADAR_AZIMUTH_BINS, RANGE_GRID_M
 
 
 def lidar_to_radar_columns(lidar_image: np.ndarray) -> np.ndarray:
@@ -90,6 +90,32 @@ def frame_structure(radar: np.ndarray) -> dict[str, float]:
     return out
 
 
+#: range bands [m] of ``band_levels_db``: finer near the radar, where the levels change fastest
+LEVEL_BAND_EDGES_M = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.8)
+#: ``band_levels_db`` of a band without a lit pixel: just below the 5 % cut (−26 dB)
+UNLIT_LEVEL_DB = -30.0
+
+
+def band_levels_db(radar: np.ndarray, edges_m: tuple[float, ...] = LEVEL_BAND_EDGES_M) -> np.ndarray:
+    """The brightest pixel of each range band (``edges_m``) of a ``[256, 64]`` radar image, in dB
+    of power below the frame's peak: a RadarHD image maps 10·log10|X| linearly from the weakest
+    kept bin (taken at the 5 %-of-peak magnitude cut) to the peak, so level p is
+    20·log10(0.05)·(1 − p/255) dB (0 at the peak, −26 at the cut); ``UNLIT_LEVEL_DB`` where
+    nothing in the band is lit. How fast returns fall with range relative to the strongest one:
+    what decides whether far returns clear the cut."""
+    from radarsim.radar.dsp import RADARHD_MAGNITUDE_FRACTION
+
+    span_db = 20 * np.log10(RADARHD_MAGNITUDE_FRACTION)
+    band = np.digitize(RANGE_GRID_M, edges_m) - 1
+    out = np.full(len(edges_m) - 1, UNLIT_LEVEL_DB)
+    for b in range(len(edges_m) - 1):
+        rows = radar[band == b]
+        peak = int(rows.max()) if rows.size else 0
+        if peak > 0:
+            out[b] = -span_db * (peak / 255 - 1)
+    return out
+
+
 #: rows (0.3 m at 10.8 m / 256 rows) a radar pixel must lie before or beyond the lidar's first return in its
 #: column to count as in front of or behind it (``lidar_relative_placement``)
 PLACEMENT_MARGIN_ROWS = 7
@@ -133,10 +159,12 @@ def frame_statistics(dataset: RadarHDDataset, every: int = 10) -> dict:
     (share of non-zero pixels per intensity bin), ``radar_range_occupancy [256]``,
     ``radar_azimuth_occupancy [64]``, ``lidar_range_occupancy [256]``, ``lidar_azimuth_occupancy [512]``
     (share of frames with a non-zero pixel in each row / column, averaged), ``structure``:
-    ``{key: [n]}`` of ``frame_structure`` for every ``STRUCTURE_KEYS`` entry, and ``placement``:
-    ``{key: [n]}`` of ``lidar_relative_placement`` for every ``PLACEMENT_KEYS`` entry.
+    ``{key: [n]}`` of ``frame_structure`` for every ``STRUCTURE_KEYS`` entry, ``placement``:
+    ``{key: [n]}`` of ``lidar_relative_placement`` for every ``PLACEMENT_KEYS`` entry, and
+    ``band_levels_db [n, bands]`` (``band_levels_db``: each range band's brightest pixel below the
+    frame's peak).
     """
-    radar_nz, lidar_nz, hist = [], [], []
+    radar_nz, lidar_nz, hist, levels = [], [], [], []
     structure: dict[str, list[float]] = {key: [] for key in STRUCTURE_KEYS}
     placement: dict[str, list[float]] = {key: [] for key in PLACEMENT_KEYS}
     occ = {"radar_range": 0.0, "radar_azimuth": 0.0, "lidar_range": 0.0, "lidar_azimuth": 0.0}
@@ -153,6 +181,7 @@ def frame_statistics(dataset: RadarHDDataset, every: int = 10) -> dict:
                 structure[key].append(value)
             for key, value in lidar_relative_placement(radar, lidar).items():
                 placement[key].append(value)
+            levels.append(band_levels_db(radar))
             occ["radar_range"] = occ["radar_range"] + (radar > 0).mean(axis=1)
             occ["radar_azimuth"] = occ["radar_azimuth"] + (radar > 0).mean(axis=0)
             occ["lidar_range"] = occ["lidar_range"] + (lidar > 0).mean(axis=1)
@@ -162,7 +191,7 @@ def frame_statistics(dataset: RadarHDDataset, every: int = 10) -> dict:
         raise ValueError("no frames to inspect")
     out = {"frames": n, "radar_nonzero": np.array(radar_nz), "lidar_nonzero": np.array(lidar_nz),
            "radar_histogram": np.array(hist), "structure": {k: np.array(v) for k, v in structure.items()},
-           "placement": {k: np.array(v) for k, v in placement.items()}}
+           "placement": {k: np.array(v) for k, v in placement.items()}, "band_levels_db": np.array(levels)}
     out.update({f"{k}_occupancy": v / n for k, v in occ.items()})
     return out
 
@@ -178,8 +207,10 @@ def summarise_statistics(stats: dict) -> dict:
         "radar_intensity_histogram": stats["radar_histogram"].mean(axis=0).round(4).tolist(),
         **{f"{key}_median": float(np.median(values)) for key, values in stats["structure"].items()},
         **{f"{key}_median": float(np.median(values)) for key, values in stats["placement"].items()},
-        "radar_mean_range_m": float(_mean_position(stats["radar_range_occupancy"], np.linspace(0, 10.8, 256))),
-        "lidar_mean_range_m": float(_mean_position(stats["lidar_range_occupancy"], np.linspace(0, 10.8, 256))),
+        "level_bands_m": list(LEVEL_BAND_EDGES_M),
+        "band_levels_db_median": np.median(stats["band_levels_db"], axis=0).round(2).tolist(),
+        "radar_mean_range_m": float(_mean_position(stats["radar_range_occupancy"], RANGE_GRID_M)),
+        "lidar_mean_range_m": float(_mean_position(stats["lidar_range_occupancy"], RANGE_GRID_M)),
         "radar_range_occupancy": stats["radar_range_occupancy"].round(5).tolist(),
         "radar_azimuth_occupancy": stats["radar_azimuth_occupancy"].round(5).tolist(),
         "lidar_range_occupancy": stats["lidar_range_occupancy"].round(5).tolist(),
@@ -215,7 +246,7 @@ def compare_statistics(a: dict, b: dict) -> dict:
     per-frame distributions, ``<structure>_log10_emd`` for each of ``LOG_STRUCTURE_KEYS`` and their
     mean ``structure_log10_emd``, ``background_fraction_emd``, and ``<placement>_emd`` (shares,
     0–1) for each of ``PLACEMENT_KEYS`` with their mean ``placement_emd``."""
-    rng_grid = np.linspace(0, 10.8, 256)
+    rng_grid = RANGE_GRID_M
     placement = {f"{key}_emd": _sample_emd(a["placement"][key], b["placement"][key]) for key in PLACEMENT_KEYS}
     structure = {f"{key}_log10_emd": _sample_emd(np.log10(a["structure"][key] + 1.0),
                                                  np.log10(b["structure"][key] + 1.0))

@@ -31,6 +31,13 @@ def test_counts_and_occupancy_of_a_known_dataset(tmp_path):
     assert np.all(stats["radar_azimuth_occupancy"] == 1 / 256)
     summary = summarise_statistics(stats)
     assert summary["radar_mean_range_m"] == pytest.approx(50 * RANGE_BIN_M)
+    # the one lit row (level 200, 2.12 m) is its band's brightest: 26.02 dB × (200/255 − 1) below the
+    # frame's peak, which it is itself (a single-level frame maps its level to 255 in a real image;
+    # the statistic reads the level as drawn); every other band unlit
+    levels = np.array(summary["band_levels_db_median"])
+    lit_band = int(np.searchsorted(summary["level_bands_m"], 50 * RANGE_BIN_M, side="right")) - 1
+    assert levels[lit_band] == pytest.approx(20 * np.log10(0.05) * (1 - 200 / 255), abs=0.01)
+    assert np.all(np.delete(levels, lit_band) == -30.0)
 
 
 def test_distances_are_zero_to_itself_and_grow_with_a_range_shift(tmp_path):
@@ -105,3 +112,24 @@ def test_placement_distance_sees_returns_moved_in_front_of_the_wall(tmp_path):
     assert d["front_of_lidar_share_emd"] == pytest.approx(1.0) and d["behind_lidar_share_emd"] == pytest.approx(0.0)
     assert d["placement_emd"] == pytest.approx(0.5)
     assert compare_statistics(at, at)["placement_emd"] == 0.0
+
+
+def test_band_levels_recover_the_power_of_returns_below_the_peak():
+    """Three returns drawn into a ``[64, 512]`` magnitude heatmap (0, −6 and −20 dB of power at
+    3, 5 and 8 m, boresight) and a weak floor just above the 5 % cut, through the RadarHD image
+    chain: ``band_levels_db`` reads each return's level back within one grey level (0.1 dB) of
+    26 dB, and an empty band stays at the unlit level."""
+    from radarsim.analysis.statistics import LEVEL_BAND_EDGES_M, UNLIT_LEVEL_DB, band_levels_db
+    from radarsim.radar.dsp import radarhd_radar_image, range_axis_m
+
+    ranges = range_axis_m()
+    heatmap = np.zeros((64, 512))
+    heatmap[:, (ranges > 1.2) & (ranges < 1.4)] = 0.051  # weakest kept bins: they set the image's 0
+    for range_m, power_db in ((3.05, 0.0), (5.05, -6.0), (8.05, -20.0)):
+        heatmap[32, np.argmin(np.abs(ranges - range_m))] = 10 ** (power_db / 20)
+    levels = band_levels_db(radarhd_radar_image(heatmap))
+    band = {edge: k for k, edge in enumerate(LEVEL_BAND_EDGES_M[:-1])}
+    assert levels[band[3.0]] == pytest.approx(0.0, abs=0.11)
+    assert levels[band[5.0]] == pytest.approx(-6.0, abs=0.11 + 0.2)  # + the floor's 0.051 against the cut's 0.05
+    assert levels[band[8.0]] == pytest.approx(-20.0, abs=0.11 + 0.2)
+    assert levels[band[4.0]] == UNLIT_LEVEL_DB and levels[band[9.0]] == UNLIT_LEVEL_DB
