@@ -16,18 +16,23 @@ KNOB_GROUPS = ("office", "receiver", "radar")
 
 
 #: Knob values that make synthetic radar frames look like real RadarHD captures: on by default,
-#: ``realism_defaults=False`` (``--no-realism-defaults``) gives the datasheet physics. Fitted on real
-#: trajectories' twins (``radarsim twin-calibrate``, 20 Optuna trials, training walks 112 and 126,
-#: after the session-6 time-reference fix) and kept because they also improved what the fit never
-#: saw: the twins of held-out training walks (CFAR Chamfer −0.036 m, resolved) and the realism
-#: distance of default walks against the real training set (1.85 → 1.66; README "Realism v3").
-#: Rougher, more diffuse surfaces and an uncalibrated board's channel mismatch spread returns over
-#: azimuth as the real images do; the noise figure is an effective one (6.6 dB above the datasheet's
-#: 15 dB: the noise the model lacks); the element pattern's elevation exponent 8.1 is a beam a
-#: little narrower than cos⁶.
+#: ``realism_defaults=False`` (``--no-realism-defaults``) gives the datasheet physics. The receiver,
+#: noise and permittivity values are the session-6 twin calibration's fit (``radarsim
+#: twin-calibrate``, 20 Optuna trials, training walks 112 and 126); the noise figure is an effective
+#: one (6.6 dB above the datasheet's 15 dB: the noise the model lacks); the element pattern's
+#: elevation exponent 8.1 is a beam a little narrower than cos⁶. The scattering (session 9) is a
+#: wide lobe around the mirror direction with a small Lambertian share (lobes × 14, capped at 60°;
+#: Lambertian × 0.25), in the spirit of Degli-Esposti's directive model: walls hit at a slant send
+#: little back, surfaces facing the radar a lot, so frames hold returns at distinct ranges instead
+#: of a carpet from grazing walls. Chosen by single-change twin scans of the same training walks
+#: (their twins' level below the peak per range band then follows the real frames' within ~2 dB
+#: to 8 m) and, among three such points, by the realism distance of offices at seed 77; on a fresh
+#: seed (79) the realism distance fell 2.305 → 1.621 and the two-sample accuracy 87 → 73 %, and
+#: the held-out walks' twins were no worse (README "Realism, session 9"). The earlier calibrations'
+#: roughness (× 4.1–4.8) sat at their space's bound, × 5.
 REALISM_DEFAULTS: dict[str, float] = {
-    "office.roughness_scale": 4.1,
-    "office.diffuse_scale": 4.2,
+    "office.roughness_scale": 14.0,
+    "office.diffuse_scale": 0.25,
     "office.permittivity_scale": 1.5,
     "receiver.channel_phase_rms_deg": 47.0,
     "receiver.channel_gain_rms_db": 1.9,
