@@ -35,6 +35,7 @@ def medians(stats: dict) -> dict[str, float]:
     out.update({k: float(np.median(stats["structure"][k])) for k in COLUMNS[1:]})
     out.update({k: float(np.median(stats["placement"][k])) for k in PLACEMENT_KEYS})
     out["band_levels_db"] = np.median(stats["band_levels_db"], axis=0).round(2).tolist()
+    out["lidar_nearest_m_p10"], out["lidar_nearest_m"] = np.percentile(stats["lidar_nearest_m"], [10, 50]).tolist()
     return out
 
 
@@ -89,7 +90,7 @@ def main() -> None:
     args.out.with_suffix(".json").write_text(json.dumps(report, indent=1) + "\n")
     header = ["data", "frames", "non-zero px (× real)", "blobs (× real)", "blob area px", "blob width cols",
               "range bands (× real)", "range EMD [m]", "in front of / behind the lidar's first wall",
-              f"brightest at {LEVEL_HEADER}, below the peak [dB]",
+              f"brightest at {LEVEL_HEADER}, below the peak [dB]", "nearest lidar return p10 / median [m]",
               "realism distance",
               *[f"two-sample {c} (95 % CI)" for c in classifiers]]
     lines = [f"Against `{args.real}` (medians per frame: non-zero {real_medians['radar_nonzero']:.0f}, blobs "
@@ -97,7 +98,8 @@ def main() -> None:
              f"{real_medians['blob_width_columns']:.0f} columns, range bands {real_medians['range_bands']:.0f}; "
              f"lit pixels in front of / behind the lidar's first wall {real_medians['front_of_lidar_share']:.2f} / "
              f"{real_medians['behind_lidar_share']:.2f}; brightest pixel at {LEVEL_HEADER} below the peak "
-             f"{level_cells(real_medians['band_levels_db'])} dB).",
+             f"{level_cells(real_medians['band_levels_db'])} dB; nearest lidar return p10 / median "
+             f"{real_medians['lidar_nearest_m_p10']:.2f} / {real_medians['lidar_nearest_m']:.2f} m).",
              "", "| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
     for r in rows:
         m, q = r["medians"], r["ratios"]
@@ -106,6 +108,7 @@ def main() -> None:
                  f"{m['range_bands']:.0f} ({q['range_bands']:.2f})",
                  f"{r['distances']['radar_range_emd_m']:.2f}",
                  f"{m['front_of_lidar_share']:.2f} / {m['behind_lidar_share']:.2f}", level_cells(m["band_levels_db"]),
+                 f"{m['lidar_nearest_m_p10']:.2f} / {m['lidar_nearest_m']:.2f}",
                  f"{r['realism_distance']:.3f}"]
         cells += [f"{r['two_sample'][c]['accuracy'] * 100:.1f} % ({r['two_sample'][c]['interval'][0] * 100:.0f}–"
                   f"{r['two_sample'][c]['interval'][1] * 100:.0f})" for c in classifiers]

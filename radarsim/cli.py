@@ -152,6 +152,7 @@ def _strings(paths) -> list[str] | None:
 GENERATE_OPTIONS = {
     "out": ("out", str), "preset": ("preset", None), "mesh": ("mesh", str), "materials": ("materials", str),
     "trajectories": ("trajectories", None), "frames": ("frames", None), "sensor_height": ("sensor_height_m", None),
+    "walk_clearance": ("walk_clearance_m", None),
     "static": ("static", None), "poses": ("poses", _strings), "rays": ("rays", None),
     "max_depth": ("max_depth", None), "cfg": ("radar_cfg", str), "write_bin": ("write_bin", None),
     "knob": ("overrides", lambda items: parse_knobs(items or [])),
@@ -194,6 +195,10 @@ def generate_command(
     frames: Annotated[int, typer.Option(min=1, help=FRAMES_HELP, rich_help_panel="Trajectories")] = _default("frames"),
     sensor_height: Annotated[float, typer.Option(help="sensor height [m]", rich_help_panel="Trajectories")
                              ] = _default("sensor_height_m"),
+    walk_clearance: Annotated[float, typer.Option(min=0, help="walks keep this far from walls and furniture where "
+                                                  "they can [m], as people walk down a corridor's middle; 0 = "
+                                                  "shortest paths (0.45 m from walls)", rich_help_panel="Trajectories")
+                              ] = _default("walk_clearance_m"),
     static: Annotated[bool, typer.Option(help="static viewpoints instead of walks",
                                          rich_help_panel="Trajectories")] = _default("static"),
     poses: Annotated[list[Path] | None, typer.Option(help="TUM pose file per trajectory (replaces walks)",

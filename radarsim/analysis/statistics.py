@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from radarhd.data import RadarHDDataset
-from radarhd.geometry import LIDAR_AZIMUTH_BINS, RADAR_AZIMUTH_BINS, RANGE_GRID_M
+from radarhd.geometry import LIDAR_AZIMUTH_BINS, LIDAR_AZIMUTH_GRID_DEG, RADAR_AZIMUTH_BINS, RANGE_GRID_M
 
 
 def lidar_to_radar_columns(lidar_image: np.ndarray) -> np.ndarray:
@@ -116,6 +116,19 @@ def band_levels_db(radar: np.ndarray, edges_m: tuple[float, ...] = LEVEL_BAND_ED
     return out
 
 
+#: the radar image's azimuth span (conventions §7: points kept within ±70°)
+KEPT_AZIMUTH_DEG = 70.0
+
+
+def nearest_lidar_return_m(lidar: np.ndarray, max_azimuth_deg: float = KEPT_AZIMUTH_DEG) -> float:
+    """Range [m] of a ``[256, 512]`` lidar frame's nearest return within ±``max_azimuth_deg``
+    (10.8 m, the image's edge, when there is none): how close the walk passes walls and furniture.
+    A wall half a metre away sets a radar frame's peak and, through the 5 % cut, hides what lies
+    behind it."""
+    rows = np.flatnonzero((lidar[:, np.abs(LIDAR_AZIMUTH_GRID_DEG) <= max_azimuth_deg] > 0).any(axis=1))
+    return float(RANGE_GRID_M[rows[0]]) if len(rows) else float(RANGE_GRID_M[-1])
+
+
 #: rows (0.3 m at 10.8 m / 256 rows) a radar pixel must lie before or beyond the lidar's first return in its
 #: column to count as in front of or behind it (``lidar_relative_placement``)
 PLACEMENT_MARGIN_ROWS = 7
@@ -162,9 +175,9 @@ def frame_statistics(dataset: RadarHDDataset, every: int = 10) -> dict:
     ``{key: [n]}`` of ``frame_structure`` for every ``STRUCTURE_KEYS`` entry, ``placement``:
     ``{key: [n]}`` of ``lidar_relative_placement`` for every ``PLACEMENT_KEYS`` entry, and
     ``band_levels_db [n, bands]`` (``band_levels_db``: each range band's brightest pixel below the
-    frame's peak).
+    frame's peak), ``lidar_nearest_m [n]`` (``nearest_lidar_return_m``).
     """
-    radar_nz, lidar_nz, hist, levels = [], [], [], []
+    radar_nz, lidar_nz, hist, levels, nearest = [], [], [], [], []
     structure: dict[str, list[float]] = {key: [] for key in STRUCTURE_KEYS}
     placement: dict[str, list[float]] = {key: [] for key in PLACEMENT_KEYS}
     occ = {"radar_range": 0.0, "radar_azimuth": 0.0, "lidar_range": 0.0, "lidar_azimuth": 0.0}
@@ -182,6 +195,7 @@ def frame_statistics(dataset: RadarHDDataset, every: int = 10) -> dict:
             for key, value in lidar_relative_placement(radar, lidar).items():
                 placement[key].append(value)
             levels.append(band_levels_db(radar))
+            nearest.append(nearest_lidar_return_m(lidar))
             occ["radar_range"] = occ["radar_range"] + (radar > 0).mean(axis=1)
             occ["radar_azimuth"] = occ["radar_azimuth"] + (radar > 0).mean(axis=0)
             occ["lidar_range"] = occ["lidar_range"] + (lidar > 0).mean(axis=1)
@@ -191,7 +205,8 @@ def frame_statistics(dataset: RadarHDDataset, every: int = 10) -> dict:
         raise ValueError("no frames to inspect")
     out = {"frames": n, "radar_nonzero": np.array(radar_nz), "lidar_nonzero": np.array(lidar_nz),
            "radar_histogram": np.array(hist), "structure": {k: np.array(v) for k, v in structure.items()},
-           "placement": {k: np.array(v) for k, v in placement.items()}, "band_levels_db": np.array(levels)}
+           "placement": {k: np.array(v) for k, v in placement.items()}, "band_levels_db": np.array(levels),
+           "lidar_nearest_m": np.array(nearest)}
     out.update({f"{k}_occupancy": v / n for k, v in occ.items()})
     return out
 
@@ -207,6 +222,8 @@ def summarise_statistics(stats: dict) -> dict:
         "radar_intensity_histogram": stats["radar_histogram"].mean(axis=0).round(4).tolist(),
         **{f"{key}_median": float(np.median(values)) for key, values in stats["structure"].items()},
         **{f"{key}_median": float(np.median(values)) for key, values in stats["placement"].items()},
+        "lidar_nearest_m_p10_p50": np.percentile(stats["lidar_nearest_m"], [10, 50]).round(3).tolist(),
+        "lidar_nearest_under_0_8_m_share": float(np.mean(stats["lidar_nearest_m"] < 0.8)),
         "level_bands_m": list(LEVEL_BAND_EDGES_M),
         "band_levels_db_median": np.median(stats["band_levels_db"], axis=0).round(2).tolist(),
         "radar_mean_range_m": float(_mean_position(stats["radar_range_occupancy"], RANGE_GRID_M)),

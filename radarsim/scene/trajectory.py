@@ -5,7 +5,6 @@ frame x forward, y left, z up), and static viewpoints.
 
 from __future__ import annotations
 
-import heapq
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,6 +33,11 @@ class WalkConfig:
     min_speed_m_per_s: float = 0.3
     max_speed_m_per_s: float = 1.5
     clearance_m: float = 0.45  #: distance kept from every obstacle [m]
+    #: where the free space allows it, the walk keeps this far from obstacles [m], as people walk
+    #: down the middle of a corridor and wide around corners: A* steps nearer than this cost more,
+    #: shortcuts may not cut closer than the path they replace, and waypoints and stops are drawn
+    #: from the most open cells. 0 = shortest paths, which hug ``clearance_m``
+    preferred_clearance_m: float = 1.0
     yaw_rate_deg_per_s: float = 90.0  #: turning in place at corners
     stop_probability: float = 0.3  #: chance of a stop at each waypoint
     seed: int = 0
@@ -87,6 +91,12 @@ def free_space(obstacles: list[tuple[np.ndarray, np.ndarray]], extent_m: tuple[f
                clearance_m: float) -> np.ndarray:
     """Boolean grid ``[nx, ny]`` (cell = GRID_M) of positions at least ``clearance_m`` from every
     obstacle box and inside the floor."""
+    return obstacle_distance(obstacles, extent_m) >= clearance_m
+
+
+def obstacle_distance(obstacles: list[tuple[np.ndarray, np.ndarray]], extent_m: tuple[float, float]) -> np.ndarray:
+    """Grid ``[nx, ny]`` (cell = GRID_M) of each position's distance [m] to the nearest obstacle
+    box or the floor's edge."""
     nx, ny = int(np.ceil(extent_m[0] / GRID_M)), int(np.ceil(extent_m[1] / GRID_M))
     occupied = np.zeros((nx, ny), dtype=bool)
     for lo, hi in obstacles:
@@ -95,34 +105,44 @@ def free_space(obstacles: list[tuple[np.ndarray, np.ndarray]], extent_m: tuple[f
         occupied[max(i0, 0):max(min(i1, nx), 0), max(j0, 0):max(min(j1, ny), 0)] = True
     occupied[[0, -1], :] = True
     occupied[:, [0, -1]] = True
-    distance = ndimage.distance_transform_edt(~occupied) * GRID_M
-    return distance >= clearance_m
+    return ndimage.distance_transform_edt(~occupied) * GRID_M
 
 
-def _astar(free: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> list[tuple[int, int]] | None:
-    steps = [(1, 0, 1.0), (-1, 0, 1.0), (0, 1, 1.0), (0, -1, 1.0), (1, 1, 1.414), (1, -1, 1.414), (-1, 1, 1.414),
-             (-1, -1, 1.414)]
-    open_heap = [(0.0, start)]
-    cost = {start: 0.0}
-    parent: dict[tuple[int, int], tuple[int, int]] = {}
-    while open_heap:
-        _, node = heapq.heappop(open_heap)
-        if node == goal:
-            path = [node]
-            while node in parent:
-                node = parent[node]
-                path.append(node)
-            return path[::-1]
-        for di, dj, step in steps:
-            nxt = (node[0] + di, node[1] + dj)
-            if not (0 <= nxt[0] < free.shape[0] and 0 <= nxt[1] < free.shape[1]) or not free[nxt]:
-                continue
-            new = cost[node] + step
-            if new < cost.get(nxt, np.inf):
-                cost[nxt] = new
-                parent[nxt] = node
-                heapq.heappush(open_heap, (new + np.hypot(goal[0] - nxt[0], goal[1] - nxt[1]), nxt))
-    return None
+class _Paths:
+    """Cheapest 8-connected paths over the free cells of a grid (scipy's Dijkstra on a sparse
+    graph, built once per walk): a step into a cell costs its length [cells] × ``cost_factor``
+    there (1 everywhere: shortest paths)."""
+
+    def __init__(self, free: np.ndarray, cost_factor: np.ndarray | None = None):
+        from scipy.sparse import coo_matrix
+
+        self.shape = free.shape
+        factor = np.ones(free.shape) if cost_factor is None else cost_factor
+        index = np.arange(free.size).reshape(free.shape)
+        rows, cols, weights = [], [], []
+        nx, ny = free.shape
+        for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)):
+            src = (slice(max(-di, 0), nx - max(di, 0)), slice(max(-dj, 0), ny - max(dj, 0)))
+            dst = (slice(max(di, 0), nx - max(-di, 0)), slice(max(dj, 0), ny - max(-dj, 0)))
+            both = free[src] & free[dst]
+            rows.append(index[src][both])
+            cols.append(index[dst][both])
+            weights.append(np.hypot(di, dj) * factor[dst][both])
+        self.graph = coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
+                                shape=(free.size, free.size)).tocsr()
+
+    def between(self, start: tuple[int, int], goal: tuple[int, int]) -> list[tuple[int, int]] | None:
+        """The cells of the cheapest path from ``start`` to ``goal``, or None if none joins them."""
+        from scipy.sparse.csgraph import dijkstra
+
+        a, b = np.ravel_multi_index(start, self.shape), np.ravel_multi_index(goal, self.shape)
+        cost, previous = dijkstra(self.graph, indices=a, return_predecessors=True)
+        if not np.isfinite(cost[b]):
+            return None
+        path = [b]
+        while path[-1] != a:
+            path.append(previous[path[-1]])
+        return [tuple(int(v) for v in np.unravel_index(k, self.shape)) for k in path[::-1]]
 
 
 def _line_free(free: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
@@ -131,36 +151,76 @@ def _line_free(free: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
     return bool(free[pts[:, 0], pts[:, 1]].all())
 
 
-def _shortcut(free: np.ndarray, cells: list[tuple[int, int]]) -> list[np.ndarray]:
+def _line_distance(distance: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """Smallest obstacle distance [m] along the straight line from cell ``a`` to cell ``b``."""
+    n = int(np.ceil(np.linalg.norm(b - a) * 2)) + 1
+    pts = np.round(a[None] + (b - a)[None] * np.linspace(0, 1, n)[:, None]).astype(int)
+    return float(distance[pts[:, 0], pts[:, 1]].min())
+
+
+def _shortcut(free: np.ndarray, cells: list[tuple[int, int]], distance: np.ndarray | None = None) -> list[np.ndarray]:
+    """Corners of ``cells`` joined by straight lines through free space; with ``distance`` (the
+    obstacle distance map) a line may not pass closer to an obstacle than the cells it replaces."""
     points = [np.array(c, dtype=float) for c in cells]
+    along = None if distance is None else np.array([distance[c] for c in cells])
     out = [points[0]]
     i = 0
+
+    def keeps_away(i: int, j: int) -> bool:
+        return along is None or _line_distance(distance, points[i], points[j]) >= along[i:j + 1].min() - GRID_M
+
     while i < len(points) - 1:
         j = len(points) - 1
-        while j > i + 1 and not _line_free(free, points[i], points[j]):
+        while j > i + 1 and not (_line_free(free, points[i], points[j]) and keeps_away(i, j)):
             j -= 1
         out.append(points[j])
         i = j
     return out
 
 
+#: a waypoint lies at least this far from the last one [m] (if the free region allows it)
+MIN_LEG_M = 3.0
+
+
+def _next_goal(rng: np.random.Generator, here: np.ndarray, open_cells: np.ndarray, region: np.ndarray) -> np.ndarray:
+    """A random waypoint ``MIN_LEG_M`` or more from ``here``: an open cell if one is that far,
+    else any cell of the region, else the region's farthest cell (a room too small for a leg)."""
+    for cells in (open_cells, region):
+        far = cells[np.linalg.norm(cells - here, axis=1) * GRID_M >= MIN_LEG_M]
+        if len(far):
+            return far[rng.integers(len(far))]
+    return region[np.argmax(np.linalg.norm(region - here, axis=1))]
+
+
 def walk(obstacles: list[tuple[np.ndarray, np.ndarray]], extent_m: tuple[float, float],
          config: WalkConfig = WalkConfig()) -> Trajectory:
-    """A seeded random walk through the largest free region: waypoints joined by shortest paths,
-    straight legs at a random speed, turns in place at corners, random stops."""
+    """A seeded random walk through the largest free region: waypoints joined by paths that keep
+    ``preferred_clearance_m`` from obstacles where they can (shortest paths without it), straight
+    legs at a random speed, turns in place at corners, random stops."""
     rng = np.random.default_rng(config.seed)
-    free = free_space(obstacles, extent_m, config.clearance_m)
+    distance = obstacle_distance(obstacles, extent_m)
+    free = distance >= config.clearance_m
     labels, n = ndimage.label(free)
     if n == 0:
         raise ValueError("no free space for the walk: the scene is too cluttered for clearance_m "
                          f"= {config.clearance_m} m")
     largest = 1 + int(np.argmax(ndimage.sum(free, labels, range(1, n + 1))))
     region = np.argwhere(labels == largest)
+    cost_factor = None
+    if config.preferred_clearance_m > 0:
+        # 1 at the preferred distance and beyond, up to 1 + 3·(1 − clearance/preferred) at the minimum
+        cost_factor = 1 + 3 * np.clip(1 - distance / config.preferred_clearance_m, 0, None)
+        # waypoints and stops in the most open cells: the preferred distance, or the region's top decile
+        room = distance[region[:, 0], region[:, 1]]
+        open_cells = region[room >= min(config.preferred_clearance_m, float(np.quantile(room, 0.9)))]
+    else:
+        open_cells = region
+    paths = _Paths(free, cost_factor)
     dt = 1.0 / config.rate_hz
     yaw_rate = np.radians(config.yaw_rate_deg_per_s)
     times, positions, yaws = [], [], []
     t = 0.0
-    here = region[rng.integers(len(region))]
+    here = open_cells[rng.integers(len(open_cells))]
     yaw = rng.uniform(-np.pi, np.pi)
 
     def emit(p, y):
@@ -171,13 +231,12 @@ def walk(obstacles: list[tuple[np.ndarray, np.ndarray]], extent_m: tuple[float, 
         t += dt
 
     while t < config.duration_s:
-        goal = region[rng.integers(len(region))]
-        if np.linalg.norm(goal - here) * GRID_M < 3.0:
+        goal = _next_goal(rng, here, open_cells, region)
+        cells = paths.between(tuple(here), tuple(goal))  # the region is connected: a path exists
+        if len(cells) < 2:  # a one-cell region: stand still
+            emit(here, yaw)
             continue
-        cells = _astar(free, tuple(here), tuple(goal))
-        if cells is None:
-            continue
-        corners = _shortcut(free, cells)
+        corners = _shortcut(free, cells, None if cost_factor is None else distance)
         for a, b in zip(corners[:-1], corners[1:], strict=True):
             leg = b - a
             length = np.linalg.norm(leg)

@@ -133,3 +133,16 @@ def test_band_levels_recover_the_power_of_returns_below_the_peak():
     assert levels[band[5.0]] == pytest.approx(-6.0, abs=0.11 + 0.2)  # + the floor's 0.051 against the cut's 0.05
     assert levels[band[8.0]] == pytest.approx(-20.0, abs=0.11 + 0.2)
     assert levels[band[4.0]] == UNLIT_LEVEL_DB and levels[band[9.0]] == UNLIT_LEVEL_DB
+
+
+def test_nearest_lidar_return_looks_only_inside_the_radar_image_azimuths():
+    from radarhd.geometry import LIDAR_AZIMUTH_GRID_DEG, RANGE_GRID_M
+    from radarsim.analysis.statistics import nearest_lidar_return_m
+
+    lidar = np.zeros((256, 512), np.uint8)
+    assert nearest_lidar_return_m(lidar) == pytest.approx(10.8)  # nothing seen: the image's edge
+    lidar[20, np.argmin(np.abs(LIDAR_AZIMUTH_GRID_DEG - 80))] = 255  # 0.85 m but at 80°: outside ±70°
+    lidar[50, np.argmin(np.abs(LIDAR_AZIMUTH_GRID_DEG + 30))] = 255
+    lidar[90, np.argmin(np.abs(LIDAR_AZIMUTH_GRID_DEG))] = 255
+    assert nearest_lidar_return_m(lidar) == pytest.approx(RANGE_GRID_M[50])
+    assert nearest_lidar_return_m(lidar, max_azimuth_deg=85) == pytest.approx(RANGE_GRID_M[20])

@@ -120,3 +120,28 @@ def test_walking_band():
     assert blocks_walking(0.0, 2.8)  # a wall
     assert not blocks_walking(high + 0.1, high + 0.5) and not blocks_walking(0.0, low)
     assert blocks_walking(10.72, 10.75, floor_m=10.0) and not blocks_walking(0.72, 0.75, floor_m=10.0)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_walks_keep_to_the_middle_of_a_corridor(seed):
+    """A 2.4 m corridor around a 5.2 m block (centre line 1.2 m from both sides): with the preferred
+    clearance of 1 m, 90 % of poses lie ≥ 0.85 m from the nearest obstacle (the grid's 0.1 m cells
+    and the turns in place at corners take the rest); shortest paths (preference 0) hug the block
+    at the 0.45 m minimum, so the same check fails for them."""
+    from radarsim.scene.trajectory import obstacle_distance
+
+    obstacles, extent = [(np.array([2.4, 2.4]), np.array([7.6, 7.6]))], (10.0, 10.0)
+    distance = obstacle_distance(obstacles, extent)
+    p10 = {}
+    for preferred in (1.0, 0.0):
+        trajectory = walk(obstacles, extent, WalkConfig(duration_s=30, seed=seed, preferred_clearance_m=preferred))
+        cells = np.round(trajectory.positions_m[:, :2] / GRID_M).astype(int)
+        p10[preferred] = np.percentile(distance[cells[:, 0], cells[:, 1]], 10)
+    assert p10[1.0] >= 0.85
+    assert p10[0.0] < 0.6
+
+
+def test_a_room_too_small_for_a_leg_still_gives_every_pose():
+    """A 2 m × 2 m room has no waypoint 3 m away: the walk goes to the farthest cell and on."""
+    trajectory = walk([], (2.0, 2.0), WalkConfig(duration_s=5, seed=0))
+    assert len(trajectory) == 100 and np.isfinite(trajectory.positions_m).all()
