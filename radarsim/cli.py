@@ -196,8 +196,9 @@ def generate_command(
     sensor_height: Annotated[float, typer.Option(help="sensor height [m]", rich_help_panel="Trajectories")
                              ] = _default("sensor_height_m"),
     walk_clearance: Annotated[float, typer.Option(min=0, help="walks keep this far from walls and furniture where "
-                                                  "they can [m], as people walk down a corridor's middle; 0 = "
-                                                  "shortest paths (0.45 m from walls)", rich_help_panel="Trajectories")
+                                                  "they can [m], as people walk down a corridor's middle, e.g. 1; "
+                                                  "0 = shortest paths (0.45 m from corners)",
+                                                  rich_help_panel="Trajectories")
                               ] = _default("walk_clearance_m"),
     static: Annotated[bool, typer.Option(help="static viewpoints instead of walks",
                                          rich_help_panel="Trajectories")] = _default("static"),

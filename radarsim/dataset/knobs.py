@@ -27,9 +27,11 @@ KNOB_GROUPS = ("office", "receiver", "radar")
 #: of a carpet from grazing walls. Chosen by single-change twin scans of the same training walks
 #: (their twins' level below the peak per range band then follows the real frames' within ~2 dB
 #: to 8 m) and, among three such points, by the realism distance of offices at seed 77; on a fresh
-#: seed (79) the realism distance fell 2.305 → 1.621 and the two-sample accuracy 87 → 73 %, and
-#: the held-out walks' twins were no worse (README "Realism, session 9"). The earlier calibrations'
-#: roughness (× 4.1–4.8) sat at their space's bound, × 5.
+#: seeds the realism distance fell 2.305 → 1.621 (79) and 1.882 → 1.498 (80), the two-sample
+#: accuracy 87 → 73 % and 91 → 85 %, and the held-out walks' twins were no worse. A synthetic-only
+#: network on it was level on real validation walks but behind session 8's on the real test set
+#: (0.730 / 0.625 against 0.607 / 0.514 m; README "Realism, session 9"): not yet settled. The
+#: earlier calibrations' roughness (× 4.1–4.8) sat at their space's bound, × 5.
 REALISM_DEFAULTS: dict[str, float] = {
     "office.roughness_scale": 14.0,
     "office.diffuse_scale": 0.25,

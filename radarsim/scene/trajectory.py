@@ -36,8 +36,10 @@ class WalkConfig:
     #: where the free space allows it, the walk keeps this far from obstacles [m], as people walk
     #: down the middle of a corridor and wide around corners: A* steps nearer than this cost more,
     #: shortcuts may not cut closer than the path they replace, and waypoints and stops are drawn
-    #: from the most open cells. 0 = shortest paths, which hug ``clearance_m``
-    preferred_clearance_m: float = 1.0
+    #: from the most open cells. 0 (default) = shortest paths, which pass ``clearance_m`` from
+    #: corners: walks 1 m off the walls look more like real walks to the realism statistics but a
+    #: network trained on them transferred worse to real frames (README "Realism, session 9")
+    preferred_clearance_m: float = 0.0
     yaw_rate_deg_per_s: float = 90.0  #: turning in place at corners
     stop_probability: float = 0.3  #: chance of a stop at each waypoint
     seed: int = 0
