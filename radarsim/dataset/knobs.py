@@ -20,21 +20,16 @@ KNOB_GROUPS = ("office", "receiver", "radar")
 #: noise and permittivity values are the session-6 twin calibration's fit (``radarsim
 #: twin-calibrate``, 20 Optuna trials, training walks 112 and 126); the noise figure is an effective
 #: one (6.6 dB above the datasheet's 15 dB: the noise the model lacks); the element pattern's
-#: elevation exponent 8.1 is a beam a little narrower than cos⁶. The scattering (session 9) is a
-#: wide lobe around the mirror direction with a small Lambertian share (lobes × 14, capped at 60°;
-#: Lambertian × 0.25), in the spirit of Degli-Esposti's directive model: walls hit at a slant send
-#: little back, surfaces facing the radar a lot, so frames hold returns at distinct ranges instead
-#: of a carpet from grazing walls. Chosen by single-change twin scans of the same training walks
-#: (their twins' level below the peak per range band then follows the real frames' within ~2 dB
-#: to 8 m) and, among three such points, by the realism distance of offices at seed 77; on a fresh
-#: seeds the realism distance fell 2.305 → 1.621 (79) and 1.882 → 1.498 (80), the two-sample
-#: accuracy 87 → 73 % and 91 → 85 %, and the held-out walks' twins were no worse. A synthetic-only
-#: network on it was level on real validation walks but behind session 8's on the real test set
-#: (0.730 / 0.625 against 0.607 / 0.514 m; README "Realism, session 9"): not yet settled. The
-#: earlier calibrations' roughness (× 4.1–4.8) sat at their space's bound, × 5.
+#: elevation exponent 8.1 is a beam a little narrower than cos⁶; roughness × 4.1 and diffuse × 4.2
+#: are the same fit's. Session 9 found a wide lobe with a small Lambertian share (``--set
+#: office.roughness_scale=14 --set office.diffuse_scale=0.25``) more realistic by every
+#: distribution statistic (realism distance 2.305 → 1.621 and 1.882 → 1.498 on fresh seeds 79 and
+#: 80, two-sample 87 → 73 % and 91 → 85 %) but a worse source of pretraining data: synthetic-only
+#: networks on it scored 0.598 / 0.481 m on real validation walks against 0.552 / 0.448 for these
+#: values (two training seeds each), so these stay the defaults (README "Realism, session 9").
 REALISM_DEFAULTS: dict[str, float] = {
-    "office.roughness_scale": 14.0,
-    "office.diffuse_scale": 0.25,
+    "office.roughness_scale": 4.1,
+    "office.diffuse_scale": 4.2,
     "office.permittivity_scale": 1.5,
     "receiver.channel_phase_rms_deg": 47.0,
     "receiver.channel_gain_rms_db": 1.9,
