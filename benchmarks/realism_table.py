@@ -25,7 +25,13 @@ from common import environment  # noqa: E402
 
 from radarhd.data import RadarHDDataset
 from radarsim.analysis.realism import realism_distance, two_sample_test
-from radarsim.analysis.statistics import LEVEL_BAND_EDGES_M, PLACEMENT_KEYS, compare_statistics, frame_statistics
+from radarsim.analysis.statistics import (
+    LEVEL_BAND_EDGES_M,
+    PLACEMENT_KEYS,
+    compare_statistics,
+    frame_statistics,
+    summarise_statistics,
+)
 
 COLUMNS = ("radar_nonzero", "blobs", "blob_area_px", "blob_width_columns", "range_bands")
 
@@ -34,8 +40,9 @@ def medians(stats: dict) -> dict[str, float]:
     out = {"radar_nonzero": float(np.median(stats["radar_nonzero"]))}
     out.update({k: float(np.median(stats["structure"][k])) for k in COLUMNS[1:]})
     out.update({k: float(np.median(stats["placement"][k])) for k in PLACEMENT_KEYS})
-    out["band_levels_db"] = np.median(stats["band_levels_db"], axis=0).round(2).tolist()
-    out["lidar_nearest_m_p10"], out["lidar_nearest_m"] = np.percentile(stats["lidar_nearest_m"], [10, 50]).tolist()
+    summary = summarise_statistics(stats)
+    out["band_levels_db"] = summary["band_levels_db_median"]
+    out["lidar_nearest_m_p10"], out["lidar_nearest_m"] = summary["lidar_nearest_m_p10_p50"]
     return out
 
 

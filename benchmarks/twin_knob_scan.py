@@ -94,6 +94,8 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "twin_knob_scan")
     args = parser.parse_args()
 
+    from typer import BadParameter
+
     from radarhd.data import RadarHDDataset
     from radarhd.experiments.twin import (
         AGREEMENT_CFAR_DB,
@@ -106,14 +108,13 @@ def main() -> None:
         write_twin_files,
     )
     from radarsim.analysis.statistics import LEVEL_BAND_EDGES_M, band_levels_db, lidar_relative_placement
+    from radarsim.cli import parse_knobs
     from radarsim.dataset.knobs import REALISM_DEFAULTS, check_knobs
 
-    base = {**REALISM_DEFAULTS}
-    for item in args.base:
-        key, sep, value = item.partition("=")
-        if not sep:
-            parser.error(f"--set {item!r}: give KNOB=VALUE, e.g. office.diffuse_scale=0.25")
-        base[key] = float(value)
+    try:
+        base = {**REALISM_DEFAULTS, **(parse_knobs(args.base) or {})}
+    except BadParameter as exc:  # names the item and the expected form
+        parser.error(f"--set: {exc.message}")
     check_knobs({args.knob: None, **base})
     trajs = args.trajs.split(",")
     real = RadarHDDataset.open(args.real, trajs)

@@ -34,7 +34,7 @@ class WalkConfig:
     max_speed_m_per_s: float = 1.5
     clearance_m: float = 0.45  #: distance kept from every obstacle [m]
     #: where the free space allows it, the walk keeps this far from obstacles [m], as people walk
-    #: down the middle of a corridor and wide around corners: A* steps nearer than this cost more,
+    #: down the middle of a corridor and wide around corners: path steps nearer than this cost more,
     #: shortcuts may not cut closer than the path they replace, and waypoints and stops are drawn
     #: from the most open cells. 0 (default) = shortest paths, which pass ``clearance_m`` from
     #: corners: walks 1 m off the walls look more like real walks to the realism statistics but a
@@ -147,17 +147,21 @@ class _Paths:
         return [tuple(int(v) for v in np.unravel_index(k, self.shape)) for k in path[::-1]]
 
 
-def _line_free(free: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
+def _line_cells(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Grid indices (rows, columns) of the cells on the straight line from cell ``a`` to cell ``b``
+    (two samples per cell length)."""
     n = int(np.ceil(np.linalg.norm(b - a) * 2)) + 1
     pts = np.round(a[None] + (b - a)[None] * np.linspace(0, 1, n)[:, None]).astype(int)
-    return bool(free[pts[:, 0], pts[:, 1]].all())
+    return pts[:, 0], pts[:, 1]
+
+
+def _line_free(free: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
+    return bool(free[_line_cells(a, b)].all())
 
 
 def _line_distance(distance: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     """Smallest obstacle distance [m] along the straight line from cell ``a`` to cell ``b``."""
-    n = int(np.ceil(np.linalg.norm(b - a) * 2)) + 1
-    pts = np.round(a[None] + (b - a)[None] * np.linspace(0, 1, n)[:, None]).astype(int)
-    return float(distance[pts[:, 0], pts[:, 1]].min())
+    return float(distance[_line_cells(a, b)].min())
 
 
 def _shortcut(free: np.ndarray, cells: list[tuple[int, int]], distance: np.ndarray | None = None) -> list[np.ndarray]:
