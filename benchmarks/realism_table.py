@@ -43,7 +43,8 @@ def medians(stats: dict) -> dict[str, float]:
     summary = summarise_statistics(stats)
     out["band_levels_db"] = summary["band_levels_db_median"]
     out["lidar_nearest_m_p10"], out["lidar_nearest_m"] = summary["lidar_nearest_m_p10_p50"]
-    for key in ("peak_abs_azimuth_deg", "peak_behind_lidar_m"):  # None: no frame with a lit pixel (or a wall)
+    # None: no frame with a lit pixel (or a wall)
+    for key in ("peak_abs_azimuth_deg", "peak_behind_lidar_m", "peak_lobe_columns"):
         quartiles = summary[f"{key}_p25_p50_p75"]
         out[key] = float("nan") if quartiles is None else quartiles[1]
     out["peak_within_1_5_m_share"] = summary["peak_within_1_5_m_share"]
@@ -102,7 +103,7 @@ def main() -> None:
     header = ["data", "frames", "non-zero px (× real)", "blobs (× real)", "blob area px", "blob width cols",
               "range bands (× real)", "range EMD [m]", "in front of / behind the lidar's first wall",
               f"brightest at {LEVEL_HEADER}, below the peak [dB]", "nearest lidar return p10 / median [m]",
-              "peak: abs. azimuth [deg] / beyond the lidar's wall [m] / share within 1.5 m",
+              "peak: abs. azimuth [deg] / beyond the lidar's wall [m] / share within 1.5 m / lobe [columns]",
               "realism distance",
               *[f"two-sample {c} (95 % CI)" for c in classifiers]]
     lines = [f"Against `{args.real}` (medians per frame: non-zero {real_medians['radar_nonzero']:.0f}, blobs "
@@ -114,7 +115,8 @@ def main() -> None:
              f"{real_medians['lidar_nearest_m_p10']:.2f} / {real_medians['lidar_nearest_m']:.2f} m; brightest "
              f"pixel at azimuth ±{real_medians['peak_abs_azimuth_deg']:.0f}°, "
              f"{real_medians['peak_behind_lidar_m']:+.2f} m beyond the lidar's wall in its column, within 1.5 m in "
-             f"{real_medians['peak_within_1_5_m_share'] * 100:.0f} % of frames).",
+             f"{real_medians['peak_within_1_5_m_share'] * 100:.0f} % of frames, its lobe "
+             f"{real_medians.get('peak_lobe_columns', float('nan')):.0f} columns wide at 6.5 dB).",
              "", "| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
     for r in rows:
         m, q = r["medians"], r["ratios"]
@@ -125,7 +127,7 @@ def main() -> None:
                  f"{m['front_of_lidar_share']:.2f} / {m['behind_lidar_share']:.2f}", level_cells(m["band_levels_db"]),
                  f"{m['lidar_nearest_m_p10']:.2f} / {m['lidar_nearest_m']:.2f}",
                  f"{m['peak_abs_azimuth_deg']:.0f} / {m['peak_behind_lidar_m']:+.2f} / "
-                 f"{m['peak_within_1_5_m_share']:.2f}",
+                 f"{m['peak_within_1_5_m_share']:.2f} / {m.get('peak_lobe_columns', float('nan')):.0f}",
                  f"{r['realism_distance']:.3f}"]
         cells += [f"{r['two_sample'][c]['accuracy'] * 100:.1f} % ({r['two_sample'][c]['interval'][0] * 100:.0f}–"
                   f"{r['two_sample'][c]['interval'][1] * 100:.0f})" for c in classifiers]

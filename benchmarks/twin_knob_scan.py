@@ -206,9 +206,10 @@ def main() -> None:
                   for who, v in results[value]["lit_share_by_range"].items())
               + f"; peak-relative level by range {'/'.join(f'{e:g}' for e in LEVEL_BAND_EDGES_M)} m, real − twin: "
               + " ".join(f"{x:+.1f}" for x in results[value]["peak_relative_level_real_minus_twin_db"]) + " dB"
-              + "; brightest pixel (median range / abs. azimuth / beyond the real lidar's wall, share within 1.5 m): "
+              + "; brightest pixel (median range / abs. azimuth / beyond the real lidar's wall / lobe, share "
+              "within 1.5 m): "
               + ", ".join(f"{who} {p['peak_range_m']:.2f} m / {p['peak_abs_azimuth_deg']:.0f}° / "
-                          f"{p['peak_behind_lidar_m']:+.2f} m, {near[who]:.2f}"
+                          f"{p['peak_behind_lidar_m']:+.2f} m / {p['peak_lobe_columns']:.0f} columns, {near[who]:.2f}"
                           for who, p in results[value]["strongest_return_median"].items()),
               flush=True)
     args.out.mkdir(parents=True, exist_ok=True)

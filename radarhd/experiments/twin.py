@@ -383,6 +383,8 @@ CALIBRATION_SPACE: dict[str, tuple[float, float, bool]] = {
     "radar.noise_figure_db": (12.0, 32.0, False),
     "receiver.channel_phase_rms_deg": (0.0, 60.0, False),
     "receiver.channel_gain_rms_db": (0.0, 3.0, False),
+    #: TX2's gain: the training captures' azimuth beam is the four-element one of TX2 off (session 11)
+    "receiver.tx2_gain_db": (-40.0, 0.0, False),
     "office.permittivity_scale": (0.5, 2.0, True),  #: every material's ε' and σ (the walls' among them) ...
     "material.carpet.permittivity_scale": (0.5, 2.0, True),  #: ... then the floor's,
     "material.ceiling_board.permittivity_scale": (0.5, 2.0, True),  #: the ceiling's

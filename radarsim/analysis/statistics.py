@@ -172,7 +172,10 @@ def lidar_relative_masks(radar: np.ndarray, lidar: np.ndarray,
 
 
 #: per-frame statistics of the frame's brightest pixel (``strongest_return``), in the order of the tables
-PEAK_KEYS = ("peak_range_m", "peak_abs_azimuth_deg", "peak_behind_lidar_m")
+PEAK_KEYS = ("peak_range_m", "peak_abs_azimuth_deg", "peak_behind_lidar_m", "peak_lobe_columns")
+#: the brightest pixel's lobe: the contiguous columns of its row at least this share of its value (the
+#: image's 26 dB span, 10·log10 of the magnitude over 13 units: 0.75 ≈ 6.5 dB of power below the peak)
+PEAK_LOBE_LEVEL = 0.75
 #: a frame's brightest pixel nearer than this [m] counts as a near peak (``peak_within_1_5_m_share``)
 PEAK_NEAR_M = 1.5
 
@@ -190,8 +193,12 @@ def strongest_return(radar: np.ndarray, lidar: np.ndarray) -> dict[str, float]:
     row, column = np.unravel_index(int(np.argmax(radar)), radar.shape)
     walls = lidar_to_radar_columns(lidar)[:, column] > 0
     behind = float(RANGE_GRID_M[row] - RANGE_GRID_M[walls.argmax()]) if walls.any() else float("nan")
+    lobe = radar[row] >= PEAK_LOBE_LEVEL * float(radar[row, column])
+    left = column - np.argmin(lobe[column::-1]) if not lobe[: column + 1].all() else -1
+    right = column + np.argmin(lobe[column:]) if not lobe[column:].all() else len(lobe)
     return {"peak_range_m": float(RANGE_GRID_M[row]),
-            "peak_abs_azimuth_deg": float(abs(RADAR_AZIMUTH_GRID_DEG[column])), "peak_behind_lidar_m": behind}
+            "peak_abs_azimuth_deg": float(abs(RADAR_AZIMUTH_GRID_DEG[column])), "peak_behind_lidar_m": behind,
+            "peak_lobe_columns": float(right - left - 1)}
 
 
 def frame_statistics(dataset: RadarHDDataset, every: int = 10) -> dict:

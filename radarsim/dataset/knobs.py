@@ -6,7 +6,7 @@ from __future__ import annotations
 
 #: receiver impairments a dataset may override or randomise (``receiver.<name>``)
 RECEIVER_KNOBS = ("leakage_db", "leakage_length_m", "phase_noise_rad_rms", "channel_gain_rms_db",
-                  "channel_phase_rms_deg", "element_azimuth_exponent", "element_elevation_exponent")
+                  "channel_phase_rms_deg", "tx2_gain_db", "element_azimuth_exponent", "element_elevation_exponent")
 #: per-material knobs (``material.<name>.<knob>``): a library material's complex permittivity × the
 #: value (ε' and σ alike), after the ``office.*`` knobs; 1 = the datasheet's
 MATERIAL_KNOBS = ("permittivity_scale",)

@@ -57,6 +57,10 @@ class ReceiverOptions:
     #: gain error rms [dB] and phase error rms [deg]; it raises the azimuth sidelobes
     channel_gain_rms_db: float = 0.0
     channel_phase_rms_deg: float = 0.0
+    #: gain of TX2's chirps relative to TX0's [dB] (a TX output back-off or a weak/disabled TX2):
+    #: the eight-element virtual row then tapers to its TX0 half, widening the azimuth beam. The
+    #: shipped real captures' azimuth response matches a four-element row (TX2 ≥ 20 dB down).
+    tx2_gain_db: float = 0.0
     nufft_eps: float = 1e-9  #: finufft relative tolerance (double precision)
     #: "single": each chirp's delay and phase in float64, each RX channel's offset from it, the
     #: cosine-pattern antenna gains and finufft in float32 at eps 1e-6; its error is below
@@ -97,6 +101,8 @@ class Synthesizer:
         gain_db = mismatch.normal(0.0, 1.0, shape) * self.options.channel_gain_rms_db
         phase = np.radians(mismatch.normal(0.0, 1.0, shape) * self.options.channel_phase_rms_deg)
         self.channel_error = 10 ** (gain_db / 20) * np.exp(1j * phase)  #: ``[tx, rx]`` complex gain
+        if self.array.n_tx > 2:
+            self.channel_error[2] *= 10 ** (self.options.tx2_gain_db / 20)
 
     @property
     def full_scale_w(self) -> float:
@@ -356,7 +362,7 @@ class Synthesizer:
         o = self.options
         if o.leakage_db is not None:
             signal = signal + self.signal(self.leakage_paths(), chirps, frame_start_s, range_bias_m=0.0)
-        if o.channel_gain_rms_db > 0 or o.channel_phase_rms_deg > 0:
+        if o.channel_gain_rms_db > 0 or o.channel_phase_rms_deg > 0 or o.tx2_gain_db != 0:
             tx = self.config.chirp_tx()[self.chirp_indices(chirps)]
             signal = signal * self.channel_error[tx][:, : self.config.rx_channels, None]
         if o.phase_noise_rad_rms > 0:

@@ -171,3 +171,32 @@ def test_strongest_return_of_a_point_target_behind_a_lidar_wall():
     assert peak["peak_behind_lidar_m"] == pytest.approx(0.5, abs=2 * RANGE_BIN_M)
     assert np.isnan(strongest_return(radar, np.zeros_like(lidar))["peak_behind_lidar_m"])
     assert all(np.isnan(v) for v in strongest_return(np.zeros_like(radar), lidar).values())
+
+
+@pytest.mark.parametrize("elements", [8, 4])
+def test_peak_lobe_width_of_a_point_target_is_the_array_beam(elements):
+    """A point target at boresight seen by an eight-element virtual row (TX0 and TX2) or by its TX0
+    half alone (TX2 off), through the RadarHD chain (azimuth FFT, image): the brightest return's lobe
+    spans the image columns whose centre lies where the uniform λ/2 array factor
+    |sin(Nπu/2) / (N sin(πu/2))|, u = sin θ, is at least the lobe level in the image's log scale
+    (10·log10 of the magnitude over a 13-unit span), within one column on each side."""
+    from radarhd.geometry import RADAR_AZIMUTH_GRID_DEG
+    from radarsim.analysis.statistics import PEAK_LOBE_LEVEL, strongest_return
+    from radarsim.radar.dsp import azimuth_fft, radarhd_radar_image, range_fft
+
+    samples = np.arange(512)
+    channels = np.zeros((8, 512), complex)
+    channels[:elements] = np.exp(2j * np.pi * 95.0 * samples / 512)  # range bin 95 (4 m), boresight
+    heatmap = np.abs(azimuth_fft(range_fft(channels)))
+    heatmap[:, 40:45] = np.maximum(heatmap[:, 40:45], 0.0501 * heatmap.max())  # the image's 0 level
+    radar = radarhd_radar_image(heatmap)
+    width = strongest_return(radar, np.zeros((256, 512), np.uint8))["peak_lobe_columns"]
+    u = np.sin(np.radians(RADAR_AZIMUTH_GRID_DEG))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        factor = np.abs(np.sin(elements * np.pi * u / 2) / (elements * np.sin(np.pi * u / 2)))
+    factor[np.isnan(factor)] = 1.0
+    span = 10 * np.log10(heatmap.max() / (0.0501 * heatmap.max()))  # log10 units between the peak and the cut
+    level_db = -(1 - PEAK_LOBE_LEVEL) * span  # 10·log10 of the magnitude, below the peak
+    expected = int(np.sum(10 * np.log10(factor) >= level_db))
+    assert abs(width - expected) <= 2
+    assert width == pytest.approx({8: 7, 4: 13}[elements], abs=2)

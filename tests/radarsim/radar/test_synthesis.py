@@ -229,6 +229,34 @@ def test_channel_mismatch_is_a_fixed_gain_per_tx_rx_pair():
 
 
 
+def test_tx2_gain_scales_only_tx2_chirps_and_narrows_the_virtual_row_to_its_tx0_half():
+    """``tx2_gain_db`` multiplies TX2's chirps by 10^(g/20) and leaves TX0's and TX1's as they are;
+    at −40 dB the RadarHD heatmap of a target at 3 m, +20° has the beam of a four-element row:
+    its half-width at 6 dB below the peak is that of |sin(4πu/2) / (4 sin(πu/2))| within two
+    azimuth bins (u = sin θ on the 64-bin grid), against the eight-element row's at 0 dB."""
+    from radarsim.radar.dsp import range_azimuth_heatmap
+
+    paths = target(3.0 * np.cos(np.radians(20.0)), 3.0 * np.sin(np.radians(20.0)))
+    quiet = clean()
+    weak = clean(tx2_gain_db=-40.0)
+    ratio = weak.frame(paths, chirps="all") / quiet.frame(paths, chirps="all")
+    tx = CONFIG.chirp_tx()
+    assert np.max(np.abs(ratio[tx == 2] - 0.01)) < 1e-6
+    assert np.max(np.abs(ratio[tx != 2] - 1.0)) < 1e-6
+    u = np.fft.fftshift(np.fft.fftfreq(64)) * 2  # 2·(cycles per element) = sin θ up to the sign
+
+    def half_width_bins(board) -> int:
+        heatmap = range_azimuth_heatmap(board.frame(paths))
+        column = heatmap[:, np.argmax(heatmap.max(axis=0))]
+        return int(np.sum(column >= column.max() / 2))  # |·| at −6 dB
+
+    for elements, board in ((8, quiet), (4, weak)):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            factor = np.abs(np.sin(elements * np.pi * u / 2) / (elements * np.sin(np.pi * u / 2)))
+        factor[np.isnan(factor)] = 1.0
+        assert abs(half_width_bins(board) - int(np.sum(factor >= 0.5))) <= 2
+
+
 def test_the_element_pattern_knobs_shape_the_default_array():
     """receiver.element_*_exponent set the default array's cos(az)^qa · cos(el)^qe pattern."""
     from radarsim.radar.antenna import cosine_pattern
