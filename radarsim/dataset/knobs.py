@@ -32,12 +32,21 @@ KNOB_GROUPS = ("office", "receiver", "radar")
 #: cos^3 gives 0.96, a ±37° beam at −3 dB. On twins of training walks it moves the brightest pixel
 #: from 31° to 19° off boresight (real 16°), and it was no worse pretraining data on real validation
 #: walks (README "Realism, session 10").
+#: Session 11: the shipped training captures (and test walks 117–139) behave as if TX2 were off:
+#: the brightest return's azimuth lobe is 13–15 columns wide, a four-element row's, and their
+#: peak-row profile matches TX2 ≥ 20 dB down with 10° / 0–1 dB of channel mismatch
+#: (``benchmarks/azimuth_beam.py``), not the 47° / 1.9 dB the fit had used to widen an eight-element
+#: row's beam. So TX2 −40 dB, 10°, 1 dB: two-sample 87.5 → 80.6 % on seed 77 (real vs real 79.0 %),
+#: pretraining then fine-tuning on two real walks level on the other twelve, synthetic-only networks
+#: 0.07 m worse there (README "Realism, session 11"). A board with TX2 on (test walks 227–250,
+#: your own captures): ``--set receiver.tx2_gain_db=0``.
 REALISM_DEFAULTS: dict[str, float] = {
     "office.roughness_scale": 4.1,
     "office.diffuse_scale": 4.2,
     "office.permittivity_scale": 1.5,
-    "receiver.channel_phase_rms_deg": 47.0,
-    "receiver.channel_gain_rms_db": 1.9,
+    "receiver.channel_phase_rms_deg": 10.0,
+    "receiver.channel_gain_rms_db": 1.0,
+    "receiver.tx2_gain_db": -40.0,
     "receiver.element_azimuth_exponent": 3.0,
     "receiver.element_elevation_exponent": 8.1,
     "radar.noise_figure_db": 21.6,

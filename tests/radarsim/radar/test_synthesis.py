@@ -10,7 +10,7 @@ from radarsim.propagation.paths import Paths, point_target_paths
 from radarsim.radar.antenna import awr1843boost, isotropic_pattern
 from radarsim.radar.dsp import range_fft
 from radarsim.radar.synthesis import ReceiverOptions, Synthesizer, beat_signal_exact
-from tests.radarsim.radar.point_targets import CONFIG, clean, target
+from tests.radarsim.radar.point_targets import CONFIG, clean, polar, target
 
 NUFFT_RTOL = 1e-7  # finufft at eps 1e-9 against the brute-force sum
 DB_TOL = 0.5
@@ -326,3 +326,29 @@ def test_non_finite_paths_in_the_transform_raise_naming_the_field(np_rng, field,
     getattr(paths, field)[7] = value
     with pytest.raises(ValueError, match=f"non-finite value.*paths' {field}"):
         Synthesizer(CONFIG).signal(paths)
+
+
+def test_realism_default_receiver_has_the_beam_of_the_real_training_captures(shared_data):
+    """The realism defaults' receiver (TX2 −40 dB, its channel mismatch) on a point target at 4 m
+    near boresight, through the RadarHD image chain: the brightest return's lobe is within two
+    columns of the median over real training walks 112 and 126 (13–14 columns, a four-element row);
+    the same receiver with TX2 on is an eight-element row's (at most 8) and fails that."""
+    from radarhd.data import RadarHDDataset
+    from radarsim.analysis.statistics import strongest_return
+    from radarsim.dataset.knobs import REALISM_DEFAULTS, group_knobs
+    from radarsim.radar.dsp import frame_to_radarhd_image
+
+    no_lidar = np.zeros((256, 512), np.uint8)
+    real = RadarHDDataset.open(shared_data / "radarhd_dataset5" / "train", ["112", "126"])
+    real_lobe = np.median([strongest_return(real.radar(t, f), no_lidar)["peak_lobe_columns"]
+                           for t, frames in real.frames.items() for f in frames[::25]])
+    receiver = {k: v for k, v in group_knobs(REALISM_DEFAULTS)["receiver"].items() if not k.startswith("element")}
+
+    def lobe(**override) -> float:
+        board = clean(**{**receiver, **override, "seed": 3})
+        return strongest_return(frame_to_radarhd_image(board.frame(target(*polar(4.0, 3.0)))),
+                                no_lidar)["peak_lobe_columns"]
+
+    assert 12 <= real_lobe <= 15
+    assert abs(lobe() - real_lobe) <= 2
+    assert lobe(tx2_gain_db=0.0) <= 8
