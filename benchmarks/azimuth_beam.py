@@ -19,10 +19,13 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import json
+import sys
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import environment, write_result  # noqa: E402
 
 from radarhd.data import RadarHDDataset
 from radarsim.analysis.statistics import strongest_return
@@ -99,9 +102,7 @@ def main() -> None:
             print(f"{traj}: lobe {entry['lobe_columns_median']:.0f} columns; nearest TX2 {best[0]:g} dB, "
                   f"{best[1]:g}° / {best[2]:g} dB rms (profile rms {errors[best]:.3f}); with TX2 on at best "
                   f"{eight[1]:g}° / {eight[2]:g} dB (rms {errors[eight]:.3f})", flush=True)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(report, indent=1) + "\n")
-    print(f"wrote {args.out}")
+    write_result({"benchmark": Path(__file__).stem, "environment": environment(), **report}, args.out)
 
 
 if __name__ == "__main__":

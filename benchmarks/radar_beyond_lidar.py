@@ -15,11 +15,14 @@ offices by 1.0.
 from __future__ import annotations
 
 import argparse
-import json
+import sys
 from pathlib import Path
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import environment, write_result  # noqa: E402
 
 from radarhd.data import RadarHDDataset
 from radarhd.geometry import RANGE_GRID_M
@@ -75,9 +78,7 @@ def main() -> None:
               f"{r['lidar_occupancy_m_quantiles']} m; radar occupancy {r['radar_occupancy_m_quantiles']} m; radar "
               f"range profile best matches the lidar's stretched by {r['best_stretch']:g} "
               f"({r['correlation_by_stretch']})", flush=True)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(report, indent=1) + "\n")
-    print(f"wrote {args.out}")
+    write_result({"benchmark": Path(__file__).stem, "environment": environment(), **report}, args.out)
 
 
 if __name__ == "__main__":
