@@ -47,12 +47,12 @@ def peak_row_profile(radar: np.ndarray) -> np.ndarray | None:
 
 def dataset_profiles(path: str, frames_per_trajectory: int) -> dict[str, dict]:
     ds = RadarHDDataset.open(path)
-    out = {}
+    out, no_lidar = {}, np.zeros((256, 512), np.uint8)  # the lobe needs no lidar
     for traj, frames in ds.frames.items():
         picks = frames[:: max(1, len(frames) // frames_per_trajectory)]
         radars = [ds.radar(traj, f) for f in picks]
         profiles = [p for p in map(peak_row_profile, radars) if p is not None]
-        lobes = [strongest_return(r, np.zeros((256, 512), np.uint8))["peak_lobe_columns"] for r in radars]
+        lobes = [strongest_return(r, no_lidar)["peak_lobe_columns"] for r in radars]
         out[traj] = {"profile": np.mean(profiles, axis=0), "lobe_columns_median": float(np.nanmedian(lobes)),
                      "frames": len(profiles)}
     return out

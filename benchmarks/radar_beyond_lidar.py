@@ -25,12 +25,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import environment, write_result  # noqa: E402
 
 from radarhd.data import RadarHDDataset
-from radarhd.geometry import RANGE_GRID_M
-from radarsim.analysis.statistics import lidar_to_radar_columns
+from radarhd.geometry import RADAR_AZIMUTH_GRID_DEG, RANGE_GRID_M
+from radarsim.analysis.statistics import KEPT_AZIMUTH_DEG, lidar_to_radar_columns
 
 STRETCHES = (0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.6, 2.0)
 QUANTILES = (0.1, 0.25, 0.5, 0.75, 0.9)
-KEPT_COLUMNS = slice(7, 57)  #: radar columns within ±70°
+KEPT_COLUMNS = np.abs(RADAR_AZIMUTH_GRID_DEG) <= KEPT_AZIMUTH_DEG  #: radar columns within ±70°
 
 
 def occupancy_quantiles(occupancy: np.ndarray) -> list[float]:

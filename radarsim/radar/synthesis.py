@@ -362,7 +362,7 @@ class Synthesizer:
         o = self.options
         if o.leakage_db is not None:
             signal = signal + self.signal(self.leakage_paths(), chirps, frame_start_s, range_bias_m=0.0)
-        if o.channel_gain_rms_db > 0 or o.channel_phase_rms_deg > 0 or o.tx2_gain_db != 0:
+        if not np.all(self.channel_error == 1):  # mismatch drawn, or TX2's gain set
             tx = self.config.chirp_tx()[self.chirp_indices(chirps)]
             signal = signal * self.channel_error[tx][:, : self.config.rx_channels, None]
         if o.phase_noise_rad_rms > 0:
