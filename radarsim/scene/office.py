@@ -55,7 +55,11 @@ class OfficeConfig:
     width_m: float = 20.0  #: x extent of the floor
     depth_m: float = 14.0  #: y extent
     height_m: float = 2.8  #: floor to ceiling
-    room_depth_m: float = 4.5  #: depth of the band of closed rooms (0 = none)
+    room_depth_m: float = 4.5  #: depth of the band of closed rooms along the north wall (0 = none)
+    #: depth of a second band of rooms along the south wall, their fronts facing north across a
+    #: corridor (0 = none): with ``depth_m`` = both bands + ``corridor_width_m`` the floor is one
+    #: corridor between two rows of rooms, as in the real captures' buildings
+    south_room_depth_m: float = 0.0
     corridor_width_m: float = 2.0
     cubicle_size_m: float = 2.4
     aisle_width_m: float = 1.6
@@ -65,6 +69,13 @@ class OfficeConfig:
     metal_share: float = 0.4  #: share of cabinets, monitors and chair bases that are metal
     glass_share: float = 0.4  #: share of room fronts that are glass partitions
     details: float = 1.0  #: share of the small metal parts placed (door frames, legs, lights …; 0 = none)
+    #: share of the rooms' doorways closed by a door leaf (wood, or metal at ``metal_share``) set
+    #: back in the wall, its face and the jambs a corner facing the corridor (0 = open doorways)
+    closed_doors: float = 0.0
+    #: depth of the building beyond the office's outer walls [m]: a ring of furnished rooms behind
+    #: plasterboard, closed by concrete (0 = the outer walls are concrete and nothing lies behind).
+    #: The lidar stops at the plasterboard; the radar sees through it (``_surround``)
+    surround_m: float = 0.0
     transmission: bool = True  #: thin layers transmit (False: every material an opaque half-space, for ablations)
     roughness_scale: float = 1.0  #: multiplies every material's roughness
     diffuse_scale: float = 1.0  #: multiplies every material's diffuse (Lambertian) fraction, capped at 1
@@ -77,9 +88,11 @@ class OfficeConfig:
     def __post_init__(self) -> None:
         if self.width_m < 3 or self.depth_m < 3 or self.height_m < 2:
             raise ValueError("an office needs width_m, depth_m >= 3 m and height_m >= 2 m")
-        for name in ("clutter", "metal_share", "glass_share", "details"):
+        for name in ("clutter", "metal_share", "glass_share", "details", "closed_doors"):
             if not 0 <= getattr(self, name) <= 1:
                 raise ValueError(f"{name} must be in [0, 1]")
+        if not 0 <= self.surround_m <= 20:
+            raise ValueError("surround_m must be in [0, 20] m")
         if self.roughness_scale <= 0:
             raise ValueError("roughness_scale must be > 0")
         if self.diffuse_scale < 0:
@@ -201,25 +214,100 @@ def generate_office(config: OfficeConfig = OfficeConfig()) -> Office:
     rng = np.random.default_rng(config.seed)
     o = Office(config)
     W, D, H = config.width_m, config.depth_m, config.height_m
-    t = 0.2  # outer wall thickness
-    o.add("floor", [0, 0, -0.05], [W, D, 0.0], str(rng.choice(list(config.floor_materials))))
-    o.add("ceiling", [0, 0, H], [W, D, H + 0.05], config.ceiling_material)
+    s = config.surround_m
+    t = 0.1 if s > 0 else 0.2  # outer wall thickness: plasterboard partitions or a concrete shell
+    e = s + t + 0.2 if s > 0 else 0.0  # floor and ceiling reach under the surrounding rooms' shell
+    o.add("floor", [-e, -e, -0.05], [W + e, D + e, 0.0], str(rng.choice(list(config.floor_materials))))
+    o.add("ceiling", [-e, -e, H], [W + e, D + e, H + 0.05], config.ceiling_material)
     for name, lo, hi in (("wall_south", [-t, -t, 0], [W + t, 0, H]), ("wall_north", [-t, D, 0], [W + t, D + t, H]),
                          ("wall_west", [-t, 0, 0], [0, D, H]), ("wall_east", [W, 0, 0], [W + t, D, H])):
-        o.add(name, lo, hi, "concrete")
+        o.add(name, lo, hi, "plasterboard" if s > 0 else "concrete")
 
     rooms_y0 = D - config.room_depth_m if config.room_depth_m > 0 and D > config.room_depth_m + 4 else D
     open_y1 = rooms_y0 - config.corridor_width_m if rooms_y0 < D else D
     if rooms_y0 < D:
         _rooms(o, rng, rooms_y0, D)
+    south = config.south_room_depth_m
+    south = south if 0 < south and south + config.corridor_width_m <= rooms_y0 + 1e-9 else 0.0
+    open_y0 = 0.0
+    if south > 0:  # the same rooms, mirrored: fronts on y = south, facing the corridor north of them
+        _rooms(_MirroredY(o, 0.0, south), rng, 0.0, south)
+        open_y0 = min(south + config.corridor_width_m, open_y1)
     if config.pillar_spacing_m > 0:
         for x in np.arange(config.pillar_spacing_m, W - 1, config.pillar_spacing_m):
-            for y in np.arange(config.pillar_spacing_m / 2, open_y1 - 1, config.pillar_spacing_m):
+            for y in np.arange(open_y0 + config.pillar_spacing_m / 2, open_y1 - 1, config.pillar_spacing_m):
                 o.add("pillar", [x - 0.25, y - 0.25, 0], [x + 0.25, y + 0.25, H], "concrete")
-    _open_plan(o, rng, config.lobby_length_m, 0.0, W, open_y1)
+    if open_y1 - open_y0 >= 1.0:  # else the corridors between the bands of rooms are the floor
+        _open_plan(o, rng, config.lobby_length_m, 0.0, W, open_y1, open_y0)
     if config.details > 0:  # own stream: the layout above stays the same whatever the details
         _details(o, np.random.default_rng([config.seed, 1]), open_y1, rooms_y0)
+    if config.closed_doors > 0:  # own stream: the layout stays the same whatever the share
+        _doors(o, np.random.default_rng([config.seed, 3]))
+    if s > 0:  # own stream too: the office stays the same whatever the surround
+        _surround(o, np.random.default_rng([config.seed, 2]), t)
     return o
+
+
+def _doors(o: Office, rng: np.random.Generator) -> None:
+    """A door leaf 4 cm thick in each doorway with probability ``closed_doors``, flush with the
+    wall's room side, so that it sits 6 cm back from the corridor side of the 10 cm front."""
+    c = o.config
+    for name, lo, hi, _ in list(o.boxes):
+        if not name.startswith("door_lintel"):
+            continue
+        closed, metal = rng.random() < c.closed_doors, rng.random() < c.metal_share
+        if not closed:
+            continue
+        if (lo[1] + hi[1]) / 2 > c.depth_m / 2:  # a north room: the corridor south of it, its side at hi
+            y0, y1 = hi[1] - 0.04, hi[1]
+        else:  # a south room (``south_room_depth_m``)
+            y0, y1 = lo[1], lo[1] + 0.04
+        o.add("door", [lo[0], y0, 0], [hi[0], y1, lo[2]], "metal" if metal else "wood")
+
+
+def _surround(o: Office, rng: np.random.Generator, t: float) -> None:
+    """The building beyond the outer walls (``OfficeConfig.surround_m`` deep): along each side a row
+    of rooms 3–6 m wide, split by plasterboard walls at right angles to the office's wall, each
+    furnished (desk, chair, cabinet; with probability ``clutter``), closed by a concrete shell."""
+    c = o.config
+    W, D, H, s = c.width_m, c.depth_m, c.height_m, c.surround_m
+    near, far = t, t + s  # the band's depth, measured outward from the office's edge
+    shell = 0.2
+    for name, lo, hi in (("shell_south", [-far - shell, -far - shell, 0], [W + far + shell, -far, H]),
+                         ("shell_north", [-far - shell, D + far, 0], [W + far + shell, D + far + shell, H]),
+                         ("shell_west", [-far - shell, -far, 0], [-far, D + far, H]),
+                         ("shell_east", [W + far, -far, 0], [W + far + shell, D + far, H])):
+        o.add(name, lo, hi, "concrete")
+    # each band: (start, end) along its length, and a map (along, outward) → world xy
+    bands = (((-far, W + far), lambda a, b: (a, -b)), ((-far, W + far), lambda a, b: (a, D + b)),
+             ((-near, D + near), lambda a, b: (-b, a)), ((-near, D + near), lambda a, b: (W + b, a)))
+    for (a0, a1), to_xy in bands:
+        def add(name, along, outward, z, material, to_xy=to_xy):
+            (xa, ya), (xb, yb) = to_xy(along[0], outward[0]), to_xy(along[1], outward[1])
+            o.add(name, [min(xa, xb), min(ya, yb), z[0]], [max(xa, xb), max(ya, yb), z[1]], material)
+
+        a = a0
+        while a < a1 - 2.0:
+            b = min(a + rng.uniform(3.0, 6.0), a1)
+            if a1 - b < 2.0:
+                b = a1
+            if b < a1:
+                add("surround_wall", (b - 0.05, b + 0.05), (near, far), (0, H), "plasterboard")
+            if rng.random() < c.clutter and s >= 1.5:
+                x = rng.uniform(a + 0.2, max(a + 0.2, b - 1.6))
+                top = str(rng.choice(["chipboard", "wood"]))
+                add("desk", (x, x + 1.4), (far - 0.75, far - 0.05), (0.72, 0.75), top)
+                add("desk_panel", (x, x + 1.4), (far - 0.1, far - 0.05), (0, 0.72), "chipboard")
+                add("monitor", (x + 0.4, x + 0.95), (far - 0.35, far - 0.3), (0.8, 1.15),
+                    "metal" if rng.random() < c.metal_share else "chipboard")
+                add("chair_base", (x + 0.66, x + 0.74), (far - 1.24, far - 1.16), (0, 0.45),
+                    "metal" if rng.random() < c.metal_share else "chipboard")
+                add("chair_back", (x + 0.45, x + 0.95), (far - 1.5, far - 1.44), (0.52, 1.0), "fabric")
+                if b - a > 3.5:
+                    y = rng.uniform(a + 0.2, b - 1.1)
+                    add("locker" if rng.random() < 0.5 else "filing_cabinet", (y, y + 0.9), (near + 0.05, near + 0.55),
+                        (0, 1.9 if rng.random() < 0.5 else 1.0), "metal" if rng.random() < c.metal_share else "wood")
+            a = b
 
 
 def _details(o: Office, rng: np.random.Generator, open_y1: float, rooms_y0: float) -> None:
@@ -278,6 +366,18 @@ def _overlaps(o: Office, lo, hi) -> bool:
                if not name.startswith(("floor", "ceiling", "wall_")))
 
 
+class _MirroredY:
+    """An office seen through the mirror y → y0 + y1 − y: what ``_rooms`` builds into it faces north."""
+
+    def __init__(self, office: Office, y0: float, y1: float):
+        self.office, self.config, self.flip = office, office.config, y0 + y1
+
+    def add(self, name: str, lo, hi, material: str) -> None:
+        lo, hi = list(lo), list(hi)
+        lo[1], hi[1] = self.flip - hi[1], self.flip - lo[1]
+        self.office.add(name, lo, hi, material)
+
+
 def _rooms(o: Office, rng: np.random.Generator, y0: float, y1: float) -> None:
     c = o.config
     x = 0.0
@@ -308,13 +408,15 @@ def _rooms(o: Office, rng: np.random.Generator, y0: float, y1: float) -> None:
         x = x1
 
 
-def _open_plan(o: Office, rng: np.random.Generator, lobby: float, x0: float, x1: float, y1: float) -> None:
-    """Rows of cubicle pairs separated by aisles, cabinets along the south wall, lobby at x0."""
+def _open_plan(o: Office, rng: np.random.Generator, lobby: float, x0: float, x1: float, y1: float,
+               y0: float = 0.0) -> None:
+    """Rows of cubicle pairs separated by aisles between y0 and y1, cabinets along its south edge,
+    lobby at x0."""
     c = o.config
     size, aisle = c.cubicle_size_m, c.aisle_width_m
     start_x = x0 + max(lobby, aisle)
     n_cols = int((x1 - aisle - start_x) // size)
-    y = aisle
+    y = y0 + aisle
     rows_placed = 0
     while y + 2 * size <= y1:  # the corridor (or the north wall aisle) bounds the last pair
         for row in range(2):  # a pair of cubicle rows back to back
@@ -343,10 +445,11 @@ def _open_plan(o: Office, rng: np.random.Generator, lobby: float, x0: float, x1:
     # filing cabinets and lockers along the south wall between aisle entries
     for x in np.arange(start_x, x1 - 1.0, 3.0):
         if rng.random() < c.clutter:
-            _cabinet(o, rng, x, 0.05)
+            _cabinet(o, rng, x, y0 + 0.05)
     if lobby > 0:  # lobby: a reception counter and a sofa
-        o.add("reception", [x0 + 0.5, y1 / 2 - 1.0, 0], [x0 + 1.1, y1 / 2 + 1.0, 1.1], "wood")
-        o.add("sofa", [x0 + 0.2, 0.6, 0], [x0 + 1.0, 2.4, 0.8], "fabric")
+        ym = (y0 + y1) / 2
+        o.add("reception", [x0 + 0.5, ym - 1.0, 0], [x0 + 1.1, ym + 1.0, 1.1], "wood")
+        o.add("sofa", [x0 + 0.2, y0 + 0.6, 0], [x0 + 1.0, y0 + 2.4, 0.8], "fabric")
 
 
 def _desk(o: Office, rng: np.random.Generator, x: float, y: float) -> None:

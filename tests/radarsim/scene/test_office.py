@@ -81,3 +81,77 @@ def test_floor_and_ceiling_materials_are_office_settings():
     hard, concrete = lib["polished_concrete"], lib["concrete"]
     assert hard.relative_permittivity == concrete.relative_permittivity  # concrete, polished smooth
     assert hard.diffuse_fraction < 0.01 < concrete.diffuse_fraction
+
+
+def test_south_rooms_face_the_north_rooms_across_one_corridor():
+    """``office_corridor``: rooms on both sides, fronts at y = 4.5 and 6.9 m (±0.05 m, the front's
+    half thickness), no open plan; nothing in the walking band within 1.2 m (the half corridor)
+    less 0.06 m (front and door frame) of the corridor's centre line."""
+    from radarsim.scene.trajectory import obstacle_distance
+
+    office = generate_office(load_preset("office_corridor"))
+    c = office.config
+    kinds = {name.rsplit("_", 1)[0] for name, *_ in office.boxes}
+    assert "partition" not in kinds and "room_front" in kinds
+    fronts = sorted({round((lo[1] + hi[1]) / 2, 3) for name, lo, hi, _ in office.boxes
+                     if name.startswith(("room_front", "door_lintel"))})
+    assert fronts == [4.5, 6.9]
+    for name, lo, hi, _ in office.boxes:  # every room wall spans its band, on its side of the corridor
+        if name.startswith("room_wall"):
+            assert (lo[1], hi[1]) in ((0.0, 4.5), (6.9, 11.4)), (name, lo, hi)
+    distance = obstacle_distance(office.obstacles_2d(), (c.width_m, c.depth_m))
+    centre = distance[int(1.5 / 0.1):int((c.width_m - 1.5) / 0.1), int(5.7 / 0.1)]
+    assert centre.min() >= 1.2 - 0.06 - 0.1  # one grid cell of rasterisation
+    # the north band is built first: the same rooms with or without the south band
+    north_only = generate_office(replace(c, south_room_depth_m=0.0))
+    north = [b for b in north_only.boxes if b[1][1] >= 6.9 - 0.06 and not b[0].startswith(("floor", "ceiling"))]
+    assert north and all(any(a[0] == b[0] and np.array_equal(a[1], b[1]) for a in office.boxes[:200])
+                         for b in north if b[0].startswith(("room_", "door_lintel")))
+
+
+def test_surround_puts_furnished_rooms_behind_plasterboard_outer_walls():
+    """``surround_m``: the office's own boxes are unchanged, its outer walls plasterboard; everything
+    added lies outside the floor (so the walker never enters it) and inside a concrete shell
+    ``surround_m`` + wall beyond the floor's edge."""
+    base = generate_office(OfficeConfig(seed=3))
+    office = generate_office(OfficeConfig(seed=3, surround_m=4.0))
+    W, D, s, t = 20.0, 14.0, 4.0, 0.1
+    walls = {name.rsplit("_", 1)[0]: m for name, lo, hi, m in office.boxes if name.startswith("wall_")}
+    assert set(walls.values()) == {"plasterboard"} and len(walls) == 4
+    inner = [b for b in base.boxes if not b[0].startswith(("wall_", "floor", "ceiling"))]
+    same = [b for b in office.boxes if not b[0].startswith(("wall_", "floor", "ceiling"))][:len(inner)]
+    assert [(b[0], b[3]) for b in same] == [(b[0], b[3]) for b in inner]
+    added = office.boxes[len(base.boxes):]
+    assert {name.rsplit("_", 1)[0] for name, *_ in added} >= {"shell_south", "surround_wall", "desk"}
+    for name, lo, hi, material in added:
+        outside = hi[0] <= 0 or lo[0] >= W or hi[1] <= 0 or lo[1] >= D
+        assert outside, name
+        assert lo[0] >= -(s + t + 0.2) - 1e-9 and hi[0] <= W + s + t + 0.2 + 1e-9, name
+        assert (material == "concrete") == name.startswith("shell_"), name
+    free = OfficeConfig(seed=3, surround_m=4.0)
+    from radarsim.scene.trajectory import obstacle_distance
+
+    assert np.array_equal(obstacle_distance(office.obstacles_2d(), (free.width_m, free.depth_m)),
+                          obstacle_distance(base.obstacles_2d(), (W, D)))
+    with pytest.raises(ValueError, match="surround_m"):
+        OfficeConfig(surround_m=-1.0)
+
+
+@pytest.mark.parametrize("preset", ["office_default", "office_corridor"])
+def test_closed_doors_sit_in_their_doorways_on_the_room_side(preset):
+    """``closed_doors`` = 1: one leaf per doorway, spanning the opening under the lintel, 4 cm thick,
+    flush with the room side of the 10 cm front (6 cm back from the corridor: a corner the radar
+    sees); the layout before them is the open-door office's, box for box."""
+    config = replace(load_preset(preset), closed_doors=1.0)
+    office, open_doors = generate_office(config), generate_office(replace(config, closed_doors=0.0))
+    assert [b[0] for b in office.boxes[:len(open_doors.boxes)]] == [b[0] for b in open_doors.boxes]
+    lintels = [(lo, hi) for name, lo, hi, _ in office.boxes if name.startswith("door_lintel")]
+    doors = [(lo, hi, m) for name, lo, hi, m in office.boxes if name.rsplit("_", 1)[0] == "door"]
+    assert len(doors) == len(lintels) > 0
+    for (lo, hi, material), (l_lo, l_hi) in zip(doors, lintels, strict=True):
+        assert np.allclose([lo[0], hi[0], lo[2], hi[2]], [l_lo[0], l_hi[0], 0.0, 2.1])
+        assert hi[1] - lo[1] == pytest.approx(0.04) and material in ("wood", "metal")
+        north_room = (l_lo[1] + l_hi[1]) / 2 > config.depth_m / 2
+        assert (hi[1] == pytest.approx(l_hi[1])) if north_room else (lo[1] == pytest.approx(l_lo[1]))
+    with pytest.raises(ValueError, match="closed_doors"):
+        OfficeConfig(closed_doors=2.0)
