@@ -197,7 +197,7 @@ def generate_command(
                              ] = _default("sensor_height_m"),
     walk_clearance: Annotated[float, typer.Option(min=0, help="walks keep this far from walls and furniture where "
                                                   "they can [m], as people walk down a corridor's middle, e.g. 1; "
-                                                  "0 = shortest paths (0.45 m from corners)",
+                                                  "0 = shortest paths (--walk-min-clearance from corners)",
                                                   rich_help_panel="Trajectories")
                               ] = _default("walk_clearance_m"),
     walk_min_clearance: Annotated[float, typer.Option(min=0.01, max=2.0, help="no walk comes nearer than this to "

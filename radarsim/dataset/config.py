@@ -38,7 +38,9 @@ class GenerateConfig(BaseModel):
     walk_clearance_m: float = Field(0.0, ge=0, description="walks keep this far from obstacles where the free "
                                     "space allows [m]; 0 = shortest paths, which pass walk_min_clearance_m from "
                                     "corners")
-    walk_min_clearance_m: float = Field(0.45, gt=0, le=2.0, description="no walk comes nearer than this to any "
+    #: 0.6 since session 12 (0.45 before): synthetic-only networks on 0.6 m walks scored 0.075 m
+    #: Chamfer / 0.109 m MHD better on the real validation walks (README "Realism, session 12")
+    walk_min_clearance_m: float = Field(0.6, gt=0, le=2.0, description="no walk comes nearer than this to any "
                                         "obstacle in the walking band [m]")
     static: bool = Field(False, description="static viewpoints instead of walks")
     poses: list[str] | None = Field(None, description="TUM files, one per trajectory, replacing generated walks")

@@ -34,7 +34,8 @@ def test_material_share_sweep_keeps_geometry_and_walks(tmp_path):
 
 
 def test_depth_sweep_changes_multipath_only(tmp_path):
-    base = GenerateConfig(out=str(tmp_path / "d"), **SMALL)
+    # a walk that starts 0.45 m from the furniture, where 20k rays at depth 2 find multipath in frame 0
+    base = GenerateConfig(out=str(tmp_path / "d"), **SMALL, walk_min_clearance_m=0.45)
     run_stress(base, "max_depth", [1, 2], progress=False)
     from PIL import Image
 
