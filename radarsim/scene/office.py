@@ -258,9 +258,9 @@ def _doors(o: Office, rng: np.random.Generator) -> None:
         closed, metal = rng.random() < c.closed_doors, rng.random() < c.metal_share
         if not closed:
             continue
-        if (lo[1] + hi[1]) / 2 > c.depth_m / 2:  # a north room: the corridor south of it, its side at hi
+        if abs((lo[1] + hi[1]) / 2 - (c.depth_m - c.room_depth_m)) < 1e-6:  # a north room: its side at hi
             y0, y1 = hi[1] - 0.04, hi[1]
-        else:  # a south room (``south_room_depth_m``)
+        else:  # a south room (``south_room_depth_m``): its side at lo
             y0, y1 = lo[1], lo[1] + 0.04
         o.add("door", [lo[0], y0, 0], [hi[0], y1, lo[2]], "metal" if metal else "wood")
 
@@ -293,19 +293,19 @@ def _surround(o: Office, rng: np.random.Generator, t: float) -> None:
                 b = a1
             if b < a1:
                 add("surround_wall", (b - 0.05, b + 0.05), (near, far), (0, H), "plasterboard")
-            if rng.random() < c.clutter and s >= 1.5:
-                x = rng.uniform(a + 0.2, max(a + 0.2, b - 1.6))
+            if rng.random() < c.clutter and s >= 1.5:  # against the shell: desk, monitor, chair; a cabinet
+                u = rng.uniform(a + 0.2, max(a + 0.2, b - 1.6))
                 top = str(rng.choice(["chipboard", "wood"]))
-                add("desk", (x, x + 1.4), (far - 0.75, far - 0.05), (0.72, 0.75), top)
-                add("desk_panel", (x, x + 1.4), (far - 0.1, far - 0.05), (0, 0.72), "chipboard")
-                add("monitor", (x + 0.4, x + 0.95), (far - 0.35, far - 0.3), (0.8, 1.15),
+                add("desk", (u, u + 1.4), (far - 0.75, far - 0.05), (0.72, 0.75), top)
+                add("desk_panel", (u, u + 1.4), (far - 0.1, far - 0.05), (0, 0.72), "chipboard")
+                add("monitor", (u + 0.4, u + 0.95), (far - 0.35, far - 0.3), (0.8, 1.15),
                     "metal" if rng.random() < c.metal_share else "chipboard")
-                add("chair_base", (x + 0.66, x + 0.74), (far - 1.24, far - 1.16), (0, 0.45),
+                add("chair_base", (u + 0.66, u + 0.74), (far - 1.24, far - 1.16), (0, 0.45),
                     "metal" if rng.random() < c.metal_share else "chipboard")
-                add("chair_back", (x + 0.45, x + 0.95), (far - 1.5, far - 1.44), (0.52, 1.0), "fabric")
-                if b - a > 3.5:
-                    y = rng.uniform(a + 0.2, b - 1.1)
-                    add("locker" if rng.random() < 0.5 else "filing_cabinet", (y, y + 0.9), (near + 0.05, near + 0.55),
+                add("chair_back", (u + 0.45, u + 0.95), (far - 1.5, far - 1.44), (0.52, 1.0), "fabric")
+                if b - a > 3.5:  # beside the office's wall
+                    v = rng.uniform(a + 0.2, b - 1.1)
+                    add("locker" if rng.random() < 0.5 else "filing_cabinet", (v, v + 0.9), (near + 0.05, near + 0.55),
                         (0, 1.9 if rng.random() < 0.5 else 1.0), "metal" if rng.random() < c.metal_share else "wood")
             a = b
 
