@@ -45,6 +45,9 @@ OPAQUE_EXPORT_THICKNESS_M = 0.1
 #: ITU-R P.2040-3 types that Sionna RT 2.2 evaluates from the same rows as
 #: ``radarsim.scene.materials.ITU_P2040`` both where ``load_scene`` sets them up (3.5 GHz) and at 77 GHz.
 #: Its floorboard row starts at 50 GHz (loading fails), brick, plywood and marble end at 40–60 GHz.
+#: thickness of a building's concrete shell [m]: the office's outer walls, or the wall closing the
+#: rooms beyond them (``surround_m``)
+SHELL_M = 0.2
 SIONNA_ITU_TYPES = frozenset({"concrete", "plasterboard", "wood", "glass", "ceiling_board", "chipboard", "metal"})
 
 
@@ -215,8 +218,8 @@ def generate_office(config: OfficeConfig = OfficeConfig()) -> Office:
     o = Office(config)
     W, D, H = config.width_m, config.depth_m, config.height_m
     s = config.surround_m
-    t = 0.1 if s > 0 else 0.2  # outer wall thickness: plasterboard partitions or a concrete shell
-    e = s + t + 0.2 if s > 0 else 0.0  # floor and ceiling reach under the surrounding rooms' shell
+    t = 0.1 if s > 0 else SHELL_M  # outer wall thickness: plasterboard partitions or the concrete shell
+    e = s + t + SHELL_M if s > 0 else 0.0  # floor and ceiling reach under the surrounding rooms' shell
     o.add("floor", [-e, -e, -0.05], [W + e, D + e, 0.0], str(rng.choice(list(config.floor_materials))))
     o.add("ceiling", [-e, -e, H], [W + e, D + e, H + 0.05], config.ceiling_material)
     for name, lo, hi in (("wall_south", [-t, -t, 0], [W + t, 0, H]), ("wall_north", [-t, D, 0], [W + t, D + t, H]),
@@ -272,7 +275,7 @@ def _surround(o: Office, rng: np.random.Generator, t: float) -> None:
     c = o.config
     W, D, H, s = c.width_m, c.depth_m, c.height_m, c.surround_m
     near, far = t, t + s  # the band's depth, measured outward from the office's edge
-    shell = 0.2
+    shell = SHELL_M
     for name, lo, hi in (("shell_south", [-far - shell, -far - shell, 0], [W + far + shell, -far, H]),
                          ("shell_north", [-far - shell, D + far, 0], [W + far + shell, D + far + shell, H]),
                          ("shell_west", [-far - shell, -far, 0], [-far, D + far, H]),

@@ -102,11 +102,18 @@ def test_south_rooms_face_the_north_rooms_across_one_corridor():
     distance = obstacle_distance(office.obstacles_2d(), (c.width_m, c.depth_m))
     centre = distance[int(1.5 / 0.1):int((c.width_m - 1.5) / 0.1), int(5.7 / 0.1)]
     assert centre.min() >= 1.2 - 0.06 - 0.1  # one grid cell of rasterisation
-    # the north band is built first: the same rooms with or without the south band
+    # the north band is built first: floor, ceiling, walls and the north rooms are the same boxes,
+    # in the same order, with or without the south band
+    def north_prefix(o):
+        boxes = o.boxes[:6]
+        for box in o.boxes[6:]:
+            if box[1][1] < 6.9 - 0.06:
+                break
+            boxes.append(box)
+        return [(name, lo.tolist(), hi.tolist(), m) for name, lo, hi, m in boxes]
+
     north_only = generate_office(replace(c, south_room_depth_m=0.0))
-    north = [b for b in north_only.boxes if b[1][1] >= 6.9 - 0.06 and not b[0].startswith(("floor", "ceiling"))]
-    assert north and all(any(a[0] == b[0] and np.array_equal(a[1], b[1]) for a in office.boxes[:200])
-                         for b in north if b[0].startswith(("room_", "door_lintel")))
+    assert len(north_prefix(office)) > 6 and north_prefix(office) == north_prefix(north_only)
 
 
 def test_surround_puts_furnished_rooms_behind_plasterboard_outer_walls():
@@ -120,7 +127,8 @@ def test_surround_puts_furnished_rooms_behind_plasterboard_outer_walls():
     assert set(walls.values()) == {"plasterboard"} and len(walls) == 4
     inner = [b for b in base.boxes if not b[0].startswith(("wall_", "floor", "ceiling"))]
     same = [b for b in office.boxes if not b[0].startswith(("wall_", "floor", "ceiling"))][:len(inner)]
-    assert [(b[0], b[3]) for b in same] == [(b[0], b[3]) for b in inner]
+    assert [(b[0], b[1].tolist(), b[2].tolist(), b[3]) for b in same] == \
+        [(b[0], b[1].tolist(), b[2].tolist(), b[3]) for b in inner]
     added = office.boxes[len(base.boxes):]
     assert {name.rsplit("_", 1)[0] for name, *_ in added} >= {"shell_south", "surround_wall", "desk"}
     for name, lo, hi, material in added:
@@ -128,10 +136,9 @@ def test_surround_puts_furnished_rooms_behind_plasterboard_outer_walls():
         assert outside, name
         assert lo[0] >= -(s + t + 0.2) - 1e-9 and hi[0] <= W + s + t + 0.2 + 1e-9, name
         assert (material == "concrete") == name.startswith("shell_"), name
-    free = OfficeConfig(seed=3, surround_m=4.0)
     from radarsim.scene.trajectory import obstacle_distance
 
-    assert np.array_equal(obstacle_distance(office.obstacles_2d(), (free.width_m, free.depth_m)),
+    assert np.array_equal(obstacle_distance(office.obstacles_2d(), (W, D)),
                           obstacle_distance(base.obstacles_2d(), (W, D)))
     with pytest.raises(ValueError, match="surround_m"):
         OfficeConfig(surround_m=-1.0)
