@@ -34,10 +34,9 @@ def main() -> None:
     from radarhd.data import RadarHDDataset
     from radarsim.analysis.statistics import PEAK_NEAR_M, strongest_return
     from radarsim.dataset.config import GenerateConfig
-    from radarsim.dataset.pipeline import set_up
-    from radarsim.dataset.seeds import SeedStage, stage_seed
+    from radarsim.dataset.pipeline import set_up, tracer_settings
     from radarsim.dataset.world import procedural_office
-    from radarsim.propagation.tracing import RadarPose, TracerSettings, trace
+    from radarsim.propagation.tracing import RadarPose, trace
 
     config = GenerateConfig.model_validate(json.loads((args.dataset / "generate.json").read_text()))
     if config.mesh or config.poses:
@@ -57,8 +56,7 @@ def main() -> None:
                 continue
             traced = trace(setup.world.scene, RadarPose(walk.positions_m[i], walk.rotation(i), walk.velocity(i)),
                            setup.radar.wavelength_m,
-                           TracerSettings(rays=config.rays, max_depth=config.max_depth,
-                                          seed=stage_seed(config.seed, k, SeedStage.TRACER, i)))
+                           tracer_settings(setup, config, k, i))
             paths = traced.paths
             power = np.abs(paths.amplitude) ** 2 * array.tx_pattern(paths.departure) * array.rx_pattern(paths.arrival)
             picked = np.flatnonzero(np.abs(paths.length_m / 2 - peak["peak_range_m"]) < args.window)

@@ -1,5 +1,6 @@
 """Realism knobs of a generated dataset: dotted names (``office.<OfficeConfig field>``,
-``receiver.<RECEIVER_KNOBS>``, ``radar.<RadarConfig field>``, ``material.<library material>.<MATERIAL_KNOBS>``),
+``receiver.<RECEIVER_KNOBS>``, ``radar.<RadarConfig field>``, ``material.<library material>.<MATERIAL_KNOBS>``,
+``tracer.<TRACER_KNOBS>``),
 their tuned defaults, and the check of a name."""
 
 from __future__ import annotations
@@ -10,8 +11,11 @@ RECEIVER_KNOBS = ("leakage_db", "leakage_length_m", "phase_noise_rad_rms", "chan
 #: per-material knobs (``material.<name>.<knob>``): a library material's complex permittivity × the
 #: value (ε' and σ alike), after the ``office.*`` knobs; 1 = the datasheet's
 MATERIAL_KNOBS = ("permittivity_scale",)
-#: the knob groups, in the order a trajectory's knobs are recorded (``material`` only when one is set,
-#: so that records of datasets made before it existed stay the same)
+#: tracer knobs (``tracer.<name>``): ``polarisation_deg``, the antenna's linear polarisation
+#: (``radarsim.propagation.tracing.TracerSettings``; unset = unpolarised)
+TRACER_KNOBS = ("polarisation_deg",)
+#: the knob groups, in the order a trajectory's knobs are recorded (``material`` and ``tracer`` only
+#: when one is set, so that records of datasets made before they existed stay the same)
 KNOB_GROUPS = ("office", "receiver", "radar")
 
 
@@ -64,12 +68,14 @@ def knob_names() -> dict[str, set[str]]:
     numeric = {"float", "int", "bool", float, int, bool}  # not the seed, the floor's or ceiling's material names
     return {"office": {f.name for f in fields(OfficeConfig) if f.type in numeric} - {"seed"},
             "receiver": set(RECEIVER_KNOBS), "radar": set(RadarConfig.model_fields),
-            "material": {f"{m}.{k}" for m in default_library() if not m.startswith("itu_") for k in MATERIAL_KNOBS}}
+            "material": {f"{m}.{k}" for m in default_library() if not m.startswith("itu_") for k in MATERIAL_KNOBS},
+            "tracer": set(TRACER_KNOBS)}
 
 
 def knob_default(key: str) -> float:
     """The datasheet value of knob ``key`` (its field's default in ``OfficeConfig``,
-    ``ReceiverOptions`` or ``RadarConfig``), without the realism defaults."""
+    ``ReceiverOptions`` or ``RadarConfig``), without the realism defaults; NaN for
+    ``tracer.polarisation_deg`` (unpolarised)."""
     from radarsim.radar.config import RadarConfig
     from radarsim.radar.synthesis import ReceiverOptions
     from radarsim.scene.office import OfficeConfig
@@ -78,6 +84,8 @@ def knob_default(key: str) -> float:
     group, _, name = key.partition(".")
     if group == "material":
         return 1.0
+    if group == "tracer":
+        return float("nan")
     owner = {"office": OfficeConfig, "receiver": ReceiverOptions, "radar": RadarConfig}[group]
     return float(getattr(owner(), name))
 
@@ -91,8 +99,9 @@ def check_knobs(values: dict) -> dict:
             known = ", ".join(f"{g}.{n}" for g in ("office", "receiver") for n in sorted(groups[g]))
             receiver = "|".join(RECEIVER_KNOBS)
             raise ValueError(f"unknown knob {key!r}: use office.<OfficeConfig field>, receiver.<{receiver}>, "
-                             f"radar.<RadarConfig field> or material.<library material>.permittivity_scale (e.g. "
-                             f"{known}, radar.noise_figure_db, material.plasterboard.permittivity_scale)")
+                             f"radar.<RadarConfig field>, material.<library material>.permittivity_scale or "
+                             f"tracer.polarisation_deg (e.g. {known}, radar.noise_figure_db, "
+                             f"material.plasterboard.permittivity_scale, tracer.polarisation_deg=90)")
     return values
 
 

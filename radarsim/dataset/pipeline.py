@@ -116,19 +116,29 @@ def _drjit_threads(threads: int) -> None:
         dr.set_thread_count(threads)
 
 
+def tracer_settings(setup: TrajectorySetup, config: GenerateConfig, k: int, i: int):
+    """Frame ``i``'s tracer settings: the dataset's rays and depth, the frame's seed, the
+    trajectory's ``tracer.*`` knobs (``tracer.polarisation_deg`` NaN, its ``knob_default``, or
+    unset: unpolarised)."""
+    from radarsim.propagation.tracing import TracerSettings
+
+    polarisation = setup.knobs.get("tracer", {}).get("polarisation_deg")
+    return TracerSettings(rays=config.rays, max_depth=config.max_depth,
+                          seed=stage_seed(config.seed, k, SeedStage.TRACER, i),
+                          polarisation_deg=None if polarisation is None or np.isnan(polarisation) else polarisation)
+
+
 def simulate_frame(setup: TrajectorySetup, config: GenerateConfig, k: int, i: int, timer: StageTimer) -> FrameImages:
     """Frame ``i``: trace the radar's paths, synthesise the ADC codes, scan the lidar, make the images."""
     from radarsim.propagation.lidar import lidar_image, scan
-    from radarsim.propagation.tracing import RadarPose, TracerSettings, trace
+    from radarsim.propagation.tracing import RadarPose, trace
     from radarsim.radar.dsp import radarhd_radar_image, range_azimuth_heatmap
     from radarsim.radar.labels import multipath_label_image, share_from_signals, split_signals
 
     trajectory, radar, synth, scene = setup.trajectory, setup.radar, setup.synthesizer, setup.world.scene
     pose = RadarPose(trajectory.positions_m[i], trajectory.rotation(i), trajectory.velocity(i))
     with timer.stage("tracing"):
-        settings = TracerSettings(rays=config.rays, max_depth=config.max_depth,
-                                  seed=stage_seed(config.seed, k, SeedStage.TRACER, i))
-        traced = trace(scene, pose, radar.wavelength_m, settings)
+        traced = trace(scene, pose, radar.wavelength_m, tracer_settings(setup, config, k, i))
     with timer.stage("synthesis"):
         # the paths describe this frame's pose: its first chirp is their time origin (a frame's own
         # motion moves them only over its chirps, never by the time since the walk began). Without

@@ -15,6 +15,16 @@ and stop at an opaque face. A path's ``bounces`` are its reflections, transmissi
 return from behind a glass pane is a direct return (it images where its scatterer is), a
 reflection off the pane and a wall is multipath.
 
+Polarisation (``TracerSettings.polarisation_deg``; default unpolarised): unpolarised, every
+reflection and transmission takes the mean of its TE and TM powers. A linearly polarised antenna
+launches its E-field, and every wave carries it as a complex vector (phases included) through each
+reflection and layer (``_interact``: TE along d × n, TM in the plane of incidence, with the slab's
+complex coefficients); the antenna receives its co-polar part (``_receive``). Off vertical walls a
+vertical E-field is TE and off a level floor TM, so a vertical dihedral of plasterboard returns
+|R_TE(45°)|⁴ = 0.029 of a mirror for a vertical field and |R_TM(45°)|⁴ = 5·10⁻⁴ for a horizontal
+one (unpolarised 0.0093). Depolarisation by rough or diffuse scattering is not modelled (the field
+keeps its specular transformation).
+
 BRDF of a material: Fresnel power reflectance R (ITU-R P.2040 permittivity) split into a glossy
 lobe (1 − k_d)·R·D(α)/cos θ_o around the mirror direction, D(α) = (n+1)/(2π)·cos^n α a unit-mass
 lobe with n set by the roughness (so that the lobe tends to the mirror's R·δ(ω − ω_r)/cos θ_r and
@@ -65,8 +75,16 @@ class TracerSettings:
     #: 2,000× above the diffuse term): widening it spreads that power over neighbouring paths at the
     #: cost of blurring multi-bounce glints by this angle. First-bounce glints keep their own lobe.
     regularize_deg: float = 0.0
+    #: the antenna's linear polarisation [deg]: its E-field at this angle from the sensor's y axis
+    #: towards its z axis (90 = vertical, 0 = horizontal), the same for every element and both ways;
+    #: None = unpolarised (every reflection and transmission the mean of its TE and TM powers). A
+    #: polarised wave carries its field through every interaction (``_interact``): off a vertical
+    #: wall a vertical E-field is TE, off the floor TM
+    polarisation_deg: float | None = None
 
     def __post_init__(self) -> None:
+        if self.polarisation_deg is not None and not np.isfinite(self.polarisation_deg):
+            raise ValueError("polarisation_deg must be finite (None = unpolarised)")
         if self.rays < 1 or self.max_depth < 1:
             raise ValueError("rays and max_depth must be >= 1")
         if self.mirror_planes < 0:
@@ -123,6 +141,19 @@ def fresnel_tables(scene: Scene, frequency_hz: float) -> tuple[np.ndarray, np.nd
     return tuple(np.array(t) for t in tables)
 
 
+def coefficient_tables(scene: Scene, frequency_hz: float) -> tuple[np.ndarray, ...]:
+    """Real and imaginary parts of each material's slab coefficients R_TE, R_TM, T_TE, T_TM over
+    cos θ = 0…1, ``[m, 256]`` each (``RadarMaterial.slab``'s convention: R_TM = −R_TE at normal
+    incidence), for the co-polar coefficients of a polarised antenna."""
+    cos = np.linspace(0.0, 1.0, _FRESNEL_TABLE)
+    columns = [[] for _ in range(8)]
+    for material in scene.materials:
+        for k, value in enumerate(material.slab(cos, frequency_hz)):
+            columns[2 * k].append(value.real)
+            columns[2 * k + 1].append(value.imag)
+    return tuple(np.array(c) for c in columns)
+
+
 def trace(scene: Scene, pose: RadarPose, wavelength_m: float, settings: TracerSettings = TracerSettings(),
           frequency_hz: float | None = None) -> TracedPaths:
     """Trace one frame: rays from the radar at ``pose`` → backscatter paths in the sensor frame.
@@ -134,7 +165,11 @@ def trace(scene: Scene, pose: RadarPose, wavelength_m: float, settings: TracerSe
 
     mi = mitsuba()
     frequency_hz = frequency_hz or SPEED_OF_LIGHT_M_PER_S / wavelength_m
-    tables = _SceneTables.build(mi, scene, frequency_hz, settings.mirror_planes, pose.position_m)
+    world_polarisation = None
+    if settings.polarisation_deg is not None:
+        angle = np.radians(settings.polarisation_deg)
+        world_polarisation = np.asarray(pose.rotation, dtype=np.float64) @ [0.0, np.cos(angle), np.sin(angle)]
+    tables = _SceneTables.build(mi, scene, frequency_hz, settings.mirror_planes, pose.position_m, world_polarisation)
     dr = tables.dr
     # per-frame values enter the kernels as opaque variables, not as constants: a new pose or seed
     # reuses the compiled kernels (and the recording of the frozen bounces) instead of recompiling
@@ -183,6 +218,8 @@ def _bounces(tables: _SceneTables, radar, rotation, initstate, settings: TracerS
     mi, dr = tables.mi, tables.dr
     rng = mi.PCG32(size=settings.rays, initstate=initstate)
     d_sensor, wave = _launch(mi, dr, rng, settings, radar, rotation)
+    if tables.polarisation is not None:
+        wave = replace(wave, field=_launch_field(tables, wave.ray.d))
     d_omega = settings.solid_angle_sr / settings.rays
     scale = d_omega * wavelength_m**2 / (4 * np.pi) ** 2
 
@@ -208,7 +245,7 @@ def _bounces(tables: _SceneTables, radar, rotation, initstate, settings: TracerS
         wave = _continue(tables, rng, wave, hit)
         # evaluate the wavefront once per bounce, so later reads never recompute earlier bounces
         dr.eval(wave.ray.o, wave.ray.d, wave.throughput, wave.length_m, wave.phase, wave.active,
-                wave.transmissions, wave.transmitted, material_history[-1], *back.arrays(),
+                wave.transmissions, wave.transmitted, *(wave.field or ()), material_history[-1], *back.arrays(),
                 *(a for m in mirrored for a in m.arrays()), *(a for a, _ in tables.queries))
         queries += tables.take_queries()
     return _Frame(returns, material_history, d_sensor, queries)
@@ -235,12 +272,16 @@ class _SceneTables:
     #: this frame's mirror planes: (id Int32, normal Vector3f, offset Float, material UInt32, k_d Float) each
     planes: tuple = ()
     face_plane: Any = None  #: [faces] Int32 candidate mirror plane of each face, −1 for none (None without planes)
+    #: the antenna's E-field direction in the world (opaque Vector3f; None: unpolarised)
+    polarisation: Any = None
+    #: [m · 256] real and imaginary parts of R_TE, R_TM, T_TE, T_TM (``coefficient_tables``; polarised only)
+    coefficients: tuple = ()
     #: (active mask, rays per mask element) of each query not yet taken: what ``rays_cast`` counts
     queries: list = field(default_factory=list)
 
     @classmethod
     def build(cls, mi, scene: Scene, frequency_hz: float, mirror_planes: int = 0,
-              radar_m: np.ndarray | None = None) -> _SceneTables:
+              radar_m: np.ndarray | None = None, polarisation_m: np.ndarray | None = None) -> _SceneTables:
         import drjit as dr
 
         mi_scene = scene.mitsuba_scene()
@@ -252,7 +293,7 @@ class _SceneTables:
             arrays = cls._scene_arrays(mi, scene, frequency_hz, mirror_planes)
             scene._tracer_arrays.clear()  # materials changed: the old arrays are stale
             scene._tracer_arrays[key] = arrays
-        *arrays, face_plane = arrays
+        *arrays, face_plane, coefficients = arrays
         planes = ()
         candidates = scene.mirror_planes() if mirror_planes else None
         if candidates is not None and len(candidates):
@@ -266,13 +307,17 @@ class _SceneTables:
                             dr.opaque(mi.Float, d), dr.opaque(mi.UInt32, m),
                             dr.opaque(mi.Float, float(scene.materials[m].diffuse_fraction)))
                            for k, n, d, m in rows)
-        return cls(mi, dr, mi_scene, *arrays, planes, face_plane if planes else None)
+        polarised = polarisation_m is not None
+        return cls(mi, dr, mi_scene, *arrays, planes, face_plane if planes else None,
+                   dr.opaque(mi.Vector3f, [float(v) for v in polarisation_m]) if polarised else None,
+                   coefficients if polarised else ())
 
     @staticmethod
     def _scene_arrays(mi, scene: Scene, frequency_hz: float, mirror_planes: int) -> tuple:
         """The Fresnel tables, whether any used material transmits, the lobe exponents, diffuse
-        fractions, face materials and normals, and each face's candidate mirror plane (None
-        without mirror planes): ``_SceneTables``' fields in order."""
+        fractions, face materials and normals, each face's candidate mirror plane (None
+        without mirror planes): ``_SceneTables``' fields in order; then the complex coefficient
+        tables of a polarised antenna."""
         tables = [mi.Float(t.ravel().astype(np.float32)) for t in fresnel_tables(scene, frequency_hz)]
         used = np.zeros(len(scene.materials), bool)
         used[np.unique(scene.face_material)] = True
@@ -284,7 +329,8 @@ class _SceneTables:
                 mi.Float(np.array([m.lobe_exponent() for m in scene.materials], dtype=np.float32)),
                 mi.Float(np.array([m.diffuse_fraction for m in scene.materials], dtype=np.float32)),
                 mi.UInt32(scene.face_material.astype(np.uint32)),
-                mi.Float(scene.face_normals().astype(np.float32).ravel()), face_plane)
+                mi.Float(scene.face_normals().astype(np.float32).ravel()), face_plane,
+                tuple(mi.Float(t.ravel().astype(np.float32)) for t in coefficient_tables(scene, frequency_hz)))
 
     def nearest(self, ray, active):
         """The nearest hit of each active ray: distance ``t``, ``prim_index``, ``is_valid()``.
@@ -311,14 +357,18 @@ class _SceneTables:
         self.queries.clear()
         return taken
 
-    def _lookup(self, power_table, phase_table, material, cos_theta):
+    def _interpolated(self, tables, material, cos_theta) -> list:
+        """Each of ``tables`` (``[m · 256]`` over cos θ = 0…1) at ``material`` and ``cos_theta``, linearly
+        interpolated."""
         mi, dr = self.mi, self.dr
         x = dr.clip(cos_theta, 0.0, 1.0) * (_FRESNEL_TABLE - 1)
         i0 = mi.UInt32(dr.minimum(dr.floor(x), _FRESNEL_TABLE - 2))
         w = x - mi.Float(i0)
         base = material * _FRESNEL_TABLE + i0
-        power = dr.lerp(dr.gather(mi.Float, power_table, base), dr.gather(mi.Float, power_table, base + 1), w)
-        phase = dr.lerp(dr.gather(mi.Float, phase_table, base), dr.gather(mi.Float, phase_table, base + 1), w)
+        return [dr.lerp(dr.gather(mi.Float, t, base), dr.gather(mi.Float, t, base + 1), w) for t in tables]
+
+    def _lookup(self, power_table, phase_table, material, cos_theta):
+        power, phase = self._interpolated((power_table, phase_table), material, cos_theta)
         return power, phase
 
     def fresnel(self, material, cos_theta):
@@ -328,6 +378,64 @@ class _SceneTables:
     def transmission(self, material, cos_theta):
         """Power transmittance and phase [rad] of one layer of ``material`` at ``cos_theta``."""
         return self._lookup(self.transmittance, self.transmission_phase, material, cos_theta)
+
+    def coefficients_at(self, material, cos_theta, transmit: bool):
+        """The complex TE and TM coefficients ((re, im), (re, im)) of a reflection off (or, with
+        ``transmit``, a pass through) ``material`` at ``cos_theta``, interpolated (polarised only)."""
+        first = 4 if transmit else 0  # R_TE re, im, R_TM re, im, then T_TE, T_TM
+        te_re, te_im, tm_re, tm_im = self._interpolated(self.coefficients[first:first + 4], material, cos_theta)
+        return (te_re, te_im), (tm_re, tm_im)
+
+
+# --- polarisation (``TracerSettings.polarisation``): the wave's E-field as a complex unit vector
+# (re, im) of Vector3f, transverse to its direction; its phase is the interactions' phase so far ---
+
+def _transverse(dr, vector, d):
+    """``vector`` without its part along the unit ``d``, normalised (0 where nothing is left)."""
+    e = vector - dr.dot(vector, d) * d
+    return e / dr.maximum(dr.norm(e), 1e-12)
+
+
+def _launch_field(tables: _SceneTables, d):
+    """The antenna's field leaving along ``d``: its polarisation transverse to ``d``, phase 0."""
+    return _transverse(tables.dr, tables.polarisation, d), tables.mi.Vector3f(0.0)
+
+
+def _interact(tables: _SceneTables, field, material, cos_theta, d_in, normal, d_out, transmit: bool = False):
+    """One reflection (off a facet of ``normal``) or pass through a layer of the wave ``field``
+    travelling along ``d_in``, leaving along ``d_out``: E' = c_TE·(E·s)·s + c_TM·(E·p)·p', s = d_in × n
+    the TE direction, p = s × d_in and p' = s × d_r (d_r the facet's mirror direction, or d_in
+    through a layer) the TM directions of ``RadarMaterial.slab``'s convention, then E' transverse to
+    ``d_out`` (a glossy or diffuse sample leaves off the mirror direction). Returns the power
+    coefficient |E'|² and E' normalised."""
+    mi, dr = tables.mi, tables.dr
+    s = dr.cross(d_in, normal)
+    length = dr.norm(s)
+    # at normal incidence TE and TM are one wave: any s transverse to d_in will do
+    other = dr.cross(d_in, dr.select(dr.abs(d_in.z) < 0.9, mi.Vector3f(0, 0, 1), mi.Vector3f(1, 0, 0)))
+    s = dr.select(length > 1e-6, s / dr.maximum(length, 1e-12), other / dr.maximum(dr.norm(other), 1e-12))
+    d_r = d_in if transmit else d_in - 2 * dr.dot(d_in, normal) * normal
+    p_in, p_out = dr.cross(s, d_in), dr.cross(s, d_r)
+    (te_re, te_im), (tm_re, tm_im) = tables.coefficients_at(material, cos_theta, transmit)
+    re, im = field
+    s_re, s_im = dr.dot(re, s), dr.dot(im, s)
+    p_re, p_im = dr.dot(re, p_in), dr.dot(im, p_in)
+    # complex products c·a of the TE and TM parts
+    out_re = (te_re * s_re - te_im * s_im) * s + (tm_re * p_re - tm_im * p_im) * p_out
+    out_im = (te_re * s_im + te_im * s_re) * s + (tm_re * p_im + tm_im * p_re) * p_out
+    out_re, out_im = out_re - dr.dot(out_re, d_out) * d_out, out_im - dr.dot(out_im, d_out) * d_out
+    power = dr.squared_norm(out_re) + dr.squared_norm(out_im)
+    norm = dr.sqrt(dr.maximum(power, 1e-30))
+    return power, (out_re / norm, out_im / norm)
+
+
+def _receive(tables: _SceneTables, field, towards_radar):
+    """The antenna's co-polar share of a wave arriving along ``towards_radar``: power |E·e|² and
+    phase arg(E·e), e the antenna's polarisation transverse to the arrival direction."""
+    dr = tables.dr
+    e = _transverse(dr, tables.polarisation, towards_radar)
+    re, im = dr.dot(field[0], e), dr.dot(field[1], e)
+    return re * re + im * im, dr.atan2(im, re)
 
 
 @dataclass(frozen=True)
@@ -341,6 +449,8 @@ class _Wavefront:
     active: Any  #: still travelling
     transmissions: Any  #: UInt32, thin layers passed so far
     transmitted: Any = None  #: Bool, the last interaction was a pass through a thin layer
+    #: the E-field (re, im) Vector3f of a polarised antenna's wave, phases included (None: unpolarised)
+    field: Any = None
 
 
 @dataclass(frozen=True)
@@ -448,10 +558,17 @@ def _shade(tables: _SceneTables, wave: _Wavefront, hit: _Hit, radar, scale: floa
     shadow = mi.Ray3f(hit.origin, w_o)
     shadow.maxt = distance * (1 - 1e-5)
     through, through_phase = mi.Float(1.0), mi.Float(0.0)
-    if depth > 1:  # a first hit's shadow ray retraces the primary ray, which reached it unobstructed
-        through, through_phase, visible = _clear_towards_radar(tables, shadow, visible)
     half = dr.normalize(w_o - wave.ray.d)
-    r_back, phi_back = tables.fresnel(hit.material, dr.dot(half, w_o))
+    field = None
+    if wave.field is not None:  # the facet's reflection is a field step, the antenna reads its co-polar part
+        r_back, field = _interact(tables, wave.field, hit.material, dr.dot(half, w_o), wave.ray.d, half, w_o)
+    if depth > 1:  # a first hit's shadow ray retraces the primary ray, which reached it unobstructed
+        through, through_phase, visible, field = _clear_towards_radar(tables, shadow, visible, field)
+    if field is None:
+        r_back, phi_back = tables.fresnel(hit.material, dr.dot(half, w_o))
+    else:
+        received, phi_back = _receive(tables, field, w_o)
+        r_back = r_back * received
     exponent = hit.lobe_exponent
     if regularized_exponent is not None and depth > 1:
         exponent = dr.minimum(exponent, dr.opaque(mi.Float, regularized_exponent))
@@ -495,29 +612,37 @@ def _mirror_return(tables: _SceneTables, wave: _Wavefront, hit: _Hit, radar, sca
     back_distance = dr.norm(to_radar)
     shadow = mi.Ray3f(back_origin, to_radar / back_distance)
     shadow.maxt = back_distance * (1 - 1e-5)
-    through, through_phase, active = _clear_towards_radar(tables, shadow, active)
     half = dr.normalize(w_o - wave.ray.d)
-    r_hit, phi_hit = tables.fresnel(hit.material, dr.dot(half, w_o))
+    if wave.field is None:
+        through, through_phase, active, _ = _clear_towards_radar(tables, shadow, active)
+        r_hit, phi_hit = tables.fresnel(hit.material, dr.dot(half, w_o))
+        r_q, phi_q = tables.fresnel(material, cos_q)
+    else:  # the hit's and the plane's reflections are field steps, then the layers on the way back
+        r_hit, field = _interact(tables, wave.field, hit.material, dr.dot(half, w_o), wave.ray.d, half, w_o)
+        r_q, field = _interact(tables, field, material, cos_q, w_o, normal, shadow.d)
+        through, through_phase, active, field = _clear_towards_radar(tables, shadow, active, field)
+        received, phi_hit = _receive(tables, field, shadow.d)
+        r_q, phi_q = r_q * received, mi.Float(0.0)
     f_r = _brdf(dr, r_hit, hit.diffuse_fraction, _glossy_lobe(dr, w_o, hit.mirror, hit.lobe_exponent), cos_o)
-    r_q, phi_q = tables.fresnel(material, cos_q)
     power = wave.throughput * through * scale * f_r * cos_o * (1 - k_d) * r_q / (distance * distance)
     active = active & (power > min_amplitude**2)
     return _Return(active, hit.length_m + distance, power, wave.phase + phi_hit + phi_q + through_phase,
                    shadow.d, depth, q, depth - wave.transmissions + 1)
 
 
-def _clear_towards_radar(tables: _SceneTables, shadow, visible):
-    """A shadow ray's power transmittance, phase and visibility: through thin layers when the scene
-    has any (``_shadow_through_layers``), else a plain any-hit test."""
+def _clear_towards_radar(tables: _SceneTables, shadow, visible, field=None):
+    """A shadow ray's power transmittance, phase, visibility and (polarised) field: through thin
+    layers when the scene has any (``_shadow_through_layers``), else a plain any-hit test."""
     if tables.transmissive:
-        return _shadow_through_layers(tables, shadow, visible)
-    return tables.mi.Float(1.0), tables.mi.Float(0.0), visible & ~tables.occluded(shadow, visible)
+        return _shadow_through_layers(tables, shadow, visible, field)
+    return tables.mi.Float(1.0), tables.mi.Float(0.0), visible & ~tables.occluded(shadow, visible), field
 
 
-def _shadow_through_layers(tables: _SceneTables, shadow, visible):
+def _shadow_through_layers(tables: _SceneTables, shadow, visible, field=None):
     """Follow shadow rays through up to ``_SHADOW_LAYERS`` thin layers: the product of their power
-    transmittances, the sum of their phases, and which rays still reach the radar (not stopped by an
-    opaque face or by more layers)."""
+    transmittances, the sum of their phases (with a polarised ``field``: the field after the layers,
+    which carries their phases), and which rays still reach the radar (not stopped by an opaque face
+    or by more layers)."""
     mi, dr = tables.mi, tables.dr
     through, phase = mi.Float(1.0), mi.Float(0.0)
     # the first nearest-hit query is also the visibility test (an any-hit test before it cost one
@@ -532,9 +657,16 @@ def _shadow_through_layers(tables: _SceneTables, shadow, visible):
         prim = dr.select(blocked, hit.prim_index, 0)
         material = dr.gather(mi.UInt32, tables.face_material, prim, blocked)
         normal = dr.gather(mi.Vector3f, tables.face_normals, prim, blocked)
-        t_power, t_phase = tables.transmission(material, dr.abs(dr.dot(normal, shadow.d)))
+        cos_layer = dr.abs(dr.dot(normal, shadow.d))
+        if field is None:
+            t_power, t_phase = tables.transmission(material, cos_layer)
+        else:
+            t_power, after = _interact(tables, field, material, cos_layer, shadow.d, normal, shadow.d, transmit=True)
+            t_phase = mi.Float(0.0)
         passes = blocked & (t_power > 0)
         visible = visible & ~(blocked & ~passes)
+        if field is not None:
+            field = tuple(dr.select(passes, a, b) for a, b in zip(after, field, strict=True))
         through = dr.select(passes, through * t_power, through)
         phase = dr.select(passes, phase + t_phase, phase)
         step = dr.select(blocked, hit.t, 0.0) + _OFFSET_M
@@ -543,7 +675,7 @@ def _shadow_through_layers(tables: _SceneTables, shadow, visible):
         pending = passes & (remaining > 0)
     ray = mi.Ray3f(origin, shadow.d)  # still more faces beyond the last layer allowed: blocked
     ray.maxt = remaining
-    return through, phase, visible & ~(pending & tables.occluded(ray, pending))
+    return through, phase, visible & ~(pending & tables.occluded(ray, pending)), field
 
 
 def _continue(tables: _SceneTables, rng, wave: _Wavefront, hit: _Hit) -> _Wavefront:
@@ -559,14 +691,23 @@ def _continue(tables: _SceneTables, rng, wave: _Wavefront, hit: _Hit) -> _Wavefr
     new_d = dr.select(u_choice < k_d, diffuse_dir, lobe_dir)
     cos_new = dr.dot(new_d, hit.normal)
     active = hit.active & (cos_new > 0)
-    r_i, phi_i = tables.fresnel(hit.material, hit.cos_i)
+    field = None
+    if wave.field is None:
+        r_i, phi_i = tables.fresnel(hit.material, hit.cos_i)
+    else:
+        (r_i, field), phi_i = _interact(tables, wave.field, hit.material, hit.cos_i, wave.ray.d, hit.normal,
+                                        new_d), mi.Float(0.0)
     lobe = _glossy_lobe(dr, new_d, hit.mirror, n_lobe)
     pdf = k_d * cos_new / np.pi + (1 - k_d) * lobe
     f_new = _brdf(dr, r_i, k_d, lobe, cos_new)
     weight = dr.select(active & (pdf > 0), f_new * cos_new / pdf, 0.0)
     origin, phase, transmissions, transmitted = hit.origin, wave.phase + phi_i, wave.transmissions, mi.Bool(False)
     if tables.transmissive:  # pass a thin layer with probability T/(R + T), weights keep it unbiased
-        t_i, t_phase = tables.transmission(hit.material, hit.cos_i)
+        if field is None:
+            t_i, t_phase = tables.transmission(hit.material, hit.cos_i)
+        else:
+            (t_i, field_through), t_phase = _interact(tables, wave.field, hit.material, hit.cos_i, wave.ray.d,
+                                                      hit.normal, wave.ray.d, transmit=True), mi.Float(0.0)
         p_through = dr.select(t_i > 0, t_i / (t_i + r_i), 0.0)
         through = hit.active & (rng.next_float32() < p_through)
         weight = dr.select(through, t_i / p_through, weight / (1 - p_through))
@@ -576,8 +717,11 @@ def _continue(tables: _SceneTables, rng, wave: _Wavefront, hit: _Hit) -> _Wavefr
         phase = dr.select(through, wave.phase + t_phase, phase)
         transmissions = dr.select(through, transmissions + 1, transmissions)
         transmitted = through
+        if field is not None:
+            field = tuple(dr.select(through, a, b) for a, b in zip(field_through, field, strict=True))
     throughput = wave.throughput * weight
-    return _Wavefront(mi.Ray3f(origin, new_d), throughput, hit.length_m, phase, active, transmissions, transmitted)
+    return _Wavefront(mi.Ray3f(origin, new_d), throughput, hit.length_m, phase, active, transmissions, transmitted,
+                      field)
 
 
 def _collect(tables: _SceneTables, returns: list[_Return], material_history: list, d_sensor, pose: RadarPose,

@@ -194,3 +194,40 @@ def test_a_material_knob_scales_that_material_only(tmp_path):
         with pytest.raises(ValueError, match="unknown knob"):
             check_knobs({bad: 1.0})
     assert "material" not in base.knobs(0)  # records of datasets without one stay as they were
+
+
+def test_the_polarisation_knob_reaches_the_tracer_and_is_recorded_only_when_set():
+    """``tracer.polarisation_deg`` (set or randomised per trajectory) is each frame's
+    ``TracerSettings.polarisation_deg``; unset, the tracer is unpolarised and the trajectory's
+    knob record has no ``tracer`` group."""
+    from radarsim.dataset.knobs import check_knobs, knob_default
+    from radarsim.dataset.pipeline import set_up, tracer_settings
+
+    base = GenerateConfig(out="unused", trajectories=2, frames=2, preset="single_room")
+    assert "tracer" not in base.knobs(0)
+    assert tracer_settings(set_up(base, 0), base, 0, 1).polarisation_deg is None
+    vertical = base.model_copy(update={"overrides": {"tracer.polarisation_deg": 90.0}})
+    assert tracer_settings(set_up(vertical, 0), vertical, 0, 1).polarisation_deg == 90.0
+    drawn = base.model_copy(update={"randomise": {"tracer.polarisation_deg": (0.0, 90.0)}})
+    angles = [tracer_settings(set_up(drawn, k), drawn, k, 0).polarisation_deg for k in range(2)]
+    assert all(0.0 <= a <= 90.0 for a in angles) and angles[0] != angles[1]
+    assert np.isnan(knob_default("tracer.polarisation_deg"))
+    with pytest.raises(ValueError, match="unknown knob"):
+        check_knobs({"tracer.rays": 1.0})
+
+
+def test_the_shipped_domain_randomisation_config_resolves_to_per_walk_draws_in_its_ranges():
+    """``configs/pretrain_dr.toml`` is a valid ``--config`` file: its ``[randomise]`` ranges hold, and
+    two walks draw different receivers and surfaces inside them."""
+    from pathlib import Path
+
+    from radarsim.dataset.config import resolve_config
+
+    path = Path(__file__).resolve().parents[3] / "configs" / "pretrain_dr.toml"
+    config = resolve_config(path, {"out": "unused", "trajectories": 2})
+    assert config.randomise["receiver.tx2_gain_db"] == (-40.0, 0.0) and len(config.randomise) == 7
+    draws = [config.knobs(k) for k in range(2)]
+    for key, (low, high) in config.randomise.items():
+        group, _, name = key.partition(".")
+        values = [d[group][name] for d in draws]
+        assert all(low <= v <= high for v in values) and values[0] != values[1], key

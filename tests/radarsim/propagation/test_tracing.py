@@ -390,3 +390,83 @@ def test_floor_bounces_of_a_plate_match_the_image_method_and_reciprocity():
         low, high = windows[window]
         inside = np.abs(paths.amplitude[(paths.length_m > low) & (paths.length_m < high)]) ** 2
         assert inside.max() < 1e-3 * inside.sum()
+
+
+def dihedral_scene(apex_distance_m, size_m, material):
+    """A vertical 90° dihedral of two square plates, its apex line at x = ``apex_distance_m``
+    facing the radar along −x."""
+    apex = np.array([apex_distance_m, 0.0, -size_m / 2])
+    left, right = (np.array([-np.cos(np.pi / 4), side * np.sin(np.pi / 4), 0.0]) * size_m for side in (1, -1))
+    up = np.array([0.0, 0.0, size_m])
+    return build_scene([("a", *quad_mesh(apex, up, left), material), ("b", *quad_mesh(apex, right, up), material)],
+                       LIB)
+
+
+def test_polarised_dihedral_returns_the_image_method_power_with_its_te_or_tm_reflectance():
+    """A vertical dihedral's two-bounce return is a mirror at the apex distance (the image method:
+    λ²/((4π)²(2R)²)) times R₁·R₂ at 45° incidence. Off vertical walls a vertical E-field is TE, a
+    horizontal one TM (``RadarMaterial.slab``); unpolarised, each bounce takes the mean power.
+    Metal: R ≈ 1 either way. Plasterboard: |R_TE|² = 0.17, |R_TM|² = 0.023 at 45°, each bounce's
+    mirror share (1 − k_d) of it."""
+    fov = dict(rays=400_000, max_depth=2, azimuth_fov_deg=15.0, elevation_fov_deg=10.0)
+    mirror = 10 * np.log10(WAVELENGTH_M**2 / ((4 * np.pi) ** 2 * (2 * 5.0) ** 2))
+    r_te, r_tm, _, _ = LIB["plasterboard"].slab(np.array([np.cos(np.pi / 4)]), 77e9)
+    expected = {90.0: np.abs(r_te[0]) ** 4, 0.0: np.abs(r_tm[0]) ** 4,
+                None: (0.5 * (np.abs(r_te[0]) ** 2 + np.abs(r_tm[0]) ** 2)) ** 2}
+    for polarisation, product in expected.items():
+        glossy = (1 - LIB["plasterboard"].diffuse_fraction) ** 2
+        for material, reflectance in (("metal", 1.0), ("plasterboard", product * glossy)):
+            paths = trace(dihedral_scene(5.0, 1.5, material), ORIGIN, WAVELENGTH_M,
+                          TracerSettings(**fov, polarisation_deg=polarisation)).paths
+            two = paths.bounces == 2
+            power = 10 * np.log10(np.sum(np.abs(paths.amplitude[two]) ** 2))
+            assert power == pytest.approx(mirror + 10 * np.log10(reflectance), abs=DB_TOL), (polarisation, material)
+
+
+def test_polarised_pane_at_45_degrees_transmits_te_and_tm_each_way():
+    """A metal plate at 5 m seen through a 6 mm glass pane turned 45° about the vertical: the
+    plate's return is the bare plate's times |T|⁴ (through the pane out, sampled, and back, on the
+    shadow ray), T the slab's TE coefficient for a vertical E-field and TM for a horizontal one."""
+    plate_scene = [("plate", *quad_mesh([5.0, -0.5, -0.5], [0, 0, 1.0], [0, 1.0, 0]), "metal")]
+    normal = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0])
+    along = np.array([-np.sin(np.pi / 4), np.cos(np.pi / 4), 0.0]) * 3.0
+    pane = quad_mesh(np.array([2.5, 0.0, -1.5]) - along / 2, along, [0.0, 0.0, 3.0])
+    assert np.allclose(np.cross(along, [0.0, 0.0, 3.0]) / 9.0, normal)
+    _, _, t_te, t_tm = LIB["glass"].slab(np.array([np.cos(np.pi / 4)]), 77e9)
+    fov = dict(azimuth_fov_deg=6.0, elevation_fov_deg=6.0, rays=400_000, max_depth=3)
+    for polarisation, t in ((90.0, t_te[0]), (0.0, t_tm[0])):
+        power = {}
+        for name, meshes in (("bare", plate_scene), ("pane", plate_scene + [("pane", *pane, "glass")])):
+            paths = trace(build_scene(meshes, LIB), ORIGIN, WAVELENGTH_M,
+                          TracerSettings(**fov, polarisation_deg=polarisation)).paths
+            power[name] = np.sum(np.abs(paths.amplitude[np.abs(paths.length_m - 10.0) < 0.05]) ** 2)
+        assert 10 * np.log10(power["pane"] / power["bare"]) == pytest.approx(40 * np.log10(np.abs(t)), abs=0.5)
+
+
+def test_polarised_floor_ghosts_take_the_floor_tm_reflectance_for_a_vertical_field():
+    """The floor-and-plate ghosts of ``test_floor_bounces…`` over a smooth dielectric floor: a
+    vertical E-field meets a level floor as TM, a horizontal one as TE, so each floor bounce
+    multiplies the ghost by that reflectance at the bounce's incidence (cos θ = 2h/D at the
+    plate's centre); the one-bounce ghost both ways round (sampled and by the image method)."""
+    d, h, size = 3.0, 1.0, 0.3
+    big_d = np.hypot(d, 2 * h)
+    floor = quad_mesh([-1.0, -5.0, -h], [12.0, 0.0, 0.0], [0.0, 10.0, 0.0])
+    target = quad_mesh([d, -size / 2, -size / 2], [0.0, size, 0.0], [0.0, 0.0, size])
+    lib = {**LIB, "smooth_dielectric": RadarMaterial("smooth_dielectric", 5.3, 0.0, roughness_deg=0.5,
+                                                     diffuse_fraction=0.0)}
+    scene = build_scene([("floor", *floor, "smooth_dielectric"), ("plate", *target, "white")], lib)
+    r_te, r_tm = lib["smooth_dielectric"].fresnel(np.array([2 * h / big_d]), 77e9)
+    expected = lambertian_plate_powers(d, h, size)
+    settings = dict(rays=600_000, max_depth=3, azimuth_fov_deg=5.0, elevation_fov_deg=40.0, mirror_planes=2)
+    for polarisation, r in ((90.0, r_tm[0]), (0.0, r_te[0])):
+        traced = trace(scene, ORIGIN, WAVELENGTH_M, TracerSettings(**settings, polarisation_deg=polarisation))
+        paths, floor_first = traced.paths, traced.materials[:, 0] == 0
+
+        def db(low, high, mask=True, paths=paths):
+            inside = (paths.length_m > low) & (paths.length_m < high) & mask
+            return 10 * np.log10(np.sum(np.abs(paths.amplitude[inside]) ** 2))
+
+        direct = db(2 * d - 0.05, 2 * d + 0.1)
+        one = 10 * np.log10(expected["one"] * np.abs(r) ** 2)
+        assert db(d + big_d - 0.2, d + big_d + 0.2, floor_first) - direct == pytest.approx(one, abs=0.7)
+        assert db(d + big_d - 0.2, d + big_d + 0.2, ~floor_first) - direct == pytest.approx(one, abs=0.7)
