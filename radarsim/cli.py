@@ -216,7 +216,9 @@ def generate_command(
                                             rich_help_panel="Radar")] = _default("write_bin"),
     knob: Annotated[list[str] | None, typer.Option(
         "--set", help="override a knob, NAME=VALUE: office.diffuse_scale=2, office.clutter=1, "
-                      "receiver.leakage_db=-50 [dB], radar.noise_figure_db=12 [dB] … (repeatable)",
+                      "receiver.leakage_db=-50 [dB], radar.noise_figure_db=12 [dB], "
+                      "tracer.polarisation_deg=90 [deg, E-field from the sensor's y axis; unset = "
+                      "unpolarised] … (repeatable)",
         rich_help_panel="Realism")] = None,
     randomise: Annotated[list[str] | None, typer.Option(
         help="domain randomisation, NAME=LOW:HIGH drawn uniformly per trajectory, e.g. "
