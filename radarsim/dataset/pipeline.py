@@ -118,14 +118,12 @@ def _drjit_threads(threads: int) -> None:
 
 def tracer_settings(setup: TrajectorySetup, config: GenerateConfig, k: int, i: int):
     """Frame ``i``'s tracer settings: the dataset's rays and depth, the frame's seed, the
-    trajectory's ``tracer.*`` knobs (``tracer.polarisation_deg`` NaN, its ``knob_default``, or
-    unset: unpolarised)."""
+    trajectory's ``tracer.*`` knobs (``tracer.polarisation_deg`` unset: unpolarised)."""
     from radarsim.propagation.tracing import TracerSettings
 
-    polarisation = setup.knobs.get("tracer", {}).get("polarisation_deg")
     return TracerSettings(rays=config.rays, max_depth=config.max_depth,
                           seed=stage_seed(config.seed, k, SeedStage.TRACER, i),
-                          polarisation_deg=None if polarisation is None or np.isnan(polarisation) else polarisation)
+                          polarisation_deg=setup.knobs.get("tracer", {}).get("polarisation_deg"))
 
 
 def simulate_frame(setup: TrajectorySetup, config: GenerateConfig, k: int, i: int, timer: StageTimer) -> FrameImages:

@@ -127,31 +127,29 @@ class TracedPaths:
     rays_cast: int  #: rays handed to the BVH (primary, continuation, shadow and layer rays), for throughput figures
 
 
-def fresnel_tables(scene: Scene, frequency_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def slab_tables(scene: Scene, frequency_hz: float) -> np.ndarray:
+    """Each material's slab coefficients R_TE, R_TM, T_TE, T_TM (``RadarMaterial.slab``; its convention:
+    R_TM = −R_TE at normal incidence) over cos θ = 0…1, complex ``[4, m, 256]``."""
+    cos = np.linspace(0.0, 1.0, _FRESNEL_TABLE)
+    return np.array([material.slab(cos, frequency_hz) for material in scene.materials]).reshape(
+        len(scene.materials), 4, _FRESNEL_TABLE).transpose(1, 0, 2)
+
+
+def fresnel_tables(scene: Scene, frequency_hz: float,
+                   slabs: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Power reflectance, reflection phase, power transmittance and transmission phase of each
-    material over cos θ = 0…1, ``[m, 256]`` each (slab coefficients for thin layers)."""
-    cos = np.linspace(0.0, 1.0, _FRESNEL_TABLE)
-    tables = [], [], [], []
-    for material in scene.materials:
-        r_te, r_tm, t_te, t_tm = material.slab(cos, frequency_hz)
-        for table, value in zip(tables, (0.5 * (np.abs(r_te) ** 2 + np.abs(r_tm) ** 2), np.angle(r_te + r_tm),
-                                         0.5 * (np.abs(t_te) ** 2 + np.abs(t_tm) ** 2), np.angle(t_te + t_tm)),
-                                strict=True):
-            table.append(value)
-    return tuple(np.array(t) for t in tables)
+    material over cos θ = 0…1, ``[m, 256]`` each (slab coefficients for thin layers; ``slabs``: the
+    scene's ``slab_tables`` when already computed)."""
+    r_te, r_tm, t_te, t_tm = slab_tables(scene, frequency_hz) if slabs is None else slabs
+    return (0.5 * (np.abs(r_te) ** 2 + np.abs(r_tm) ** 2), np.angle(r_te + r_tm),
+            0.5 * (np.abs(t_te) ** 2 + np.abs(t_tm) ** 2), np.angle(t_te + t_tm))
 
 
-def coefficient_tables(scene: Scene, frequency_hz: float) -> tuple[np.ndarray, ...]:
-    """Real and imaginary parts of each material's slab coefficients R_TE, R_TM, T_TE, T_TM over
-    cos θ = 0…1, ``[m, 256]`` each (``RadarMaterial.slab``'s convention: R_TM = −R_TE at normal
-    incidence), for the co-polar coefficients of a polarised antenna."""
-    cos = np.linspace(0.0, 1.0, _FRESNEL_TABLE)
-    columns = [[] for _ in range(8)]
-    for material in scene.materials:
-        for k, value in enumerate(material.slab(cos, frequency_hz)):
-            columns[2 * k].append(value.real)
-            columns[2 * k + 1].append(value.imag)
-    return tuple(np.array(c) for c in columns)
+def coefficient_tables(scene: Scene, frequency_hz: float, slabs: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+    """Real and imaginary parts of R_TE, R_TM, T_TE, T_TM (``slab_tables``), ``[m, 256]`` each, for
+    the co-polar coefficients of a polarised antenna."""
+    return tuple(part for c in (slab_tables(scene, frequency_hz) if slabs is None else slabs)
+                 for part in (c.real, c.imag))
 
 
 def trace(scene: Scene, pose: RadarPose, wavelength_m: float, settings: TracerSettings = TracerSettings(),
@@ -318,7 +316,8 @@ class _SceneTables:
         fractions, face materials and normals, each face's candidate mirror plane (None
         without mirror planes): ``_SceneTables``' fields in order; then the complex coefficient
         tables of a polarised antenna."""
-        tables = [mi.Float(t.ravel().astype(np.float32)) for t in fresnel_tables(scene, frequency_hz)]
+        slabs = slab_tables(scene, frequency_hz)
+        tables = [mi.Float(t.ravel().astype(np.float32)) for t in fresnel_tables(scene, frequency_hz, slabs)]
         used = np.zeros(len(scene.materials), bool)
         used[np.unique(scene.face_material)] = True
         transmissive = any(m.transmits and u for m, u in zip(scene.materials, used, strict=True))
@@ -330,7 +329,7 @@ class _SceneTables:
                 mi.Float(np.array([m.diffuse_fraction for m in scene.materials], dtype=np.float32)),
                 mi.UInt32(scene.face_material.astype(np.uint32)),
                 mi.Float(scene.face_normals().astype(np.float32).ravel()), face_plane,
-                tuple(mi.Float(t.ravel().astype(np.float32)) for t in coefficient_tables(scene, frequency_hz)))
+                tuple(mi.Float(t.ravel().astype(np.float32)) for t in coefficient_tables(scene, frequency_hz, slabs)))
 
     def nearest(self, ray, active):
         """The nearest hit of each active ray: distance ``t``, ``prim_index``, ``is_valid()``.
@@ -387,7 +386,7 @@ class _SceneTables:
         return (te_re, te_im), (tm_re, tm_im)
 
 
-# --- polarisation (``TracerSettings.polarisation``): the wave's E-field as a complex unit vector
+# --- polarisation (``TracerSettings.polarisation_deg``): the wave's E-field as a complex unit vector
 # (re, im) of Vector3f, transverse to its direction; its phase is the interactions' phase so far ---
 
 def _transverse(dr, vector, d):
@@ -691,7 +690,7 @@ def _continue(tables: _SceneTables, rng, wave: _Wavefront, hit: _Hit) -> _Wavefr
     new_d = dr.select(u_choice < k_d, diffuse_dir, lobe_dir)
     cos_new = dr.dot(new_d, hit.normal)
     active = hit.active & (cos_new > 0)
-    field = None
+    field = None  # the reflected wave's (polarised only)
     if wave.field is None:
         r_i, phi_i = tables.fresnel(hit.material, hit.cos_i)
     else:
@@ -703,7 +702,7 @@ def _continue(tables: _SceneTables, rng, wave: _Wavefront, hit: _Hit) -> _Wavefr
     weight = dr.select(active & (pdf > 0), f_new * cos_new / pdf, 0.0)
     origin, phase, transmissions, transmitted = hit.origin, wave.phase + phi_i, wave.transmissions, mi.Bool(False)
     if tables.transmissive:  # pass a thin layer with probability T/(R + T), weights keep it unbiased
-        if field is None:
+        if wave.field is None:
             t_i, t_phase = tables.transmission(hit.material, hit.cos_i)
         else:
             (t_i, field_through), t_phase = _interact(tables, wave.field, hit.material, hit.cos_i, wave.ray.d,
@@ -717,7 +716,7 @@ def _continue(tables: _SceneTables, rng, wave: _Wavefront, hit: _Hit) -> _Wavefr
         phase = dr.select(through, wave.phase + t_phase, phase)
         transmissions = dr.select(through, transmissions + 1, transmissions)
         transmitted = through
-        if field is not None:
+        if wave.field is not None:
             field = tuple(dr.select(through, a, b) for a, b in zip(field_through, field, strict=True))
     throughput = wave.throughput * weight
     return _Wavefront(mi.Ray3f(origin, new_d), throughput, hit.length_m, phase, active, transmissions, transmitted,
