@@ -1,5 +1,14 @@
 """The one place that picks the Mitsuba variant.
 
+``$RADARSIM_JIT_DEBUG=1`` turns on Dr.Jit's debug mode (``JitFlag.Debug``: every gather and scatter
+is bounds-checked and an out-of-bounds access is reported on stderr instead of read or written), in
+this process and in the workers it starts; the test suite runs with it.
+
+``$RADARSIM_LLVM_TARGET=CPU:WIDTH[:FEATURES]`` compiles Dr.Jit's CPU kernels for another x86-64
+target than this CPU (Dr.Jit's ``jit_llvm_set_target``), e.g. ``haswell:8:-avx512f`` on an AVX-512
+machine runs the kernels an AVX2-only CPU runs (``llvm_target()`` reads the target back). It must
+name a target this CPU can execute.
+
 Order: ``$RADARSIM_VARIANT`` if set; else the variant already set by the caller; else
 ``cuda_ad_mono`` when a CUDA GPU works; else ``llvm_ad_mono``. Dr.Jit's LLVM backend needs LLVM ≥ 16
 on mesh scenes (LLVM 15 aborts with ``Cannot select ... fminimum``): when ``DRJIT_LIBLLVM_PATH``
@@ -8,6 +17,7 @@ is unset and Debian's ``libllvm19`` is installed, it is used.
 
 from __future__ import annotations
 
+import ctypes
 import os
 from pathlib import Path
 
@@ -37,6 +47,52 @@ def _point_drjit_at_llvm19() -> None:
             return
 
 
+#: the environment variable that turns on Dr.Jit's bounds checks (``JitFlag.Debug``)
+JIT_DEBUG_ENV = "RADARSIM_JIT_DEBUG"
+
+
+#: the environment variable that picks the x86-64 target of Dr.Jit's CPU kernels
+LLVM_TARGET_ENV = "RADARSIM_LLVM_TARGET"
+
+
+def _apply_jit_debug() -> None:
+    """Dr.Jit's debug mode and CPU target when ``$RADARSIM_JIT_DEBUG`` / ``$RADARSIM_LLVM_TARGET``
+    ask for them (Dr.Jit must be importable)."""
+    if os.environ.get(JIT_DEBUG_ENV, "") not in ("", "0"):
+        import drjit as dr
+
+        dr.set_flag(dr.JitFlag.Debug, True)
+    target = os.environ.get(LLVM_TARGET_ENV, "")
+    if target and llvm_target()[0] != target.split(":")[0]:
+        cpu, width, *features = target.split(":", 2)
+        if not width.isdigit() or int(width) not in (1, 4, 8, 16):
+            raise BackendError(f"{LLVM_TARGET_ENV}={target}: expected CPU:WIDTH[:FEATURES] with WIDTH 1, 4, 8 or 16 "
+                               f"lanes, e.g. haswell:8 for an AVX2 CPU")
+        setter = _drjit_core()._Z19jit_llvm_set_targetPKcS0_j
+        setter.argtypes = [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_uint32]
+        setter(cpu.encode(), (features[0] if features else "").encode(), int(width))
+
+
+def _drjit_core():
+    """Dr.Jit's core library (``libdrjit-core``), for the functions its Python module does not expose."""
+    import drjit as dr
+
+    return ctypes.CDLL(str(Path(dr.__file__).parent / "libdrjit-core.so"))
+
+
+def llvm_target() -> tuple[str, int, str]:
+    """The CPU, vector width [lanes] and features Dr.Jit's LLVM backend compiles kernels for."""
+    import drjit as dr
+    import drjit.llvm  # noqa: F401 - initialises the LLVM backend
+
+    dr.eval(drjit.llvm.Float(0.0))
+    core = _drjit_core()
+    cpu, width, features = (core._Z19jit_llvm_target_cpuv, core._Z21jit_llvm_vector_widthv,
+                            core._Z24jit_llvm_target_featuresv)
+    cpu.restype, width.restype, features.restype = ctypes.c_char_p, ctypes.c_uint32, ctypes.c_char_p
+    return (cpu() or b"").decode(), int(width()), (features() or b"").decode()
+
+
 def mitsuba():
     """Import Mitsuba with a variant set (see the module docstring) and return the module."""
     _point_drjit_at_llvm19()
@@ -44,6 +100,7 @@ def mitsuba():
         import mitsuba as mi
     except ImportError as exc:
         raise BackendError(f"Mitsuba 3 is not importable ({exc}); {_INSTALL_HINT}") from exc
+    _apply_jit_debug()
     wanted = os.environ.get("RADARSIM_VARIANT")
     if wanted:
         try:
@@ -94,6 +151,7 @@ def drjit_llvm():
         import drjit.llvm as llvm
     except ImportError as exc:
         raise BackendError(f"Dr.Jit's LLVM backend is not importable ({exc}); {_INSTALL_HINT}") from exc
+    _apply_jit_debug()
     return llvm
 
 

@@ -1,13 +1,38 @@
-"""Shared fixtures: a seeded RNG, the shipped real data (skipped when absent), a tiny dataset."""
+"""Shared fixtures: Dr.Jit's bounds checks on every test, a seeded RNG, the shipped real data
+(skipped when absent), a tiny dataset."""
 
 from __future__ import annotations
 
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from radarhd.paths import shared_root
+
+#: every test runs with Dr.Jit's debug mode (``radarsim.backend.JIT_DEBUG_ENV``), here and in the
+#: workers that tests start: a gather or scatter outside its array is reported instead of performed
+os.environ.setdefault("RADARSIM_JIT_DEBUG", "1")
+OUT_OF_BOUNDS = "out-of-bounds"  # Dr.Jit's words in its report of such an access
+
+
+@pytest.fixture(autouse=True)
+def no_out_of_bounds_access(capfd):
+    """Fail a test during which Dr.Jit reported an out-of-bounds gather or scatter. Dr.Jit reports on
+    the process's stderr (file descriptor 2, which the workers share): ``capfd`` holds what the test
+    wrote there; it is passed on unchanged."""
+    yield
+    if "drjit" in sys.modules:
+        sys.modules["drjit"].sync_thread()  # kernels still running report before the capture is read
+    out, err = capfd.readouterr()
+    sys.stdout.write(out)
+    sys.stderr.write(err)
+    reports = [line for line in err.splitlines() if OUT_OF_BOUNDS in line]
+    if reports:
+        pytest.fail(f"Dr.Jit reported {len(reports)} out-of-bounds access(es), e.g.:\n" + "\n".join(reports[:5]),
+                    pytrace=False)
 
 
 @pytest.fixture

@@ -358,10 +358,13 @@ class _SceneTables:
 
     def _interpolated(self, tables, material, cos_theta) -> list:
         """Each of ``tables`` (``[m · 256]`` over cos θ = 0…1) at ``material`` and ``cos_theta``, linearly
-        interpolated."""
+        interpolated. The index is valid by construction on every lane: a lane whose ray missed
+        carries a NaN cos θ (read as 0 here), and the table row is clamped after the conversion to an
+        integer, so no lane, active or not, reads outside the table (``material`` comes from masked
+        gathers of face materials: 0 on inactive lanes)."""
         mi, dr = self.mi, self.dr
-        x = dr.clip(cos_theta, 0.0, 1.0) * (_FRESNEL_TABLE - 1)
-        i0 = mi.UInt32(dr.minimum(dr.floor(x), _FRESNEL_TABLE - 2))
+        x = dr.select(dr.isfinite(cos_theta), dr.clip(cos_theta, 0.0, 1.0), 0.0) * (_FRESNEL_TABLE - 1)
+        i0 = dr.minimum(mi.UInt32(dr.floor(x)), _FRESNEL_TABLE - 2)
         w = x - mi.Float(i0)
         base = material * _FRESNEL_TABLE + i0
         return [dr.lerp(dr.gather(mi.Float, t, base), dr.gather(mi.Float, t, base + 1), w) for t in tables]

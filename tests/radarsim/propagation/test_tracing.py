@@ -1,6 +1,9 @@
 """Ray-tracer physics against closed forms, and first hits against a brute-force reference; every
 test runs once per Mitsuba tracer variant present (``tracer_variant`` in tests/radarsim/conftest.py)."""
 
+import os
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -14,6 +17,7 @@ DB_TOL = 1.0  # Monte-Carlo noise at these ray counts
 LIB = default_library()
 LIB["rough_metal"] = RadarMaterial("rough_metal", 1.0, 1e7, roughness_deg=10.0, diffuse_fraction=0.0)
 ORIGIN = RadarPose.looking([0.0, 0.0, 0.0])
+ROOT = Path(__file__).resolve().parents[3]
 
 pytestmark = pytest.mark.usefixtures("tracer_variant")
 
@@ -470,3 +474,105 @@ def test_polarised_floor_ghosts_take_the_floor_tm_reflectance_for_a_vertical_fie
         one = 10 * np.log10(expected["one"] * np.abs(r) ** 2)
         assert db(d + big_d - 0.2, d + big_d + 0.2, floor_first) - direct == pytest.approx(one, abs=0.7)
         assert db(d + big_d - 0.2, d + big_d + 0.2, ~floor_first) - direct == pytest.approx(one, abs=0.7)
+
+
+# --- rays that leave the scene: every lane of a wavefront stays inside its tables (the suite's
+# Dr.Jit bounds checks, tests/conftest.py, fail a test on any out-of-bounds gather or scatter) ---
+
+EVERY_BRANCH = [pytest.param({}, id="unpolarised"), pytest.param({"polarisation_deg": 90.0}, id="polarised"),
+                pytest.param({"mirror_planes": 1}, id="mirror_planes")]
+
+
+def floor_and_box_scene():
+    """An open scene: a concrete floor and one glass-fronted metal box, nothing above or around."""
+    floor = quad_mesh([-2.0, -6.0, -1.0], [14.0, 0.0, 0.0], [0.0, 12.0, 0.0])
+    box = box_mesh([4.0, 0.5, -0.5], [1.0, 1.0, 1.0])
+    pane = quad_mesh([3.2, -0.5, -1.0], [0.0, 2.0, 0.0], [0.0, 0.0, 1.0])
+    return build_scene([("floor", *floor, "concrete"), ("box", *box, "metal"), ("pane", *pane, "glass")], LIB)
+
+
+@pytest.mark.parametrize("extra", EVERY_BRANCH)
+def test_rays_that_all_escape_return_no_path_and_cast_only_the_primary_rays(extra):
+    behind = plate(-3.0, 0.0, 1.0, "glass")  # behind the radar: every primary ray escapes
+    traced = trace(behind, ORIGIN, WAVELENGTH_M, TracerSettings(rays=5_000, max_depth=3, **extra))
+    assert len(traced.paths) == 0
+    assert traced.rays_cast == 5_000  # later bounces and shadow rays have no active lane
+
+
+@pytest.mark.parametrize("extra", EVERY_BRANCH)
+def test_an_open_scene_returns_paths_whose_geometry_is_exact(extra):
+    """Most rays escape above the floor; every single-bounce path is twice its hit's distance and
+    every last hit lies on a face of the scene (the floor plane or the box's and pane's planes)."""
+    traced = trace(floor_and_box_scene(), ORIGIN, WAVELENGTH_M,
+                   TracerSettings(rays=40_000, max_depth=3, azimuth_fov_deg=60, elevation_fov_deg=45, **extra))
+    paths = traced.paths
+    assert len(paths) > 1_000 and np.all(np.isfinite(paths.amplitude)) and np.all(np.abs(paths.amplitude) > 0)
+    single = paths.bounces <= 1
+    direct = single & (traced.materials[:, 1] < 0)  # one interaction: no layer passed on the way
+    distance = np.linalg.norm(traced.last_hit_m[direct], axis=1)
+    assert np.allclose(paths.length_m[direct], 2 * distance, atol=1e-3)
+    x, y, z = traced.last_hit_m.T
+    on_floor = np.abs(z + 1.0) < 1e-3
+    on_box = (np.abs(x - 3.5) < 1e-3) | (np.abs(x - 4.5) < 1e-3) | (np.abs(y) < 1e-3) | (np.abs(y - 1.0) < 1e-3) \
+        | (np.abs(z) < 1e-3)
+    on_pane = np.abs(x - 3.2) < 1e-3
+    assert np.all(on_floor | on_box | on_pane)
+
+
+@pytest.mark.parametrize("extra", EVERY_BRANCH)
+def test_a_radar_outside_a_closed_room_sees_the_outer_wall_as_a_mirror(extra):
+    """0.4 m outside a closed metal room, facing its wall: the image-method mirror at 0.4 m,
+    |a|² = R·(1 − k_d)·λ²/((4π)²·(2d)²), whatever the rays that graze past the room's corners do."""
+    room = build_scene([("room", *box_mesh([4.4, 0.0, 0.0], [8.0, 6.0, 3.0]), "metal")], LIB)
+    fov = dict(azimuth_fov_deg=20.0, elevation_fov_deg=20.0, rays=200_000, max_depth=2)
+    metal = LIB["metal"]
+    expected = 10 * np.log10(metal.reflectance(np.array([1.0]), 77e9)[0] * (1 - metal.diffuse_fraction)
+                             * WAVELENGTH_M**2 / ((4 * np.pi) ** 2 * (2 * 0.4) ** 2))
+    assert total_power_db(room, **fov, **extra) == pytest.approx(expected, abs=DB_TOL)
+
+
+@pytest.mark.parametrize("extra", EVERY_BRANCH)
+def test_grazing_hits_give_finite_returns_far_below_normal_incidence(extra):
+    """A plate 5 cm below the radar, edge-on: every hit grazes it within 1.5° (cos θ → 0)."""
+    fov = dict(azimuth_fov_deg=6.0, elevation_fov_deg=6.0, rays=100_000, max_depth=2)
+    edge_on = build_scene([("plate", *quad_mesh([2.0, -1.0, -0.05], [0.0, 2.0, 0.0], [6.0, 0.0, 0.0]), "metal")],
+                          LIB)
+    traced = trace(edge_on, ORIGIN, WAVELENGTH_M, TracerSettings(**fov, **extra))
+    assert len(traced.paths) > 100
+    assert np.degrees(np.arcsin(0.05 / np.linalg.norm(traced.last_hit_m, axis=1))).max() < 1.5
+    assert np.all(np.isfinite(traced.paths.amplitude)) and np.all(np.isfinite(traced.paths.length_m))
+    grazing = total_power_db(edge_on, **fov, **extra)
+    assert grazing <= total_power_db(plate(5.0, 0.0, 1.0), **fov, **extra) - 20.0
+
+
+@pytest.mark.parametrize("target", ["haswell:8:+avx2,+fma,-avx512f", "haswell:4:+avx2,+fma,-avx512f"])
+def test_kernels_compiled_for_another_cpu_trace_the_plate_as_the_image_method(target, tracer_variant):
+    """``RADARSIM_LLVM_TARGET`` compiles Dr.Jit's kernels for another x86-64 CPU (AVX2 with 8 lanes:
+    what an AVX2-only machine runs, on an AVX-512 one too; and with 4 lanes); the plate's mirror
+    return and the bounds checks do not depend on it. (Dr.Jit needs FMA: a target without it makes
+    LLVM call a library function, which Dr.Jit refuses.)"""
+    import subprocess
+    import sys
+
+    if tracer_variant != "llvm_ad_mono":
+        pytest.skip("the CPU target is the LLVM backend's")
+    if "avx2" in target and "avx2" not in open("/proc/cpuinfo").read():
+        pytest.skip("this CPU cannot run AVX2 kernels")
+    script = (
+        "import numpy as np, sys\n"
+        "sys.path.insert(0, 'tests/radarsim/propagation')\n"
+        "from radarsim.backend import llvm_target, mitsuba\n"
+        "mitsuba().set_variant('llvm_ad_mono')\n"
+        "from test_tracing import plate, total_power_db\n"
+        "print(*llvm_target()[:2], total_power_db(plate(5.0, 0.0, 1.0), azimuth_fov_deg=6.0, elevation_fov_deg=6.0,"
+        " rays=100_000, max_depth=2))\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "RADARSIM_LLVM_TARGET": target}, cwd=ROOT)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "out-of-bounds" not in done.stderr
+    cpu, width, power_db = done.stdout.split()[-3:]
+    assert (cpu, width) == tuple(target.split(":")[:2])
+    metal = LIB["metal"]
+    expected = 10 * np.log10(metal.reflectance(np.array([1.0]), 77e9)[0] * (1 - metal.diffuse_fraction)
+                             * WAVELENGTH_M**2 / ((4 * np.pi) ** 2 * (2 * 5.0) ** 2))
+    assert float(power_db) == pytest.approx(expected, abs=DB_TOL)
