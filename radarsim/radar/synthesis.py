@@ -22,7 +22,10 @@ with clipping. Every sum over paths is a non-uniform DFT evaluated with finufft 
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import os
+import sys
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -39,8 +42,13 @@ from radarsim.radar.config import RadarConfig
 C = SPEED_OF_LIGHT_M_PER_S
 #: up to this many paths a channel is summed directly (a transform's set-up costs more)
 DIRECT_MAX_PATHS = 16
-#: finufft's tolerance in single precision (its float32 floor is about 1e-7)
+#: the tolerance asked of finufft in single precision. finufft 2.6 and later refuse a tolerance
+#: below the rounding floor of a float32 transform of N modes (about N·4e-8: 2.1e-5 at 512 samples);
+#: ``single_nufft_eps`` then takes the smallest one the installed finufft accepts
 SINGLE_NUFFT_EPS = 1e-6
+#: above this tolerance a "single" transform runs in double precision at ``nufft_eps`` instead
+SINGLE_NUFFT_EPS_MAX = 1e-4
+_EPS_STEP = 10 ** (1 / 8)  # the steps in which ``single_nufft_eps`` raises the tolerance
 
 
 @dataclass
@@ -63,12 +71,12 @@ class ReceiverOptions:
     tx2_gain_db: float = 0.0
     nufft_eps: float = 1e-9  #: finufft relative tolerance (double precision)
     #: "single": each chirp's delay and phase in float64, each RX channel's offset from it, the
-    #: cosine-pattern antenna gains and finufft in float32 at eps 1e-6; its error is below
-    #: Σ|a|·(N·π·2⁻²⁴ + 2e-6 + 2e-5 + 1e-5) (ω rounded to float32, finufft's tolerance, the float32
-    #: channel offsets: a few roundings of terms below 4 cycles, the gains' exp2 of log2 sums); on
-    #: default office frames (100k rays) measured 1.6–1.9e-3 of the thermal noise's σ per sample
-    #: (−55 dB) and 1.7–2.4e-5 of the peak, against 1.5–1.8e-3 with float64 channel phases and gains
-    #: (the bound: 0.28 σ); "double": float64 at ``nufft_eps``
+    #: cosine-pattern antenna gains and finufft in float32 at ε = ``single_nufft_eps(N)`` (1e-6 where
+    #: finufft accepts it, as up to 2.5; 2.4e-5 at N = 512 on finufft 2.6); its error is below
+    #: Σ|a|·``single_error_per_path(N)`` = Σ|a|·(N·π·2⁻²⁴ + 2ε + 2e-5 + 1e-5) (ω rounded to float32,
+    #: finufft's tolerance, the float32 channel offsets: a few roundings of terms below 4 cycles, the
+    #: gains' exp2 of log2 sums). Where finufft accepts no ε up to ``SINGLE_NUFFT_EPS_MAX`` (very long
+    #: chirps) the transform runs in double precision. "double": float64 at ``nufft_eps``
     nufft_precision: Literal["single", "double"] = "single"
     #: the AWR1843BOOST element pattern G0·cos(az)^qa·cos(el)^qe of the default array (``cosine_pattern``;
     #: an explicitly given ``Synthesizer.array`` keeps its own)
@@ -334,7 +342,13 @@ class Synthesizer:
 
     def _nufft_sum(self, omega: np.ndarray, weights: np.ndarray) -> np.ndarray:
         """Σ_p of one channel with one finufft type-1 transform: ``[sample]``."""
-        eps = self.options.nufft_eps if omega.dtype == np.float64 else max(self.options.nufft_eps, SINGLE_NUFFT_EPS)
+        eps = self.options.nufft_eps
+        if omega.dtype != np.float64:
+            single = single_nufft_eps(self.config.adc_samples)
+            if single is None:  # this finufft refuses float32 at this length: double precision
+                omega, weights = omega.astype(np.float64), weights.astype(np.complex128)
+            else:
+                eps = max(eps, single)
         plan = _finufft_plan(self.config.adc_samples, eps, weights.dtype)
         plan.setpts(omega)
         return plan.execute(weights)
@@ -386,6 +400,52 @@ class Synthesizer:
 
 
 _PLANS = threading.local()
+_PROBE_LOCK = threading.Lock()
+
+
+@functools.cache
+def single_nufft_eps(modes: int) -> float | None:
+    """The tolerance of a float32 finufft type-1 transform of ``modes`` modes: ``SINGLE_NUFFT_EPS``,
+    or where the installed finufft refuses it (finufft 2.6 and later, below float32's rounding floor
+    at ``modes``) the smallest tolerance it accepts, raised in steps of 10^(1/8); None when it accepts
+    none up to ``SINGLE_NUFFT_EPS_MAX`` (the transform then runs in double precision). finufft checks
+    the tolerance when points are set, whatever they are, so one point at 0 probes it."""
+    import finufft
+
+    eps = SINGLE_NUFFT_EPS
+    with _PROBE_LOCK, _quiet_stderr():  # finufft prints each refusal on stderr itself
+        while eps <= SINGLE_NUFFT_EPS_MAX * (1 + 1e-9):
+            plan = finufft.Plan(1, (modes,), eps=eps, isign=1, nthreads=1, dtype="complex64")
+            try:
+                plan.setpts(np.zeros(1, np.float32))
+                return float(eps)
+            except RuntimeError as exc:
+                if "tolerance" not in str(exc):
+                    raise
+            eps *= _EPS_STEP
+    return None
+
+
+def single_error_per_path(modes: int) -> float:
+    """The bound of a "single" synthesis's error per sample, per unit of Σ|a| (``ReceiverOptions``):
+    N·π·2⁻²⁴ + 2ε + 2e-5 + 1e-5, ε the tolerance finufft runs at (``single_nufft_eps``; 1e-9 in
+    double precision)."""
+    eps = single_nufft_eps(modes)
+    return modes * np.pi * 2.0**-24 + 2 * (1e-9 if eps is None else eps) + 2e-5 + 1e-5
+
+
+@contextlib.contextmanager
+def _quiet_stderr():
+    """File descriptor 2 to /dev/null for the block (messages printed by C libraries)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 def _finufft_plan(modes: int, eps: float, dtype: np.dtype):

@@ -96,16 +96,17 @@ def test_nufft_equals_the_brute_force_sum(np_rng):
 @pytest.mark.parametrize("pattern", ["isotropic", "cosine"])
 def test_single_precision_nufft_stays_within_its_stated_bound(np_rng, pattern):
     """float32 points, channel phases, weights and (cosine pattern) antenna gains: |error| <=
-    Σ|a|·(N·π·2⁻²⁴ + 2e-6 + 2e-5 + 1e-5) per sample (ReceiverOptions)."""
+    Σ|a|·(N·π·2⁻²⁴ + 2ε + 2e-5 + 1e-5) per sample (ReceiverOptions), ε the tolerance the installed
+    finufft runs at."""
     from radarsim.radar.antenna import cosine_pattern
-    from radarsim.radar.synthesis import SINGLE_NUFFT_EPS
+    from radarsim.radar.synthesis import single_error_per_path
 
     paths = random_paths(np_rng, 2000) if pattern == "isotropic" else sphere_paths(np_rng, 2000)
     synth = clean(nufft_precision="single")
     if pattern == "cosine":
         synth = Synthesizer(CONFIG, awr1843boost(pattern=cosine_pattern(azimuth_exponent=1.3, elevation_exponent=8.1)),
                             synth.options)
-    per_path = CONFIG.adc_samples * np.pi * 2.0**-24 + 2 * SINGLE_NUFFT_EPS + 2e-5 + 1e-5
+    per_path = single_error_per_path(CONFIG.adc_samples)
     bound = np.abs(synth.path_voltages(paths)).sum() * per_path
     for chirps, start_s in CASES[::2]:
         fast = synth.signal(paths, chirps, start_s)
@@ -113,6 +114,46 @@ def test_single_precision_nufft_stays_within_its_stated_bound(np_rng, pattern):
         error = np.abs(fast - slow).max()
         assert error <= bound
         assert error > NUFFT_RTOL * np.abs(slow).max()  # it is the float32 transform that ran
+
+
+def test_the_single_precision_tolerance_is_the_smallest_this_finufft_accepts():
+    """``single_nufft_eps``: 1e-6 where the installed finufft takes it (up to 2.5), else the first
+    step of 10^(1/8) above it that finufft takes (2.6 refuses tolerances below float32's rounding
+    floor at N modes); finufft takes the chosen tolerance and refuses the step below it."""
+    import finufft
+
+    from radarsim.radar.synthesis import SINGLE_NUFFT_EPS, single_nufft_eps
+
+    def accepted(eps: float) -> bool:
+        plan = finufft.Plan(1, (CONFIG.adc_samples,), eps=eps, isign=1, dtype="complex64")
+        try:
+            plan.setpts(np.zeros(1, np.float32))
+            return True
+        except RuntimeError:
+            return False
+
+    eps = single_nufft_eps(CONFIG.adc_samples)
+    assert eps is not None and accepted(eps)
+    assert eps == SINGLE_NUFFT_EPS or not accepted(eps / 10 ** (1 / 8))
+
+
+def test_a_length_finufft_refuses_in_single_precision_is_transformed_in_double(np_rng, monkeypatch):
+    """Where no float32 tolerance up to ``SINGLE_NUFFT_EPS_MAX`` is accepted, the "single" synthesis
+    runs finufft in float64, and its error stays within the bound with finufft's 1e-9."""
+    import radarsim.radar.synthesis as synthesis
+
+    planned = []
+    real_plan = synthesis._finufft_plan
+    monkeypatch.setattr(synthesis, "single_nufft_eps", lambda modes: None)
+    monkeypatch.setattr(synthesis, "_finufft_plan", lambda modes, eps, dtype: planned.append(
+        (eps, np.dtype(dtype))) or real_plan(modes, eps, dtype))
+    paths = random_paths(np_rng, 500)
+    synth = clean(nufft_precision="single")
+    fast = synth.signal(paths, "first_loop")
+    slow = synth.signal(paths, "first_loop", method="direct")
+    assert {dtype for _, dtype in planned} == {np.dtype(np.complex128)} and {eps for eps, _ in planned} == {1e-9}
+    bound = np.abs(synth.path_voltages(paths)).sum() * synthesis.single_error_per_path(CONFIG.adc_samples)
+    assert np.abs(fast - slow).max() <= bound
 
 
 def test_new_frames_reuse_the_compiled_synthesis_kernel(np_rng):
