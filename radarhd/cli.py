@@ -15,7 +15,7 @@ from typing import Annotated
 import typer
 
 from radarhd.cfar import DEFAULT_THRESHOLDS_DB
-from radarhd.cli_support import CommandApp, CommandError, check_writable
+from radarhd.cli_support import CommandApp, CommandError, check_output_dir, check_output_file
 from radarhd.data import DEFAULT_HISTORY
 
 PROGRAM = "radarhd"
@@ -50,11 +50,15 @@ def _parse_thresholds(text: str) -> list[float]:
     try:
         if ".." in text:
             lo, hi = (float(v) for v in text.split(".."))
-            return [float(v) for v in range(int(lo), int(hi) + 1)]
-        return [float(v) for v in text.split(",")]
+        else:
+            return [float(v) for v in text.split(",")]
     except ValueError:
         raise CommandError(f"--thresholds {text!r}: expected 'LO..HI', a comma-separated list of dB or 'none'") \
             from None
+    if hi < lo:
+        raise CommandError(f"--thresholds {text!r}: an empty range ({lo:g} dB > {hi:g} dB); write it low to high, "
+                           f"e.g. '{hi:g}..{lo:g}', or 'none' for no CFAR")
+    return [float(v) for v in range(int(lo), int(hi) + 1)]
 
 
 def _thresholds_text(thresholds) -> str:
@@ -65,11 +69,17 @@ def _thresholds_text(thresholds) -> str:
     return ",".join(f"{v:g}" for v in values)
 
 
-def _check_report_paths(out_json: Path | None, option: str = "--json") -> None:
-    from radarhd.report import report_paths
+def _check_report_paths(out_json: Path | None, option: str = "--json", examples: bool = False) -> None:
+    """Every file a report at ``out_json`` writes (the JSON, CSV and CDF plot, and with
+    ``examples`` the example frames picture) can be written: checked before any scoring."""
+    from radarhd.report import examples_path, report_paths
 
-    for path in report_paths(out_json):
-        check_writable(path, option)
+    if out_json is None:
+        return
+    check_output_file(out_json, option)
+    written = report_paths(out_json)
+    for path in written[1:] + ([examples_path(written[-1])] if examples else []):
+        check_output_file(path, option, beside=out_json)
 
 
 def _given(context: typer.Context, *names: str) -> list[str]:
@@ -93,12 +103,13 @@ def _read_config_file(path: Path, model: type) -> dict:
     return fields
 
 
-def _resolve_config(model: type, config_file: Path | None, options: dict, what: str):
-    """``model`` from the config file's fields, overridden by the ``options`` given on the command
-    line; a validation error names the field (and the file)."""
+def _resolve_config(model: type, config_file: Path | None, options: dict, what: str, base: dict | None = None):
+    """``model`` from ``base`` (e.g. the fields of the run being resumed), overridden by the config
+    file's fields, overridden by the ``options`` given on the command line; a validation error
+    names the field (and the file)."""
     from pydantic import ValidationError
 
-    fields = {**(_read_config_file(config_file, model) if config_file else {}), **options}
+    fields = {**(base or {}), **(_read_config_file(config_file, model) if config_file else {}), **options}
     try:
         return model(**fields)
     except ValidationError as exc:
@@ -142,9 +153,9 @@ def eval_command(
     prediction set lacks are reported and left out of every method's score."""
     from radarhd.evaluate import run_evaluation
 
-    _check_report_paths(out_json)
-    run_evaluation(data, pred, _parse_thresholds(thresholds), every, start, out_json, workers,
-                   trajs=_parse_list(trajs), epoch=epoch)
+    values = _parse_thresholds(thresholds)
+    _check_report_paths(out_json, examples=bool(pred))
+    run_evaluation(data, pred, values, every, start, out_json, workers, trajs=_parse_list(trajs), epoch=epoch)
 
 
 @app.command("cfar")
@@ -180,7 +191,7 @@ def cfar_command(
         raise CommandError("--thresholds: give at least one threshold")
     _check_report_paths(out_json)
     if write_images:
-        check_writable(write_images, "--write-images", folder=True)
+        check_output_dir(write_images, "--write-images")
     run_evaluation(data, [], values, every, start, out_json, workers, window=window,
                    trajs=_parse_list(trajs), title="CFAR (cell averaging)")
     if write_images:
@@ -206,6 +217,34 @@ def _write_cfar_images(data: list[Path], trajs: list[str] | None, start: int, ev
 
 #: ``radarhd train`` options → TrainConfig fields (the rest keep their names)
 _TRAIN_FIELDS = {"trajs": "trajectories", "val_trajs": "val_trajectories"}
+
+
+def _resumed_run_fields(config_file: Path | None, options: dict) -> dict:
+    """The TrainConfig fields of the run that ``--resume`` continues, as its ``OUT/config.json``
+    records them (the options given, on the command line or in --config, then override them). A
+    run without that file can only be resumed with its --data (and other options) given again."""
+    from radarhd.train import TrainConfig
+
+    given = {**(_read_config_file(config_file, TrainConfig) if config_file else {}), **options}
+    out = Path(given.get("out") or TrainConfig.model_fields["out"].default)
+    check_output_dir(out, "--out")
+    saved = out / "config.json"
+    try:
+        recorded = json.loads(saved.read_text())["train"]
+        if not isinstance(recorded, dict):
+            raise TypeError(recorded)
+    except FileNotFoundError:
+        if "data" in given:
+            return {}
+        raise CommandError(f"--resume needs the run's --data: {saved}, which records it, does not exist; check "
+                           "--out, or give --data and the run's other options again") from None
+    except (OSError, ValueError, KeyError, TypeError):
+        if "data" in given:
+            return {}
+        raise CommandError(f"--resume needs the run's --data: {saved} is not the config.json of a radarhd train "
+                           "run; give --data and the run's other options again") from None
+    typer.echo(f"resuming {out}: options not given are those recorded in {saved}", err=True)
+    return {key: value for key, value in recorded.items() if key in TrainConfig.model_fields} | {"out": str(out)}
 
 
 @app.command("train")
@@ -259,7 +298,9 @@ def train_command(
                                                            rich_help_panel="Pretraining")] = None,
     pretrain_lr: Annotated[float | None, typer.Option(help="stage 1 learning rate (default: --lr)",
                                                       rich_help_panel="Pretraining")] = None,
-    resume: Annotated[bool, typer.Option(help="continue the run in --out from last.pt")] = False,
+    resume: Annotated[bool, typer.Option(help="continue the run in --out from last.pt, with the options its "
+                                              "config.json records (--data included); options given override "
+                                              "them")] = False,
 ) -> None:
     """Train a RadarHD U-Net: 0.9·BCE + 0.1·Dice, Adam. Synthetic and real data go through the same
     reader; sim-to-real is --pretrain-data SYN … --data REAL, or two runs joined by --init.
@@ -276,7 +317,9 @@ def train_command(
                   pretrain_data=[str(p) for p in pretrain_data or ()], pretrain_samples=pretrain_samples,
                   pretrain_minutes=pretrain_minutes, pretrain_lr=pretrain_lr)
     options = {_TRAIN_FIELDS.get(name, name): values[name] for name in _given(context, *values)}
-    config = _resolve_config(TrainConfig, config_file, options, "training options")
+    recorded = _resumed_run_fields(config_file, options) if resume else None
+    config = _resolve_config(TrainConfig, config_file, options, "training options", base=recorded)
+    check_output_dir(Path(config.out), "--out")
     config.unet()
     try:
         summary = train(config, resume=resume)
@@ -320,7 +363,7 @@ def predict_command(
     from radarhd.predict import PredictionSource, predict_dataset, prepare_output, use_fast_inference
     from radarhd.train import load_checkpoint, model_from_checkpoint
 
-    check_writable(out, "--out", folder=True)
+    check_output_dir(out, "--out")
     checkpoint = load_checkpoint(ckpt)
     model = model_from_checkpoint(checkpoint)
     dataset = RadarHDDataset.open(data, trajectories=_parse_list(trajs))
@@ -384,7 +427,7 @@ def odometry_command(
 
     if reference not in ("auto", "truth", "lidar"):
         raise CommandError(f"--reference {reference!r}: choose truth, lidar or auto")
-    check_writable(out, "--out", folder=True)
+    check_output_dir(out, "--out")
     dataset = RadarHDDataset.open(data, trajectories=_parse_list(trajs))
     checkpoint = load_checkpoint(ckpt) if ckpt else None
     model = model_from_checkpoint(checkpoint) if checkpoint else None
@@ -439,7 +482,7 @@ def stress_eval_command(
     from radarhd.train import load_checkpoint, model_from_checkpoint
 
     out = out or sweep
-    check_writable(out, "--out", folder=True)
+    check_output_dir(out, "--out")
     checkpoint = load_checkpoint(ckpt) if ckpt else None
     model = model_from_checkpoint(checkpoint) if checkpoint else None
     cut = None if raw or checkpoint is None else checkpoint.get("probability_cut")
@@ -542,6 +585,7 @@ def sim2real_command(
     fields = {"val_trajs": "val_trajectories", "thresholds": "cfar_thresholds_db"}
     options = {fields.get(name, name): values[name] for name in _given(context, *values)}
     config = _resolve_config(Sim2RealConfig, config_file, options, "options")
+    check_output_dir(Path(config.out), "--out")
     report = run_sim2real(config)
     result = Path(config.out)
     typer.echo((result / "sim2real.md").read_text())
@@ -566,10 +610,10 @@ def demo_command(
     if test is None or preds is None:
         raise CommandError(f"the real RadarHD data ({SHARED_DIR}/{REAL_DATASET}) was not found; set RADARHD_SHARED "
                            "to the folder that holds data/")
-    check_writable(out, "--out", folder=True)
+    check_output_dir(out, "--out")
     all_frames, against_cfar = out / "original_all_frames.json", out / f"original_vs_cfar_every{every}.json"
     for report in (all_frames, against_cfar):
-        _check_report_paths(report, "--out")
+        _check_report_paths(report, "--out", examples=True)
     typer.echo(f"real test set: {test}\noriginal predictions: {preds}")
     run_evaluation([test], [f"original={preds}"], [], 1, DEFAULT_HISTORY, all_frames, workers,
                    title=f"Original RadarHD model, all frames >= {DEFAULT_HISTORY}")

@@ -191,8 +191,9 @@ class RadarHDDataset:
         dataset = cls(roots=[Path(p) for p in paths])
         wanted = set(trajectories) if trajectories is not None else None
         owner: dict[str, Path] = {}
+        others: set[str] = set()  # trajectories present but not asked for
         for root in dataset.roots:
-            found = 0
+            found = skipped = 0
             for name, entry in _iter_entries(root):
                 base = name.rsplit("/", 1)[-1]
                 for pattern, table in ((FRAME_PATTERNS[RADAR_DIR], dataset._radar),
@@ -202,13 +203,15 @@ class RadarHDDataset:
                         continue
                     traj = match["traj"]
                     if wanted is not None and traj not in wanted:
+                        others.add(traj)
+                        skipped += 1
                         break
                     if owner.setdefault(traj, root) != root:
                         raise DatasetError(f"trajectory {traj} appears in both {owner[traj]} and {root}")
                     table[(traj, int(match["frame"]))] = entry
                     found += 1
                     break
-            if found == 0:
+            if found == skipped == 0:
                 splits = [p.name for p in root.iterdir() if p.is_dir()] if root.is_dir() else []
                 hint = (f"; it has sub-folders {', '.join(sorted(splits))}: pass one of them"
                         if splits else "")
@@ -216,10 +219,13 @@ class RadarHDDataset:
                                    f"{LIDAR_DIR}/{lidar_name('<traj>', '<i>')} found{hint}")
         dataset._pair()
         if wanted is not None:
-            missing = sorted(wanted - set(dataset.frames))
+            missing = sorted(wanted - set(dataset.frames), key=_traj_sort_key)
             if missing:
-                raise DatasetError(f"trajectories not found in {', '.join(map(str, dataset.roots))}: "
-                                   f"{', '.join(missing)}")
+                present = sorted(others | set(dataset.frames), key=_traj_sort_key)
+                holds = "they hold" if len(dataset.roots) > 1 else "it holds"
+                raise DatasetError(f"trajector{'ies' if len(missing) > 1 else 'y'} not found in "
+                                   f"{', '.join(map(str, dataset.roots))}: {', '.join(missing)} "
+                                   f"({holds} {_listing(present)})")
         return dataset
 
     def _pair(self) -> None:
@@ -266,6 +272,14 @@ class RadarHDDataset:
             return table[(traj, frame)]
         except KeyError:
             raise DatasetError(f"trajectory {traj} has no frame {frame}") from None
+
+
+def _listing(trajectories: Sequence[str], limit: int = 30) -> str:
+    """``"trajectories 7, 12"`` (the first ``limit`` of them, and how many more)."""
+    if not trajectories:
+        return "no trajectories"
+    more = f" and {len(trajectories) - limit} more" if len(trajectories) > limit else ""
+    return f"trajector{'ies' if len(trajectories) > 1 else 'y'} {', '.join(trajectories[:limit])}{more}"
 
 
 def _traj_sort_key(traj: str) -> tuple:

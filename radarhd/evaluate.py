@@ -201,6 +201,7 @@ def run_evaluation(data: list[Path], preds: list[str], thresholds: Sequence[floa
     frames a prediction set lacks are passed to ``warn`` and left out of every method's score."""
     from radarhd.report import (
         cfar_comparison,
+        examples_path,
         plot_cdfs,
         plot_examples,
         print_table,
@@ -258,8 +259,7 @@ def run_evaluation(data: list[Path], preds: list[str], thresholds: Sequence[floa
         plot_cdfs(rows, plot)
         if predictions:  # what the numbers mean: a few frames side by side
             best = comparison.get("best_cfar_chamfer")
-            examples = plot.with_name(plot.name.replace("_cdf.png", "_examples.png")
-                                      if plot.name.endswith("_cdf.png") else plot.stem + "_examples.png")
+            examples = examples_path(plot)
             plot_examples(dataset, frames, predictions, examples,
                           float(best.removeprefix("cfar_").removesuffix("dB")) if best else None, plan.cfar_window)
             outputs.append(examples)

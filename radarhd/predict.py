@@ -1,8 +1,10 @@
 """Predictions of a checkpoint on a dataset, written as PNG in the original naming
 (``<epoch:03d>_<traj>_<frame>_pred.png``, 256 × 512, ``uint8(sigmoid × 255)``).
 
-An output folder records the checkpoint that made its predictions in ``predict.json``, so that a
-rerun with the same checkpoint resumes and one with another checkpoint never mixes in stale files.
+An output folder records the checkpoint and the settings that made its predictions in
+``predict.json``, so that a rerun with the same checkpoint and settings resumes and one with
+another checkpoint, or settings that change the files (``OUTPUT_SETTINGS``), never mixes in stale
+files.
 """
 
 from __future__ import annotations
@@ -17,13 +19,19 @@ import numpy as np
 import torch
 
 from radarhd.data import HistorySamples, RadarHDDataset, parse_prediction_filename, prediction_filename, write_png
-from radarhd.models import RadarHDUNet, cpu_supports_bf16
+from radarhd.models import RadarHDUNet, cpu_supports_bf16, note_fp32_fallback
 
 MANIFEST = "predict.json"  #: in every prediction folder: the checkpoint (path, sha256, epoch) and run
 
 
+#: the run settings (``PredictionSource.run``) that change what the prediction files hold: a
+#: folder resumes only a run of the same checkpoint with the same values of these
+OUTPUT_SETTINGS = ("data", "every", "probability_cut", "precision")
+
+
 class StalePredictionsError(ValueError):
-    """The output folder holds predictions of another (or an unknown) checkpoint."""
+    """The output folder holds predictions of another (or an unknown) checkpoint, or of the same
+    checkpoint with other ``OUTPUT_SETTINGS``."""
 
 
 @dataclass(frozen=True)
@@ -41,6 +49,39 @@ class PredictionSource:
             digest = hashlib.file_digest(f, "sha256").hexdigest()
         return cls(str(checkpoint), digest, epoch, run)
 
+    def differences(self, recorded: dict) -> list[str]:
+        """The ``OUTPUT_SETTINGS`` in which this run differs from the ``recorded`` one (a
+        ``predict.json``), each as ``"<option> (this run: …; the folder: …)"``; settings the record
+        lacks are not compared."""
+        before = recorded.get("run") if isinstance(recorded.get("run"), dict) else {}
+        out = []
+        for key in OUTPUT_SETTINGS:
+            if key not in before:
+                continue
+            mine, theirs = self.run.get(key), before[key]
+            if key == "data":
+                same = _resolved(mine) == _resolved(theirs)
+            else:
+                same = mine == theirs
+            if not same:
+                option, show = _SETTING_OPTIONS[key]
+                out.append(f"{option} (this run: {show(mine)}; the folder: {show(theirs)})")
+        return out
+
+
+def _resolved(paths) -> set[str] | None:
+    """Dataset roots as absolute paths, so that ``tiny`` and ``./tiny`` are the same data."""
+    return {str(Path(p).resolve()) for p in paths} if isinstance(paths, list) else None
+
+
+#: setting → (how the user sets it, how a value reads)
+_SETTING_OPTIONS = {
+    "data": ("--data", lambda v: ", ".join(map(str, v)) if isinstance(v, list) else str(v)),
+    "every": ("--every", str),
+    "probability_cut": ("--raw", lambda v: "raw sigmoid" if v is None else f"probability cut {v:g}"),
+    "precision": ("--fp32", str),
+}
+
 
 @dataclass(frozen=True)
 class PreparedOutput:
@@ -54,8 +95,9 @@ def prepare_output(out: Path, source: PredictionSource, planned: Sequence[Path],
                    overwrite: bool = False) -> PreparedOutput:
     """Make ``out`` ready for the predictions ``planned`` of ``source`` and record it in ``predict.json``.
 
-    Without ``overwrite``: predictions of the same checkpoint stay (the run resumes); predictions
-    of another checkpoint, or of one not recorded, raise ``StalePredictionsError``. With
+    Without ``overwrite``: predictions of the same checkpoint and ``OUTPUT_SETTINGS`` stay (the run
+    resumes); predictions of another checkpoint, of one not recorded, or of other settings raise
+    ``StalePredictionsError``. With
     ``overwrite``: every prediction this run does not rewrite is deleted, so the folder then holds
     this run's predictions only.
     """
@@ -76,6 +118,11 @@ def prepare_output(out: Path, source: PredictionSource, planned: Sequence[Path],
             f"{out}: already holds {len(existing)} predictions (epoch {', '.join(map(str, epochs))}) from "
             f"{origin}; pass --overwrite to replace them (the folder then holds only this run's "
             "predictions) or choose another --out")
+    elif existing and (changed := source.differences(previous)):
+        raise StalePredictionsError(
+            f"{out}: already holds {len(existing)} predictions of this checkpoint made with other settings: "
+            f"{'; '.join(changed)}; a resume would mix the two. Choose another --out, remove {out}, or pass "
+            "--overwrite to replace them")
     out.mkdir(parents=True, exist_ok=True)
     tmp = out / (MANIFEST + ".part")
     tmp.write_text(json.dumps(asdict(source), indent=1, default=str) + "\n")
@@ -114,7 +161,12 @@ def use_fast_inference(device: torch.device | str, fast: bool | None = None) -> 
     else on a CPU with native bf16 (AVX-512-BF16 / AMX)."""
     if fast is not None:
         return fast
-    return torch.device(device).type == "cpu" and cpu_supports_bf16()
+    if torch.device(device).type != "cpu":
+        return False
+    if not cpu_supports_bf16():
+        note_fp32_fallback()
+        return False
+    return True
 
 
 def prepare_model(model: RadarHDUNet, device: torch.device | str, fast: bool | None = None) -> RadarHDUNet:

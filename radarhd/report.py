@@ -80,6 +80,13 @@ def report_paths(out_json: Path | None, csv_path: Path | None = None, plot: Path
     return [p for p in (out_json, csv_path, plot) if p]
 
 
+def examples_path(plot: Path) -> Path:
+    """The example frames picture written beside a CDF plot: ``<name>_examples.png`` beside
+    ``<name>_cdf.png``."""
+    return plot.with_name(plot.name.removesuffix("_cdf.png") + "_examples.png" if plot.name.endswith("_cdf.png")
+                          else plot.stem + "_examples.png")
+
+
 def _ratio(numerator: float, denominator: float) -> float | None:
     """numerator / denominator; None (JSON null) when the method is perfect (denominator 0)."""
     return numerator / denominator if denominator > 0 else None

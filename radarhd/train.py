@@ -29,7 +29,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from radarhd.data import DatasetError, HistorySamples, InMemorySamples, RadarHDDataset, split_trajectories
 from radarhd.losses import BCE_WEIGHT, DICE_WEIGHT, radarhd_loss
-from radarhd.models import RadarHDUNet, UNetConfig, build_model, cpu_supports_bf16, model_config
+from radarhd.models import RadarHDUNet, UNetConfig, build_model, cpu_supports_bf16, model_config, note_fp32_fallback
 
 
 class TrainConfig(BaseModel):
@@ -248,7 +248,16 @@ def choose_trajectories(dataset: RadarHDDataset, config: TrainConfig) -> tuple[l
     pool = config.trajectories or dataset.trajectories
     if config.val_trajectories:
         held = set(config.val_trajectories)
-        return [t for t in pool if t not in held], [t for t in dataset.trajectories if t in held]
+        both = [t for t in config.trajectories or () if t in held]
+        if both:
+            raise DatasetError(f"--trajs and --val-trajs both name trajector{'ies' if len(both) > 1 else 'y'} "
+                               f"{', '.join(both)}: a trajectory is either trained on or held out for validation, "
+                               "not both; drop it from one of them")
+        train_trajs = [t for t in pool if t not in held]
+        if not train_trajs:
+            raise DatasetError(f"--val-trajs {','.join(config.val_trajectories)} holds out every trajectory of "
+                               f"{', '.join(config.data)}; leave at least one for training (or give --trajs)")
+        return train_trajs, [t for t in dataset.trajectories if t in held]
     return split_trajectories(pool, None, config.val_count, config.seed)
 
 
@@ -460,6 +469,8 @@ def setup(config: TrainConfig, resume: bool) -> TrainingRun:
             model, device_ids=[dist.local_rank] if device.type == "cuda" else None)
 
     use_amp = config.amp and (device.type == "cuda" or (device.type == "cpu" and cpu_supports_bf16()))
+    if config.amp and device.type == "cpu" and not use_amp:
+        note_fp32_fallback()
     amp_dtype = (torch.bfloat16 if device.type == "cpu" or (use_amp and torch.cuda.is_bf16_supported())
                  else torch.float16)
     scaler = torch.amp.GradScaler("cuda", enabled=use_amp and amp_dtype == torch.float16)

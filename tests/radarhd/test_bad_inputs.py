@@ -1,9 +1,10 @@
-"""Issue 13 ("every bad input a clear error"), radarhd items 7–10 and 14: one regression test per
-case, on tiny synthetic datasets and tiny models."""
+"""Every bad input a clear error, in radarhd: one regression test per hostile case, on tiny
+synthetic datasets and tiny models."""
 
 import io
 import json
 import os
+import shutil
 import signal
 import tarfile
 from pathlib import Path
@@ -23,6 +24,7 @@ from radarhd.train import TrainConfig, load_checkpoint, model_from_checkpoint, s
 
 runner = CliRunner()
 TINY = dict(model="tiny", history=4, width=4, head_width=4)
+_TINY_ARGS = ("--model", "tiny", "--history", "4", "--width", "4", "--head-width", "4")
 
 
 def _invoke(*args: str):
@@ -45,14 +47,16 @@ def _perfect_predictions(dataset_root: Path, out: Path, epoch: int = 1, keys=Non
     return ds
 
 
-# --- item 7: predict into a folder of older predictions ----------------------------------------
+# --- predict into a folder of older predictions ---------------------------------------------------
 
 
-def _tiny_checkpoint(path: Path, seed: int, epoch: int) -> Path:
+def _tiny_checkpoint(path: Path, seed: int, epoch: int, probability_cut: float | None = None) -> Path:
     torch.manual_seed(seed)
     model = build_model(TrainConfig(data=["x"], **TINY).unet())
     state = {"epoch": epoch, "batch_in_epoch": 0, "samples_seen": 0, "step": 0, "elapsed_s": 0.0,
              "best_val_loss": float("inf")}
+    if probability_cut is not None:  # as radarhd train stores the cut it chose on validation
+        state["probability_cut"] = probability_cut
     save_checkpoint(path, model, torch.optim.Adam(model.parameters()), TrainConfig(data=["x"], **TINY), state)
     return path
 
@@ -92,7 +96,46 @@ def test_predict_overwrite_leaves_only_this_runs_predictions(tiny_dataset, tmp_p
     assert json.loads((out / "predict.json").read_text())["checkpoint"] == str(b)
 
 
-# --- item 8: output paths are checked before any work -------------------------------------------
+def test_predict_refuses_to_resume_with_settings_that_change_the_files(tiny_dataset, tmp_path):
+    ckpt = _tiny_checkpoint(tmp_path / "cut.pt", 0, 1, probability_cut=0.5)
+    out = tmp_path / "pred"
+    assert _predict(ckpt, tiny_dataset, out, "--every", "10").exit_code == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}  # 5 PNGs cut at 0.5, predict.json
+    other_data = Path(shutil.copytree(tiny_dataset, tmp_path / "copy"))  # other data, the same file names
+    refusals = {
+        "--raw": (["--every", "10", "--raw"], "--raw (this run: raw sigmoid; the folder: probability cut 0.5)"),
+        "--data": (["--every", "10"], f"--data (this run: {other_data}; the folder: {tiny_dataset})"),
+        "--every": (["--every", "20"], "--every (this run: 20; the folder: 10)"),
+    }
+    for option, (extra, difference) in refusals.items():
+        result = _predict(ckpt, other_data if option == "--data" else tiny_dataset, out, *extra)
+        assert result.exit_code == 2, (option, result.output)
+        assert _one_line(result.output) == (
+            f"radarhd: {out}: already holds 5 predictions of this checkpoint made with other settings: "
+            f"{difference}; a resume would mix the two. Choose another --out, remove {out}, or pass --overwrite "
+            "to replace them")
+        assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # nothing rewritten, predict.json kept
+    same = _predict(ckpt, tiny_dataset, out, "--every", "10")  # the same settings still resume
+    assert same.exit_code == 0 and f"resuming: 5 predictions of this checkpoint already in {out} are kept" \
+        in same.output
+    raw = _predict(ckpt, tiny_dataset, out, "--every", "10", "--raw", "--overwrite")
+    assert raw.exit_code == 0, raw.output
+    assert json.loads((out / "predict.json").read_text())["run"]["probability_cut"] is None
+
+
+def test_predict_resume_compares_the_precision_and_the_data_as_resolved_paths(tmp_path):
+    from radarhd.predict import PredictionSource
+
+    ckpt = _tiny_checkpoint(tmp_path / "a.pt", 0, 1)
+    recorded = {"run": {"data": [str(tmp_path / "d")], "every": 1, "probability_cut": None,
+                        "precision": "bf16 autocast"}}
+    source = PredictionSource.of(ckpt, 1, data=[f"{tmp_path}/./d"], every=1, probability_cut=None,
+                                 precision="fp32")
+    assert source.differences(recorded) == ["--fp32 (this run: fp32; the folder: bf16 autocast)"]
+    assert source.differences({"checkpoint": "from before the settings were recorded"}) == []
+
+
+# --- output paths are checked before any work -----------------------------------------------------
 
 
 @pytest.fixture
@@ -142,7 +185,104 @@ def test_a_failed_json_write_leaves_no_part_file(tmp_path):
     assert not (tmp_path / "r.json.part").exists()
 
 
-# --- item 9: SIGTERM during train, --resume --lr ------------------------------------------------
+def test_json_onto_a_pipe_or_through_a_symlink_is_refused_before_scoring(tiny_dataset, tmp_path, no_scoring):
+    kept = tmp_path / "kept.json"
+    kept.write_text("{}\n")
+    pipe, to_stdout, to_file = tmp_path / "pipe.json", tmp_path / "stdout.json", tmp_path / "link.json"
+    os.mkfifo(pipe)
+    to_stdout.symlink_to("/proc/self/fd/1")
+    to_file.symlink_to(kept)
+    cases = {
+        pipe: "is a named pipe, not a regular file",
+        to_stdout: "is a symbolic link (to /proc/self/fd/1), which writing would replace",
+        to_file: f"is a symbolic link (to {kept}), which writing would replace",
+    }
+    for command in ("eval", "cfar"):
+        for path, problem in cases.items():
+            result = _invoke(command, "--data", tiny_dataset, "--thresholds", "3", "--json", path)
+            assert result.exit_code == 2, (command, path, result.output)
+            assert _one_line(result.output) == (f"radarhd: --json {path}: {problem}; give the path of a regular "
+                                                "file or a new one")
+    assert pipe.is_fifo() and os.readlink(to_stdout) == "/proc/self/fd/1" and os.readlink(to_file) == str(kept)
+    assert kept.read_text() == "{}\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["kept.json", "link.json", "pipe.json", "stdout.json",
+                                                          "tiny"]
+
+
+def test_files_written_beside_the_json_are_checked_as_the_json(tiny_dataset, tmp_path, no_scoring):
+    (tmp_path / "r_cdf.png").symlink_to("/dev/full")
+    result = _invoke("cfar", "--data", tiny_dataset, "--thresholds", "3", "--json", tmp_path / "r.json")
+    assert result.exit_code == 2
+    assert _one_line(result.output) == (f"radarhd: --json {tmp_path / 'r.json'}: {tmp_path / 'r_cdf.png'}, written "
+                                        "beside it, is a symbolic link (to /dev/full), which writing would "
+                                        "replace; remove it or choose another --json")
+    assert os.readlink(tmp_path / "r_cdf.png") == "/dev/full" and not (tmp_path / "r.json").exists()
+
+
+def test_a_device_node_is_not_an_output_file():
+    from radarhd.cli_support import CommandError, check_output_file
+
+    with pytest.raises(CommandError, match=r"^--json /dev/full: is a character device, not a regular file; give "
+                                           "the path of a regular file or a new one$"):
+        check_output_file(Path("/dev/full"), "--json")
+
+
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux's /proc")
+def test_eval_json_under_proc_and_an_examples_folder_fail_before_scoring(tiny_dataset, tmp_path, no_scoring):
+    pred = tmp_path / "pred"
+    _perfect_predictions(tiny_dataset, pred)
+    result = _invoke("eval", "--data", tiny_dataset, "--pred", pred, "--json", "/proc/r.json")
+    assert result.exit_code == 2  # root passes os.access on /proc, yet nothing can be created there
+    assert _one_line(result.output) == "radarhd: --json /proc/r.json: /proc is not writable; choose another path"
+    (tmp_path / "r_examples.png").mkdir()  # where the example frames picture beside r.json goes
+    result = _invoke("eval", "--data", tiny_dataset, "--pred", pred, "--json", tmp_path / "r.json")
+    assert result.exit_code == 2
+    assert _one_line(result.output) == (f"radarhd: --json {tmp_path / 'r.json'}: {tmp_path / 'r_examples.png'}, "
+                                        "written beside it, is a folder; remove it or choose another --json")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["pred", "r_examples.png", "tiny"]
+
+
+@pytest.fixture
+def no_training(monkeypatch):
+    def fail(*_args, **_kwargs):
+        raise AssertionError("trained before checking --out")
+
+    monkeypatch.setattr("radarhd.train.train", fail)
+
+
+def test_train_out_that_is_a_file_or_cannot_be_created_fails_before_any_work(tiny_dataset, tmp_path, no_training):
+    blocker = tmp_path / "notes.txt"
+    blocker.write_text("a file, not a folder")
+    result = _invoke("train", "--data", tiny_dataset, "--out", blocker)
+    assert result.exit_code == 2
+    assert _one_line(result.output) == f"radarhd: --out {blocker}: is a file; give a folder"
+    assert blocker.read_text() == "a file, not a folder"
+    result = _invoke("train", "--data", tiny_dataset, "--out", blocker / "run")
+    assert result.exit_code == 2
+    assert _one_line(result.output) == (f"radarhd: --out {blocker / 'run'}: cannot be created, {blocker} is a "
+                                        "file; choose another path")
+    if Path("/proc/self").is_dir():  # unwritable even for root
+        result = _invoke("train", "--data", tiny_dataset, "--out", "/proc/radarhd-run")
+        assert result.exit_code == 2
+        assert _one_line(result.output) == ("radarhd: --out /proc/radarhd-run: /proc is not writable; choose "
+                                            "another path")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt", "tiny"]
+
+
+def test_check_output_dir_accepts_new_folders_and_links_to_folders(tmp_path):
+    from radarhd.cli_support import CommandError, check_output_dir
+
+    (tmp_path / "linked").symlink_to(tmp_path, target_is_directory=True)
+    for ok in (tmp_path, tmp_path / "new" / "deeper", tmp_path / "linked"):
+        check_output_dir(ok)
+    (tmp_path / "dangling").symlink_to(tmp_path / "gone")
+    with pytest.raises(CommandError, match=rf"^--root {tmp_path / 'dangling'}: is a symbolic link \(to "
+                                           rf"{tmp_path / 'gone'}\); give a folder$"):
+        check_output_dir(tmp_path / "dangling", "--root")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dangling", "linked"]  # the probe left nothing
+
+
+# --- SIGTERM during train, --resume ---------------------------------------------------------------
 
 
 def test_sigterm_during_train_saves_last_pt_like_ctrl_c(tiny_dataset, tmp_path, monkeypatch):
@@ -190,7 +330,27 @@ def test_resume_applies_the_new_learning_rate_to_the_optimizer(tiny_dataset, tmp
     assert json.loads((tmp_path / "run" / "config.json").read_text())["train"]["lr"] == 5e-3
 
 
-# --- item 10: images ----------------------------------------------------------------------------
+def test_resume_without_data_continues_the_run_its_config_json_records(tiny_dataset, tmp_path):
+    out = tmp_path / "run"
+    first = _invoke("train", "--data", tiny_dataset, "--trajs", "7", "--model", "tiny", "--history", "4", "--width",
+                    "4", "--head-width", "4", "--batch-size", "2", "--max-samples", "2", "--out", out)
+    assert first.exit_code == 0, first.output
+    resumed = _invoke("train", "--out", out, "--resume", "--max-samples", "4")
+    assert resumed.exit_code == 0, resumed.output
+    assert f"resuming {out}: options not given are those recorded in {out / 'config.json'}" in resumed.output
+    saved = json.loads((out / "config.json").read_text())["train"]
+    assert saved["data"] == [str(tiny_dataset)] and saved["model"] == "tiny" and saved["trajectories"] == ["7"]
+    assert saved["max_samples"] == 4 and load_checkpoint(out / "last.pt")["samples_seen"] == 4
+    missing = tmp_path / "elsewhere"
+    result = _invoke("train", "--out", missing, "--resume")
+    assert result.exit_code == 2
+    assert _one_line(result.output) == (f"radarhd: --resume needs the run's --data: {missing / 'config.json'}, "
+                                        "which records it, does not exist; check --out, or give --data and the "
+                                        "run's other options again")
+    assert not missing.exists()
+
+
+# --- images ---------------------------------------------------------------------------------------
 
 
 def _png_bytes(image: Image.Image) -> bytes:
@@ -307,7 +467,7 @@ def test_symlinked_radar_and_lidar_folders_are_followed(tiny_dataset, tmp_path):
     assert np.array_equal(b.lidar("12", 42), a.lidar("12", 42))
 
 
-# --- item 14: the original <epoch>.pt_gen checkpoints -------------------------------------------
+# --- the original <epoch>.pt_gen checkpoints ------------------------------------------------------
 
 
 def _original_layout(model: RadarHDUNet) -> dict:
@@ -366,3 +526,40 @@ def test_published_unet1_state_dict_layout_loads(tmp_path):
     loaded = model_from_checkpoint(checkpoint)
     assert all(torch.equal(a, b) for a, b in zip(loaded.state_dict().values(), ours.state_dict().values(),
                                                  strict=True))
+
+
+# --- messages that name the real problem -----------------------------------------------------------
+
+
+def test_cfar_trajectory_not_in_the_dataset_lists_the_ones_it_holds(tiny_dataset, no_scoring):
+    result = _invoke("cfar", "--data", tiny_dataset, "--trajs", "999", "--thresholds", "3")
+    assert result.exit_code == 2
+    assert _one_line(result.output) == (f"radarhd: trajectory not found in {tiny_dataset}: 999 (it holds "
+                                        "trajectories 7, 12)")
+    result = _invoke("cfar", "--data", tiny_dataset, "--trajs", "999,7,5", "--thresholds", "3")
+    assert _one_line(result.output) == (f"radarhd: trajectories not found in {tiny_dataset}: 5, 999 (it holds "
+                                        "trajectories 7, 12)")
+
+
+def test_train_trajectory_both_trained_on_and_held_out_is_refused(tiny_dataset, tmp_path):
+    out = tmp_path / "run"
+    result = _invoke("train", "--data", tiny_dataset, "--trajs", "7", "--val-trajs", "7", "--out", out, *_TINY_ARGS)
+    assert result.exit_code == 2
+    assert _one_line(result.output) == ("radarhd: --trajs and --val-trajs both name trajectory 7: a trajectory is "
+                                        "either trained on or held out for validation, not both; drop it from one "
+                                        "of them")
+    result = _invoke("train", "--data", tiny_dataset, "--val-trajs", "7,12", "--out", out, *_TINY_ARGS)
+    assert result.exit_code == 2
+    assert _one_line(result.output) == (f"radarhd: --val-trajs 7,12 holds out every trajectory of {tiny_dataset}; "
+                                        "leave at least one for training (or give --trajs)")
+    assert not out.exists()
+
+
+def test_eval_descending_threshold_range_is_refused(tiny_dataset, tmp_path, no_scoring):
+    pred = tmp_path / "pred"
+    _perfect_predictions(tiny_dataset, pred)
+    for command in (["eval", "--pred", pred], ["cfar"]):  # eval with --pred used to score without CFAR, exit 0
+        result = _invoke(*command, "--data", tiny_dataset, "--thresholds", "8..1")
+        assert result.exit_code == 2, (command, result.output)
+        assert _one_line(result.output) == ("radarhd: --thresholds '8..1': an empty range (8 dB > 1 dB); write it "
+                                            "low to high, e.g. '1..8', or 'none' for no CFAR")
