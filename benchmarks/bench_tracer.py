@@ -7,9 +7,12 @@ The room is exported as a Sionna RT scene (XML + PLY, ``radarsim.scene.office.wr
 and read back, so both tracers see the same triangles and materials. Each ray count is timed at a
 fixed pose and at a new pose every frame (what ``radarsim generate`` pays), and, when Sionna RT's
 venv exists (``runs/sionna-venv``, as ``crosscheck_sionna.py`` makes it), Sionna RT 2.2's
-PathSolver on the same scene, pose and depth, specular + diffuse and specular only: the ratio
-ours / Sionna is printed per case. "Rays cast" counts every ray the tracer casts (primary,
-continuation and shadow rays), so the ratio to plain ``ray_intersect`` compares like with like.
+PathSolver on the same scene, pose and depth, specular + diffuse and specular only, with its
+valid and diffuse path counts: the ratio ours / Sionna is printed per case. The export writes
+every material as a Sionna radio-material, so Sionna keeps its scattering coefficient (printed
+after loading beside the file's) and "specular + diffuse" scatters as our materials do. "Rays
+cast" counts every ray the tracer casts (primary, continuation and shadow rays), so the ratio to
+plain ``ray_intersect`` compares like with like.
 
 This VM's speed drifts (up to 2× over minutes), so the measurements run in ``--rounds`` rounds,
 each timing plain ``ray_intersect``, our tracer and Sionna RT one after the other; every ratio is
@@ -54,6 +57,7 @@ import json, statistics, sys, time
 import mitsuba as mi
 mi.set_variant("llvm_ad_mono_polarized")
 import drjit as dr
+import numpy as np
 import sionna.rt as rt
 request = json.loads(sys.argv[2])
 scene = rt.load_scene(sys.argv[1], merge_shapes=False)
@@ -63,7 +67,10 @@ scene.rx_array = scene.tx_array
 scene.add(rt.Transmitter("tx", position=request["positions"][0]))
 scene.add(rt.Receiver("rx", position=request["positions"][0]))
 solver = rt.PathSolver()
-out = {"version": getattr(rt, "__version__", "?"), "runs": []}
+out = {"version": getattr(rt, "__version__", "?"), "runs": [],
+       "scattering_coefficients": {name: float(m.scattering_coefficient[0])
+                                   for name, m in sorted(scene.radio_materials.items())}}
+DIFFUSE = int(rt.constants.InteractionType.DIFFUSE)
 for rays in request["rays"]:
     for diffuse in (True, False):
         for moving in (False, True):
@@ -76,14 +83,20 @@ for rays in request["rays"]:
                                samples_per_src=rays, seed=k)
                 dr.eval(paths.a, paths.tau)
                 dr.sync_thread()
-            call(0)
+                return paths
+            paths = call(0)
+            valid = np.array(paths.valid).reshape(-1)
+            inter = np.array(paths.interactions)
+            inter = inter.reshape(inter.shape[0], -1)
+            counts = {"valid_paths": int(valid.sum()),
+                      "diffuse_paths": int((valid & np.any((inter & DIFFUSE) != 0, axis=0)).sum())}
             times = []
             for k in range(1, request["repeats"] + 1):
                 start = time.perf_counter()
                 call(k)
                 times.append(time.perf_counter() - start)
             out["runs"].append({"rays": rays, "diffuse": diffuse, "moving": moving,
-                                "median_s": statistics.median(times), "times_s": times})
+                                "median_s": statistics.median(times), "times_s": times, **counts})
 print(json.dumps(out))
 """
 
@@ -91,8 +104,11 @@ print(json.dumps(out))
 def sionna_timings(sionna_python: Path, xml: Path, rays: list[int], depth: int, repeats: int,
                    positions: list[list[float]]) -> dict | None:
     """Sionna RT's PathSolver on the same exported scene (its own venv, as the cross-check runs it):
-    per-call times for each ray count, with and without diffuse reflection, at a fixed and at a
-    moving transmitter/receiver; None when the venv is missing."""
+    per-call times and path counts for each ray count, with and without diffuse reflection, at a
+    fixed and at a moving transmitter/receiver, and the scattering coefficients Sionna holds after
+    loading beside the file's (the export writes radio-materials, which Sionna keeps whole; an
+    ``itu_`` material id would leave them 0, and "diffuse" would add next to nothing); None when the
+    venv is missing."""
     if not sionna_python.exists():
         print(f"{sionna_python} not found: no Sionna RT timing (benchmarks/crosscheck_sionna.py says how to make it)")
         return None
@@ -101,7 +117,17 @@ def sionna_timings(sionna_python: Path, xml: Path, rays: list[int], depth: int, 
                           capture_output=True, text=True)
     if proc.returncode:
         sys.exit(f"Sionna RT failed:\n{proc.stderr[-3000:]}")
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    import xml.etree.ElementTree as ET
+
+    in_file = {b.get("id").removeprefix("mat-"): float(b.find("float[@name='scattering_coefficient']").get("value"))
+               for b in ET.parse(xml).getroot().iter("bsdf")}
+    held = result["scattering_coefficients"]
+    result["scattering_coefficients_in_file"] = in_file
+    result["scattering_max_abs_difference"] = max(abs(held[name] - in_file[name]) for name in in_file)
+    print("Sionna RT scattering coefficients after loading (file): " + ", ".join(
+        f"{name} {held[name]:.4f} ({in_file[name]:.4f})" for name in sorted(in_file)))
+    return result
 
 
 def main() -> None:
@@ -196,6 +222,8 @@ def main() -> None:
                     ours_s = row["moving_pose"]["median_s"] if run["moving"] else row["fixed_pose"]["median_s"]
                     ratios.append({"rays": row["rays"], "diffuse": run["diffuse"], "moving": run["moving"],
                                    "ours_s": ours_s, "sionna_s": run["median_s"],
+                                   "sionna_valid_paths": run["valid_paths"],
+                                   "sionna_diffuse_paths": run["diffuse_paths"],
                                    "ours_over_sionna": ours_s / run["median_s"]})
         rounds.append({"plain_ray_intersect": {**plain_t, "rays": n, "rays_per_s": plain_rate},
                        "ray_intersect_preliminary": {**preliminary_t, "rays_per_s": n / preliminary_t["median_s"]},
@@ -213,7 +241,8 @@ def main() -> None:
                 if q["rays"] == row["rays"]:
                     kind = "specular + diffuse" if q["diffuse"] else "specular only"
                     print(f"      Sionna RT {sionna['version']} {kind}, {'moving' if q['moving'] else 'fixed'}: "
-                          f"{q['sionna_s']:.3f} s (ours / Sionna {q['ours_over_sionna']:.2f})")
+                          f"{q['sionna_s']:.3f} s, {q['sionna_valid_paths']} valid paths "
+                          f"({q['sionna_diffuse_paths']} diffuse) (ours / Sionna {q['ours_over_sionna']:.2f})")
     summary = []
     for k, row in enumerate(rounds[0]["tracer"]):
         shares = [rnd["tracer"][k]["share_of_plain_ray_intersect"] for rnd in rounds]

@@ -5,8 +5,12 @@ specular paths: Sionna's image-method lengths against the power-weighted length 
 of our tracer's contributions (materials made mirror-smooth, 0.05° lobes, so a cluster sits on
 its specular point). First, the office export (``radarsim office --export office.xml``) of two
 procedural offices (carpet and floorboard floors: every material the generator uses) is loaded
-by Sionna RT at 77 GHz, and the ε' and σ it sees are compared with ``radarsim.scene.materials``.
-Sionna runs in its own virtual environment, never as a test dependency:
+by Sionna RT at 77 GHz, and the ε' and σ it sees are compared with ``radarsim.scene.materials``,
+its thickness and scattering coefficient with the file's (Sionna's loader rebuilds materials whose
+id names an ITU type and drops their scattering coefficient: the export writes none such). Then
+Sionna's path counts from each office's most open point, specular only, diffuse on, and diffuse on
+with every scattering coefficient set to 0 (what a dropped coefficient leaves). Sionna runs in its
+own virtual environment, never as a test dependency:
 
     python3 -m venv runs/sionna-venv && runs/sionna-venv/bin/pip install sionna-rt==2.2.0
     .venv/bin/python benchmarks/crosscheck_sionna.py --sionna-python runs/sionna-venv/bin/python
@@ -113,16 +117,23 @@ def check_slab(sionna_python: Path, frequency_hz: float = 77e9) -> dict:
 
 #: two seeds of the office_floor preset: one with a carpet floor, one with floorboards
 OFFICE_SEEDS = (0, 1)
-#: Sionna keeps ε' and σ in float32; radarsim's are float64
+#: Sionna keeps ε', σ, thickness and the scattering coefficient in float32; radarsim's are float64
 MATERIAL_REL_TOL = 1e-6
+#: the office path counts: PathSolver depth and samples per source (``--office-samples``)
+OFFICE_DEPTH = 2
+OFFICE_SAMPLES = 100_000
+#: the radar's height above the floor in the office runs [m] (a walking sensor's)
+OFFICE_RADAR_HEIGHT_M = 1.0
 
 SIONNA_OFFICE_SCRIPT = r"""
 import json, sys
+import numpy as np
 import mitsuba as mi
 mi.set_variant("llvm_ad_mono_polarized")
 import sionna.rt as rt
+request = json.loads(sys.argv[1])
 out = []
-for xml in sys.argv[1:]:
+for xml, radar in zip(request["xmls"], request["positions"]):
     scene = rt.load_scene(xml, merge_shapes=False)
     scene.frequency = 77e9  # ITU materials evaluate Sionna's own table here (an error outside its rows)
     materials = {}
@@ -130,50 +141,120 @@ for xml in sys.argv[1:]:
         materials[name] = {"sionna_class": type(m).__name__, "itu_type": getattr(m, "itu_type", None),
                            "relative_permittivity": float(m.relative_permittivity[0]),
                            "conductivity_s_per_m": float(m.conductivity[0]),
+                           "thickness_m": float(m.thickness[0]),
+                           "scattering_coefficient": float(m.scattering_coefficient[0]),
                            "objects": sum(o.radio_material is m for o in scene.objects.values())}
-    out.append({"xml": xml, "objects": len(scene.objects), "materials": materials})
+    scene.tx_array = rt.PlanarArray(num_rows=1, num_cols=1, pattern="iso", polarization="V")
+    scene.rx_array = scene.tx_array
+    scene.add(rt.Transmitter("tx", position=radar))
+    scene.add(rt.Receiver("rx", position=radar))
+    solver = rt.PathSolver()
+    def count(diffuse):
+        paths = solver(scene, max_depth=request["depth"], los=False, specular_reflection=True,
+                       diffuse_reflection=diffuse, refraction=False, synthetic_array=True,
+                       samples_per_src=request["samples"],
+                       max_num_paths_per_src=request["samples"] * (request["depth"] + 1), seed=1)
+        inter = np.array(paths.interactions)
+        inter = inter.reshape(inter.shape[0], -1)
+        valid = np.array(paths.valid).reshape(-1)
+        diffuse_paths = valid & np.any((inter & int(rt.constants.InteractionType.DIFFUSE)) != 0, axis=0)
+        return {"valid_paths": int(valid.sum()), "diffuse_paths": int(diffuse_paths.sum())}
+    runs = {"specular_only": count(False), "diffuse_on": count(True)}
+    for m in scene.radio_materials.values():  # what a file whose coefficients are dropped gives
+        m.scattering_coefficient = 0.0
+    runs["diffuse_on_no_scattering"] = count(True)
+    out.append({"xml": xml, "radar_m": radar, "objects": len(scene.objects), "materials": materials, "paths": runs})
 print(json.dumps({"version": rt.__version__, "scenes": out}))
 """
 
 
-def check_office_export(sionna_python: Path, folder: Path) -> dict:
+def xml_materials(xml: Path) -> dict[str, dict[str, float]]:
+    """The ``<float>`` properties of each BSDF of a scene file, by Sionna's material name (the id
+    less ``mat-``)."""
+    import xml.etree.ElementTree as ET
+
+    return {b.get("id").removeprefix("mat-"): {f.get("name"): float(f.get("value")) for f in b.iter("float")}
+            for b in ET.parse(xml).getroot().iter("bsdf")}
+
+
+def _rel_diff(value: float, reference: float) -> float:
+    """|value − reference| / |reference| (0 when both are 0)."""
+    return abs(value - reference) / abs(reference) if reference else (0.0 if value == 0 else float("inf"))
+
+
+def open_position(office) -> list[float]:
+    """The office's most open point (farthest from every obstacle in the walking band) at
+    ``OFFICE_RADAR_HEIGHT_M``: where the radar stands for the path counts."""
+    from radarsim.scene.trajectory import GRID_M, obstacle_distance
+
+    distance = obstacle_distance(office.obstacles_2d(), (office.config.width_m, office.config.depth_m))
+    i, j = np.unravel_index(np.argmax(distance), distance.shape)
+    return [round(float((i + 0.5) * GRID_M), 3), round(float((j + 0.5) * GRID_M), 3), OFFICE_RADAR_HEIGHT_M]
+
+
+def check_office_export(sionna_python: Path, folder: Path, samples: int = OFFICE_SAMPLES) -> dict:
     """Export offices as ``radarsim office --export`` does, load them in Sionna RT at 77 GHz and
-    compare each material's ε' and σ [S/m] with radarsim's library (relative differences)."""
+    compare each material's ε' and σ [S/m] with radarsim's library, and the thickness and
+    scattering coefficient Sionna holds after loading with the file's (relative differences). Then
+    Sionna's valid and diffuse path counts from the office's most open point: specular only,
+    diffuse on, and diffuse on with every scattering coefficient set to 0 (what a loader that drops
+    them leaves)."""
     from radarsim.scene.materials import default_library
     from radarsim.scene.meshes import OWN_RADIO_MATERIAL_PREFIX
     from radarsim.scene.office import EXPORT_FREQUENCY_HZ, generate_office, load_preset
 
-    xmls = []
+    xmls, positions = [], []
     for seed in OFFICE_SEEDS:
         office = generate_office(replace(load_preset("office_floor"), seed=seed))
         xmls.append(str(office.export(folder / f"office_floor_seed{seed}.xml")))
-    proc = subprocess.run([str(sionna_python), "-c", SIONNA_OFFICE_SCRIPT, *xmls], capture_output=True, text=True)
+        positions.append(open_position(office))
+    request = {"xmls": xmls, "positions": positions, "depth": OFFICE_DEPTH, "samples": samples}
+    proc = subprocess.run([str(sionna_python), "-c", SIONNA_OFFICE_SCRIPT, json.dumps(request)], capture_output=True,
+                          text=True)
     if proc.returncode:
         sys.exit(f"Sionna RT could not load the office export:\n{proc.stderr[-3000:]}")
     loaded = json.loads(proc.stdout.strip().splitlines()[-1])
     library = default_library(EXPORT_FREQUENCY_HZ)
     materials: dict[str, dict] = {}
     for scene in loaded["scenes"]:
+        in_file = xml_materials(Path(scene["xml"]))
         for name, seen in scene["materials"].items():
-            ours = library[name.removeprefix(OWN_RADIO_MATERIAL_PREFIX)]  # Sionna's name: the id less "mat-"
+            ours = library[name.removeprefix("itu_").removeprefix(OWN_RADIO_MATERIAL_PREFIX)]
+            written = in_file[name]
             objects = materials[name]["objects"] if name in materials else 0
             materials[name] = dict(seen, objects=objects + seen["objects"],
-                                   permittivity_rel_diff=abs(seen["relative_permittivity"]
-                                                             / ours.relative_permittivity - 1),
-                                   conductivity_rel_diff=abs(seen["conductivity_s_per_m"]
-                                                             / ours.conductivity_s_per_m - 1))
+                                   file_thickness_m=written["thickness"],
+                                   file_scattering_coefficient=written["scattering_coefficient"],
+                                   permittivity_rel_diff=_rel_diff(seen["relative_permittivity"],
+                                                                   ours.relative_permittivity),
+                                   conductivity_rel_diff=_rel_diff(seen["conductivity_s_per_m"],
+                                                                   ours.conductivity_s_per_m),
+                                   thickness_rel_diff=_rel_diff(seen["thickness_m"], written["thickness"]),
+                                   scattering_rel_diff=_rel_diff(seen["scattering_coefficient"],
+                                                                 written["scattering_coefficient"]))
     print(f"Sionna RT {loaded['version']} loaded {len(xmls)} office exports "
           f"({', '.join(str(s['objects']) for s in loaded['scenes'])} objects) at 77 GHz:")
-    print(f"{'Sionna material':<20} {'type':<33} {'eps_r':>6} {'sigma [S/m]':>11} {'objects':>7} {'rel. diff':>9}")
+    print(f"{'Sionna material':<22} {'type':<33} {'eps_r':>6} {'sigma [S/m]':>11} {'d [m]':>6} "
+          f"{'S file':>7} {'S Sionna':>8} {'objects':>7} {'rel. diff':>9}")
+    keys = ("permittivity_rel_diff", "conductivity_rel_diff", "thickness_rel_diff", "scattering_rel_diff")
     for name, m in sorted(materials.items()):
         kind = f"itu-radio-material {m['itu_type']}" if m["itu_type"] else "radio-material"
-        diff = max(m["permittivity_rel_diff"], m["conductivity_rel_diff"])
-        print(f"{name:<20} {kind:<33} {m['relative_permittivity']:>6.3f} {m['conductivity_s_per_m']:>11.4g} "
-              f"{m['objects']:>7} {diff:>9.1e}")
-    worst = max(max(m["permittivity_rel_diff"], m["conductivity_rel_diff"]) for m in materials.values())
+        print(f"{name:<22} {kind:<33} {m['relative_permittivity']:>6.3f} {m['conductivity_s_per_m']:>11.4g} "
+              f"{m['thickness_m']:>6.4g} {m['file_scattering_coefficient']:>7.4f} "
+              f"{m['scattering_coefficient']:>8.4f} {m['objects']:>7} {max(m[k] for k in keys):>9.1e}")
+    for scene in loaded["scenes"]:
+        runs = scene["paths"]
+        print(f"{Path(scene['xml']).name}, radar at {scene['radar_m']}, depth {OFFICE_DEPTH}, {samples} samples: "
+              + "; ".join(f"{kind.replace('_', ' ')} {r['valid_paths']} valid paths ({r['diffuse_paths']} diffuse)"
+                          for kind, r in runs.items()))
+    worst = max(max(m[k] for k in keys) for m in materials.values())
+    result = {"sionna": loaded["version"], "xml": xmls, "materials": materials, "max_rel_difference": worst,
+              "paths": {Path(s["xml"]).name: {"radar_m": s["radar_m"], **s["paths"]} for s in loaded["scenes"]},
+              "depth": OFFICE_DEPTH, "samples_per_src": samples}
     if worst > MATERIAL_REL_TOL:
-        sys.exit(f"Sionna's ε' or σ differs from radarsim's by {worst:.1e} (tolerance {MATERIAL_REL_TOL:.0e})")
-    return {"sionna": loaded["version"], "xml": xmls, "materials": materials, "max_rel_difference": worst}
+        sys.exit(f"Sionna's ε', σ, thickness or scattering coefficient differs from radarsim's or the file's by "
+                 f"{worst:.1e} (tolerance {MATERIAL_REL_TOL:.0e})")
+    return result
 
 
 def write_scene(folder: Path) -> Path:
@@ -239,6 +320,8 @@ def main() -> None:
     parser.add_argument("--rays", type=int, default=2_000_000)
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "bench" / "sionna_crosscheck.json")
     parser.add_argument("--office-only", action="store_true", help="only load the office export in Sionna")
+    parser.add_argument("--office-samples", type=int, default=OFFICE_SAMPLES,
+                        help="Sionna PathSolver samples per source of the office path counts")
     parser.add_argument("--slab-only", action="store_true", help="only compare the thin-layer coefficients")
     args = parser.parse_args()
     if not args.sionna_python.exists():
@@ -247,7 +330,8 @@ def main() -> None:
     if args.slab_only:
         write_result({"benchmark": "sionna_crosscheck", "environment": environment(), "slab": slab}, args.out)
         return
-    office_export = check_office_export(args.sionna_python, ROOT / "runs" / "sionna_check" / "office")
+    office_export = check_office_export(args.sionna_python, ROOT / "runs" / "sionna_check" / "office",
+                                        args.office_samples)
     if args.office_only:
         write_result({"benchmark": "sionna_crosscheck", "environment": environment(), "office_export": office_export,
                       "slab": slab}, args.out)

@@ -170,6 +170,13 @@ SURFACES = {
 _ITU_BASE = {"polished_concrete": "concrete"}
 
 
+def itu_row(name: str) -> str | None:
+    """The ``ITU_P2040`` row whose ε' and σ the built-in material ``name`` (or its ``itu_`` alias)
+    takes, None for one with values of its own (fabric, carpet) or unknown."""
+    base = name.removeprefix("itu_")
+    return _ITU_BASE.get(base, base) if base in SURFACES else None
+
+
 def default_library(frequency_hz: float = 77e9) -> dict[str, RadarMaterial]:
     """The built-in library at ``frequency_hz``, from ``SURFACES`` and ITU-R P.2040-3; keys are the
     names meshes refer to. Fabric (a cubicle partition's cover, a chair) and carpet have no ITU entry:

@@ -42,13 +42,9 @@ EXPORT_FREQUENCY_HZ = 77e9
 #: slab (its default is 0.1 m, and 0 would be transparent); 0.1 m of our opaque materials costs ≥ 10 dB
 #: one way (carpet) to ~100 dB (concrete), and nothing lies behind a floor
 OPAQUE_EXPORT_THICKNESS_M = 0.1
-#: ITU-R P.2040-3 types that Sionna RT 2.2 evaluates from the same rows as
-#: ``radarsim.scene.materials.ITU_P2040`` both where ``load_scene`` sets them up (3.5 GHz) and at 77 GHz.
-#: Its floorboard row starts at 50 GHz (loading fails), brick, plywood and marble end at 40–60 GHz.
 #: thickness of a building's concrete shell [m]: the office's outer walls, or the wall closing the
 #: rooms beyond them (``surround_m``)
 SHELL_M = 0.2
-SIONNA_ITU_TYPES = frozenset({"concrete", "plasterboard", "wood", "glass", "ceiling_board", "chipboard", "metal"})
 
 
 @dataclass(frozen=True)
@@ -169,39 +165,45 @@ def scene_by_material(scene: Scene) -> dict[str, list]:
 
 def write_sionna_xml(path: str | Path, by_material: dict[str, list]) -> Path:
     """A Sionna RT 2.2 scene (also read by ``radarsim.scene.meshes.load_scene``): ``path`` and one
-    PLY per material in ``<stem>_meshes/``. Materials that Sionna evaluates itself
-    (``SIONNA_ITU_TYPES``) are ``itu-radio-material`` (id ``mat-itu_<material>``, the same ITU-R
-    P.2040-3 row as ours); the others (fabric, carpet, floorboard) are ``radio-material`` (id
-    ``mat-radarsim_<material>``) with this library's ε' and σ at 77 GHz, fixed whatever Sionna's
-    frequency, and an XML comment says so."""
+    PLY per material in ``<stem>_meshes/``. Every material is a ``radio-material`` (id
+    ``mat-radarsim_<material>``) carrying this library's values at ``EXPORT_FREQUENCY_HZ``: ε', σ
+    [S/m] (the ITU-R P.2040-3 row's where there is one), the slab ``thickness`` [m] (opaque
+    half-spaces as ``OPAQUE_EXPORT_THICKNESS_M``) and ``scattering_coefficient`` S = √k_d (Sionna
+    scatters |S|² of the reflected power diffusely, our diffuse fraction k_d). Not
+    ``itu-radio-material``: Sionna RT 2.2's loader rebuilds a BSDF whose id names an ITU type from
+    that type and thickness alone, dropping its scattering coefficient, so such walls would be
+    specular only. The header comment says so, with each material's source."""
     import trimesh
+
+    from radarsim.scene.materials import itu_row
 
     path = Path(path)
     folder = path.parent / f"{path.stem}_meshes"
     folder.mkdir(parents=True, exist_ok=True)
     library = default_library(EXPORT_FREQUENCY_HZ)
-    custom = [m for m in sorted(by_material) if m not in SIONNA_ITU_TYPES]
-    lines = ['<scene version="2.1.0">']
-    if custom:
-        lines.append(f"  <!-- radarsim: {', '.join(custom)}: no ITU-R P.2040 type that Sionna RT 2.2 loads "
-                     f"and evaluates at {EXPORT_FREQUENCY_HZ / 1e9:g} GHz, so written as radio-material with "
-                     "radarsim's relative permittivity and conductivity [S/m] at that frequency "
-                     "(radarsim/materials.py), fixed whatever the scene frequency. -->")
+    names = sorted(by_material)
+    rows = {m: itu_row(m) for m in names}
+    itu = [m if rows[m] == m else f"{m} ({rows[m]})" for m in names if rows[m]]
+    own = [m for m in names if not rows[m]]
+    f_ghz = f"{EXPORT_FREQUENCY_HZ / 1e9:g} GHz"
+    sources = "; ".join(part for part in (f"ITU-R P.2040-3 rows at {f_ghz}: {', '.join(itu)}" if itu else "",
+                                          f"radarsim's own (no ITU row): {', '.join(own)}" if own else "") if part)
+    lines = ['<scene version="2.1.0">',
+             f"  <!-- radarsim: every material is a Sionna RT radio-material with radarsim's values at {f_ghz} "
+             "(radarsim/scene/materials.py), fixed whatever the scene frequency: relative_permittivity and "
+             f"conductivity [S/m] ({sources}); thickness [m] of one slab (opaque half-spaces as "
+             f"{OPAQUE_EXPORT_THICKNESS_M:g} m); scattering_coefficient S = sqrt(diffuse fraction), Lambertian. "
+             "Not itu-radio-material: Sionna RT 2.2's loader rebuilds a material whose id names an ITU type "
+             "(mat-itu_*) from its type and thickness alone and drops its scattering coefficient. -->"]
     bsdf_ids = {}
-    for material in sorted(by_material):
+    for material in names:
         m = library[material]
-        # Sionna: a slab of `thickness`; |S|² of the reflected power scatters diffusely (our k_d)
-        slab = (f'<float name="thickness" value="{m.thickness_m or OPAQUE_EXPORT_THICKNESS_M!r}"/>'
-                f'<float name="scattering_coefficient" value="{float(np.sqrt(m.diffuse_fraction))!r}"/>')
-        if material in SIONNA_ITU_TYPES:
-            bsdf_ids[material] = f"mat-itu_{material}"
-            lines.append(f'  <bsdf type="itu-radio-material" id="{bsdf_ids[material]}">'
-                         f'<string name="type" value="{material}"/>{slab}</bsdf>')
-        else:
-            bsdf_ids[material] = f"mat-{OWN_RADIO_MATERIAL_PREFIX}{material}"
-            lines.append(f'  <bsdf type="radio-material" id="{bsdf_ids[material]}">'
-                         f'<float name="relative_permittivity" value="{m.relative_permittivity!r}"/>'
-                         f'<float name="conductivity" value="{m.conductivity_s_per_m!r}"/>{slab}</bsdf>')
+        bsdf_ids[material] = f"mat-{OWN_RADIO_MATERIAL_PREFIX}{material}"
+        lines.append(f'  <bsdf type="radio-material" id="{bsdf_ids[material]}">'
+                     f'<float name="relative_permittivity" value="{m.relative_permittivity!r}"/>'
+                     f'<float name="conductivity" value="{m.conductivity_s_per_m!r}"/>'
+                     f'<float name="thickness" value="{m.thickness_m or OPAQUE_EXPORT_THICKNESS_M!r}"/>'
+                     f'<float name="scattering_coefficient" value="{float(np.sqrt(m.diffuse_fraction))!r}"/></bsdf>')
     for material, meshes in sorted(by_material.items()):
         trimesh.util.concatenate(meshes).export(folder / f"{material}.ply")
         # Sionna names objects and materials from one namespace (ids less "mesh-" / "mat-")

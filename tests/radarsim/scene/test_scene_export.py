@@ -1,40 +1,30 @@
-"""Office exports: the XML loads in Sionna RT 2.2 (checked here against Sionna's rules, without
-Sionna; ``benchmarks/crosscheck_sionna.py`` loads it in Sionna itself) and OBJ keeps materials."""
+"""Office exports: the XML loads in Sionna RT 2.2 keeping every material value (checked here against
+Sionna's rules, without Sionna; ``benchmarks/crosscheck_sionna.py`` loads it in Sionna itself and
+compares what Sionna holds) and OBJ keeps materials."""
 
 import re
 import xml.etree.ElementTree as ET
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
-from radarsim.scene.materials import default_library
-from radarsim.scene.meshes import load_scene
+from radarsim.scene.materials import ITU_P2040, default_library, itu_row
+from radarsim.scene.meshes import OWN_RADIO_MATERIAL_PREFIX, load_scene
 from radarsim.scene.office import OPAQUE_EXPORT_THICKNESS_M, generate_office, load_preset
 
-#: Sionna RT 2.2.0 ``ITU_MATERIALS_PROPERTIES`` (radio_materials/itu.py): frequency rows [GHz]
-SIONNA_ITU_ROWS_GHZ = {
-    "vacuum": [(0.001, 100)], "concrete": [(1, 100), (110, 330)], "brick": [(1, 40), (110, 330)],
-    "plasterboard": [(1, 100), (110, 330), (100, 400)], "wood": [(0.001, 100), (110, 330), (100, 400)],
-    "glass": [(0.1, 100), (220, 450), (100, 400)], "clear_acrylic": [(110, 330)],
-    "ceiling_board": [(1, 100), (220, 450), (100, 400)], "chipboard": [(1, 100), (100, 200)],
-    "plywood": [(1, 40), (110, 330), (100, 400)], "marble": [(1, 60), (110, 330), (100, 400)],
-    "floorboard": [(50, 100), (220, 300), (300, 400), (400, 450), (100, 400)], "vinyl_tile": [(1, 40)],
-    "carpet_tile": [(1, 40)], "asphalt_concrete": [(1, 40)], "metal": [(1, 100)], "very_dry_ground": [(1, 10)],
-    "medium_dry_ground": [(1, 10)], "wet_ground": [(1, 10)],
-}
-SIONNA_LOAD_FREQUENCY_GHZ = 3.5  #: Sionna's default frequency, where load_scene evaluates ITU types
-RADAR_FREQUENCY_GHZ = 77.0
+#: Sionna RT 2.2.0 ``ITU_MATERIALS_PROPERTIES`` (radio_materials/itu.py): its loader turns a BSDF whose
+#: id (less ``mat-``) starts with ``itu_`` / ``itu-`` into an ITU material built from type and thickness
+#: alone (the scattering coefficient dropped) and refuses a custom material named like one of these
+SIONNA_ITU_TYPES = {"vacuum", "concrete", "brick", "plasterboard", "wood", "glass", "clear_acrylic", "ceiling_board",
+                    "chipboard", "plywood", "marble", "floorboard", "vinyl_tile", "carpet_tile", "asphalt_concrete",
+                    "metal", "very_dry_ground", "medium_dry_ground", "wet_ground"}
 #: every material the office generator uses (seed 0 has a carpet floor, seed 1 floorboards)
 OFFICE_MATERIALS = {"carpet", "ceiling_board", "chipboard", "concrete", "fabric", "floorboard", "glass", "metal",
                     "plasterboard", "wood"}
-#: radarsim's 77 GHz values of the non-ITU materials (materials.py) and ITU-R P.2040-3 floorboard
-CUSTOM_PERMITTIVITY = {"carpet": (2.5, 0.1), "fabric": (2.0, 0.05), "floorboard": (3.66, 0.0044 * 77**1.3515)}
-REL_TOL = 1e-12
+#: radarsim's own 77 GHz values of the materials without an ITU-R P.2040 row (materials.py)
+OWN_PERMITTIVITY = {"carpet": (2.5, 0.1), "fabric": (2.0, 0.05)}
 LIBRARY = default_library()
-
-
-def _covers(itu_type: str, f_ghz: float) -> bool:
-    return any(lo <= f_ghz <= hi for lo, hi in SIONNA_ITU_ROWS_GHZ[itu_type])
 
 
 @pytest.fixture(scope="module")
@@ -44,8 +34,12 @@ def office_xmls(tmp_path_factory):
             for seed in (0, 1)]
 
 
-def test_office_xml_uses_only_materials_sionna_loads(office_xmls):
-    seen = {}
+def test_office_xml_carries_every_material_value_sionna_keeps(office_xmls):
+    """Every material is a radio-material (Sionna keeps all its values; an ``itu_`` id would lose
+    the scattering coefficient) with the library's ε', σ, slab thickness and S = √k_d, exactly as
+    floats (written with repr); ε' and σ are also the ITU-R P.2040-3 closed form a·f^b, c·f^d at
+    f = 77 GHz, or radarsim's own values."""
+    seen = set()
     for xml in office_xmls:
         text = xml.read_text()
         root = ET.fromstring(text)
@@ -53,32 +47,32 @@ def test_office_xml_uses_only_materials_sionna_loads(office_xmls):
         for bsdf in root.iter("bsdf"):
             name = bsdf.get("id").removeprefix("mat-")
             material_names.add(name)
-            ours = LIBRARY[name.removeprefix("itu_").removeprefix("radarsim_")]
+            assert bsdf.get("type") == "radio-material"
+            assert not name.startswith(("itu_", "itu-")) and name not in SIONNA_ITU_TYPES
+            material = name.removeprefix(OWN_RADIO_MATERIAL_PREFIX)
+            ours = LIBRARY[material]
             params = {f.get("name"): float(f.get("value")) for f in bsdf.iter("float")}
-            # Sionna's slab and scattering: our layer (opaque ones as 0.1 m) and |S|² = k_d
-            assert params["thickness"] == (ours.thickness_m or OPAQUE_EXPORT_THICKNESS_M)
-            assert params["scattering_coefficient"] ** 2 == pytest.approx(ours.diffuse_fraction, rel=1e-12)
-            if bsdf.get("type") == "itu-radio-material":
-                itu_type = bsdf.find("string[@name='type']").get("value")
-                assert name == f"itu_{itu_type}"
-                assert _covers(itu_type, SIONNA_LOAD_FREQUENCY_GHZ) and _covers(itu_type, RADAR_FREQUENCY_GHZ)
-                seen[itu_type] = "itu"
+            assert params == {"relative_permittivity": ours.relative_permittivity,
+                              "conductivity": ours.conductivity_s_per_m,
+                              "thickness": ours.thickness_m or OPAQUE_EXPORT_THICKNESS_M,
+                              "scattering_coefficient": float(np.sqrt(ours.diffuse_fraction))}
+            # Sionna scatters |S|² of the reflected power diffusely: our diffuse fraction
+            assert params["scattering_coefficient"] ** 2 == pytest.approx(ours.diffuse_fraction, rel=1e-15, abs=0)
+            row = itu_row(material)
+            if row is None:
+                assert (params["relative_permittivity"], params["conductivity"]) == OWN_PERMITTIVITY[material]
             else:
-                # Sionna turns ids "itu_*" into ITU materials and refuses custom ones named like a type
-                assert bsdf.get("type") == "radio-material"
-                assert not name.startswith(("itu_", "itu-")) and name not in SIONNA_ITU_ROWS_GHZ
-                material = name.removeprefix("radarsim_")
-                eps_r, sigma = CUSTOM_PERMITTIVITY[material]
-                assert {k: params[k] for k in ("relative_permittivity", "conductivity")} == {
-                    "relative_permittivity": pytest.approx(eps_r, rel=REL_TOL),
-                    "conductivity": pytest.approx(sigma, rel=REL_TOL)}
-                assert re.search(rf"<!-- radarsim: [a-z_, ]*\b{material}\b[^>]*radio-material", text)
-                seen[material] = "custom"
+                a, b, c, d = ITU_P2040[row]
+                assert (params["relative_permittivity"], params["conductivity"]) == (a * 77.0**b, c * 77.0**d)
+            assert re.search(rf"<!-- radarsim: [^>]*\b{material}\b[^>]*-->", text)
+            seen.add(material)
+        assert "<!-- radarsim: every material is a Sionna RT radio-material" in text
+        assert "drops its scattering coefficient" in text
         # Sionna names objects (shape ids less "mesh-") and materials from one namespace
         objects = {s.get("id").removeprefix("mesh-") for s in root.iter("shape")}
         assert not objects & material_names
-    assert set(seen) == OFFICE_MATERIALS
-    assert {m for m, kind in seen.items() if kind == "custom"} == set(CUSTOM_PERMITTIVITY)
+    assert seen == OFFICE_MATERIALS
+    assert {m for m in seen if itu_row(m) is None} == set(OWN_PERMITTIVITY)
 
 
 def test_office_xml_reads_back_with_the_library_values(office_xmls):
