@@ -37,13 +37,16 @@ class TrajectorySetup:
     knobs: dict[str, dict[str, float]]
     synthesizer: object  #: radarsim.radar.synthesis.Synthesizer with the receiver.* knobs
     lidar: object  #: radarsim.propagation.lidar.LidarConfig
+    #: with ``write_bin="full"``: the synthesizer of every frame's later TDM loops (``later_loops_synthesizer``)
+    later_loops: object | None = None
 
 
 @dataclass
 class FrameImages:
     """One frame's outputs: uint8 images radar ``[256 range, 64 azimuth]``, lidar and multipath
-    label ``[256 range, 512 azimuth]``, and the ADC codes ``[chirp, rx, sample]`` (first TDM loop)
-    when the dataset keeps them (``write_bin``; otherwise None)."""
+    label ``[256 range, 512 azimuth]``, and the ADC codes ``[chirp, rx, sample]`` when the dataset
+    keeps them (``write_bin`` "first": the first TDM loop's chirps; "full": every loop's, in
+    transmission order; "off": None)."""
 
     radar: np.ndarray
     lidar: np.ndarray
@@ -89,9 +92,36 @@ def set_up(config: GenerateConfig, k: int) -> TrajectorySetup:
         _drjit_threads(threads)
     receiver = ReceiverOptions(seed=stage_seed(config.seed, k, SeedStage.RECEIVER), threads=threads,
                                **knobs["receiver"])
+    synthesizer = Synthesizer(radar, options=receiver)
+    later_loops = (later_loops_synthesizer(synthesizer, stage_seed(config.seed, k, SeedStage.RECEIVER,
+                                                                   LATER_LOOPS_STREAM))
+                   if config.write_bin == "full" else None)
     return TrajectorySetup(name=config.trajectory_names()[k], radar=radar, world=world, trajectory=trajectory,
-                           knobs=knobs, synthesizer=Synthesizer(radar, options=receiver),
-                           lidar=_front_lidar(stage_seed(config.seed, k, SeedStage.LIDAR)))
+                           knobs=knobs, synthesizer=synthesizer,
+                           lidar=_front_lidar(stage_seed(config.seed, k, SeedStage.LIDAR)), later_loops=later_loops)
+
+
+#: the receiver seed sequence's extra entry for the later TDM loops' noise (``write_bin="full"``)
+LATER_LOOPS_STREAM = 1
+
+
+def later_loops_synthesizer(synth, seed: int):
+    """The synthesizer of a ``write_bin="full"`` capture's later TDM loops (every chirp after a
+    frame's first loop): ``synth``'s radar, array, receiver options and channel mismatch, its
+    thermal and phase noise from a stream of its own (``seed``). The first loop stays ``synth``'s,
+    so it and the images made from it are those of ``write_bin="first"`` (and "off") bit for bit."""
+    from dataclasses import replace
+
+    from radarsim.radar.synthesis import Synthesizer
+
+    later = Synthesizer(synth.config, array=synth.array, options=replace(synth.options, seed=seed))
+    later.channel_error = synth.channel_error
+    return later
+
+
+def later_loop_chirps(radar) -> np.ndarray:
+    """Indices of a frame's chirps after its first TDM loop, in transmission order."""
+    return np.arange(len(radar.tx_order), radar.chirps_per_frame)
 
 
 #: cores of this process when it is one of several local worker processes (``share_cores``)
@@ -141,15 +171,19 @@ def simulate_frame(setup: TrajectorySetup, config: GenerateConfig, k: int, i: in
         # the paths describe this frame's pose: its first chirp is their time origin (a frame's own
         # motion moves them only over its chirps, never by the time since the walk began). Without
         # the raw capture only the azimuth TX's chirps are synthesised: the images read no other
-        single, multi = split_signals(synth, traced.paths, azimuth_only=not config.write_bin)
+        single, multi = split_signals(synth, traced.paths, azimuth_only=config.write_bin == "off")
         codes = synth.receive(single + multi, "first_loop")
+        if setup.later_loops is not None:  # the full capture: every later loop, after the first
+            adc_codes = np.concatenate([codes, setup.later_loops.frame(traced.paths, later_loop_chirps(radar))])
+        else:
+            adc_codes = codes if config.write_bin == "first" else None
     with timer.stage("lidar"):
         lidar = lidar_image(scan(scene, pose, setup.lidar, frame_index=i))
     with timer.stage("dsp"):
         heatmap = range_azimuth_heatmap(codes, radar)
         radar_image = radarhd_radar_image(heatmap, radar)
         label = multipath_label_image(heatmap, share_from_signals(single, multi, radar), radar)
-    return FrameImages(radar_image, lidar, label, codes if config.write_bin else None)
+    return FrameImages(radar_image, lidar, label, adc_codes)
 
 
 def resolved_record(config_json: str, config: GenerateConfig, k: int, setup: TrajectorySetup, capture) -> dict:
@@ -163,7 +197,7 @@ def resolved_record(config_json: str, config: GenerateConfig, k: int, setup: Tra
             "radar": setup.radar.model_dump(), "seeds": seeds, "knobs": setup.knobs,
             "frames": len(setup.trajectory), "scene_triangles": scene.n_faces, "materials": scene.material_names(),
             "dca1000_chirps_per_frame": capture.chirps_per_frame,
-            "dca1000_cfg": writer.capture_record(setup.name) if config.write_bin else None}
+            "dca1000_cfg": writer.capture_record(setup.name) if config.write_bin != "off" else None}
 
 
 def generate_trajectory(config_json: str, k: int, progress=None) -> dict:
@@ -183,8 +217,9 @@ def generate_trajectory(config_json: str, k: int, progress=None) -> dict:
             writer.write_frame(stage, name, i, frame.radar, frame.lidar, frame.multipath, frame.adc_codes)
         if progress is not None:
             progress.put(1)
-    capture = writer.capture_profile(setup.radar, len(setup.trajectory))
+    capture = writer.capture_profile(setup.radar, len(setup.trajectory), full=config.write_bin == "full")
+    with_bin = config.write_bin != "off"
     writer.write_trajectory_meta(stage, setup.trajectory, resolved_record(config_json, config, k, setup, capture),
-                                 timer.seconds, capture if config.write_bin else None)
-    writer.publish(stage, out, name, config.write_bin)
+                                 timer.seconds, capture if with_bin else None)
+    writer.publish(stage, out, name, with_bin)
     return {"trajectory": name, "frames": len(setup.trajectory), **timer.seconds}

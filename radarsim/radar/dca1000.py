@@ -1,8 +1,11 @@
 """TI DCA1000EVM raw ``.bin`` captures for xWR16xx/18xx (complex, 2 LVDS lanes).
 
 Layout: little-endian int16 words in groups of four, ``I0 I1 Q0 Q1`` → samples ``I0+jQ0``,
-``I1+jQ1``; within a chirp, RX0's samples, then RX1's…; chirps in transmission order; frames one
-after another.
+``I1+jQ1``; within a chirp, RX0's samples, then RX1's…; chirps in transmission order (loop 0's TX
+sequence, then loop 1's…: chirp ``loop · n_tx + k`` is the loop's k-th TX); frames one after
+another. One frame is what OpenRadar's ``DCA1000.organize(raw_frame, loops · n_tx, rx, samples)``
+reshapes to ``[chirp, rx, sample]``, and ``words_to_cube`` the same; ``radarsim generate
+--write-bin full`` writes every loop of every frame, ``--write-bin first`` the first loop of each.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from radarsim.radar.dca1000 import cube_to_words, read_bin, write_bin
+from radarsim.radar.dca1000 import cube_to_words, read_bin, words_to_cube, write_bin
 
 
 def test_write_read_is_bit_exact(tmp_path, np_rng):
@@ -27,3 +27,22 @@ def test_errors(tmp_path):
     path.write_bytes(b"\x00" * 100)
     with pytest.raises(ValueError, match="short.bin: .* not whole frames"):
         read_bin(path, chirps_per_frame=3)
+
+
+def test_frames_of_tdm_loops_read_as_openradar_organizes_them(np_rng):
+    """A capture of 2 frames × 4 loops × 3 TX chirps: each frame's words, reshaped as OpenRadar's
+    ``DCA1000.organize`` does (I of two samples, then their Q; [loops · TX, RX, samples]), give the
+    cube's chirps in loop-major order, and so does ``words_to_cube``."""
+    frames, loops, tx, rx, samples = 2, 4, 3, 4, 8
+    cube = (np_rng.integers(-32768, 32768, (frames, loops * tx, rx, samples))
+            + 1j * np_rng.integers(-32768, 32768, (frames, loops * tx, rx, samples)))
+    words = cube_to_words(cube)
+    assert words.size == frames * loops * tx * rx * samples * 2
+    for f, raw_frame in enumerate(words.reshape(frames, -1)):
+        organized = np.zeros(len(raw_frame) // 2, dtype=complex)
+        organized[0::2] = raw_frame[0::4] + 1j * raw_frame[2::4]
+        organized[1::2] = raw_frame[1::4] + 1j * raw_frame[3::4]
+        by_loop = organized.reshape(loops, tx, rx, samples)
+        for loop in range(loops):
+            assert np.array_equal(by_loop[loop], cube[f, loop * tx:(loop + 1) * tx])
+    assert np.array_equal(words_to_cube(words, loops * tx, rx, samples, frames), cube.astype(np.complex64))
