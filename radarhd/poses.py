@@ -19,19 +19,24 @@ def read_tum_rows(path: str | Path) -> np.ndarray:
     one, all finite, times strictly increasing, quaternions of unit norm (within
     ``QUATERNION_NORM_TOL``; not renormalised here). Raises ``ValueError`` naming the file and
     the pose (1-based, comment lines not counted)."""
+    import warnings
+
     path = Path(path)
     try:
-        rows = np.loadtxt(path, comments="#", ndmin=2)
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", "loadtxt: input contained no data", UserWarning)  # reported below
+            rows = np.loadtxt(path, comments="#", ndmin=2)
     except (OSError, ValueError) as exc:
         raise ValueError(f"{path}: not a TUM trajectory ({TUM_COLUMNS} per line): {exc}") from exc
+    if len(rows) == 0:
+        raise ValueError(f"{path}: no poses (the file holds only comments or blank lines); give one line of "
+                         f"{TUM_COLUMNS} per pose")
     if rows.shape[1] != 8:
         raise ValueError(f"{path}: TUM lines need 8 values ({TUM_COLUMNS}), got {rows.shape[1]}")
     bad = np.nonzero(~np.isfinite(rows).all(axis=1))[0]
     if len(bad):
         raise ValueError(f"{path}: pose {bad[0] + 1} has a NaN or infinite value ({rows[bad[0]].tolist()}); "
                          f"every line needs finite {TUM_COLUMNS}")
-    if len(rows) == 0:
-        raise ValueError(f"{path}: no poses ({TUM_COLUMNS} per line)")
     steps = np.diff(rows[:, 0])
     if np.any(steps <= 0):
         i = int(np.argmax(steps <= 0)) + 1

@@ -4,9 +4,10 @@ degrees, times in seconds unless an option says otherwise."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import typer
+from typer.core import TyperCommand
 
 from radarhd.cli_support import CommandApp, CommandError, warn
 from radarhd.experiments.demo import DEMO_RAYS
@@ -175,7 +176,25 @@ def given_options(context: typer.Context, values: dict, options: dict = GENERATE
     return given
 
 
-@app.command("generate", interrupted="interrupted: finished trajectories are kept; rerun the same command to continue")
+class WriteBinCommand(TyperCommand):
+    """``generate``, whose ``--write-bin`` takes off, first or full: given with no value after it
+    (the end of the line or another option next) it reads as ``--write-bin first`` and
+    ``--no-write-bin`` as ``--write-bin off``, so command lines from when it was a flag still work."""
+
+    def parse_args(self, ctx, args):
+        args = list(args)
+        for i, arg in enumerate(args):
+            if arg == "--":
+                break
+            if arg == "--no-write-bin":
+                args[i] = "--write-bin=off"
+            elif arg == "--write-bin" and (i + 1 == len(args) or args[i + 1].startswith("-")):
+                args[i] = "--write-bin=first"
+        return super().parse_args(ctx, args)
+
+
+@app.command("generate", cls=WriteBinCommand,
+             interrupted="interrupted: finished trajectories are kept; rerun the same command to continue")
 def generate_command(
     context: typer.Context,
     out: Annotated[Path | None, typer.Option(help="dataset folder (radar/, lidar/, multipath/, meta/); required "
@@ -212,8 +231,12 @@ def generate_command(
     max_depth: Annotated[int, typer.Option(min=1, max=6, help="interactions per path", rich_help_panel="Radar")
                          ] = _default("max_depth"),
     cfg: CfgOpt = None,
-    write_bin: Annotated[bool, typer.Option(help="also write raw I/Q as DCA1000 .bin",
-                                            rich_help_panel="Radar")] = _default("write_bin"),
+    write_bin: Annotated[Literal["off", "first", "full"], typer.Option(
+        metavar="[off|first|full]",
+        help="also write raw I/Q as a DCA1000 capture, raw/<traj>.bin with its .cfg: first (the first TDM loop "
+             "of every frame, the chirps the images are made from; --write-bin alone), full (every loop of every "
+             "frame, as the DCA1000 records the profile: for Doppler or real-time chains; 64× the size with "
+             "RadarHD's), off", rich_help_panel="Radar")] = _default("write_bin"),
     knob: Annotated[list[str] | None, typer.Option(
         "--set", help="override a knob, NAME=VALUE: office.diffuse_scale=2, office.clutter=1, "
                       "receiver.leakage_db=-50 [dB], radar.noise_figure_db=12 [dB], "
@@ -237,7 +260,7 @@ def generate_command(
     from radarsim.dataset.generate import generate
 
     config = resolve_config(config_file, given_options(context, locals()))
-    summary = generate(config)
+    summary = generate(config, config_file=config_file, notify=lambda line: typer.echo(f"{PROGRAM}: {line}", err=True))
     from rich.console import Console
     from rich.table import Table
 

@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import tomllib
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from radarsim.dataset.knobs import REALISM_DEFAULTS, check_knobs, group_knobs
 from radarsim.dataset.seeds import SeedStage, stage_seed
@@ -45,9 +46,20 @@ class GenerateConfig(BaseModel):
     static: bool = Field(False, description="static viewpoints instead of walks")
     poses: list[str] | None = Field(None, description="TUM files, one per trajectory, replacing generated walks")
     radar_cfg: str | None = Field(None, description="TI mmWave SDK .cfg (default: RadarHD's AWR1843 profile)")
-    write_bin: bool = False
+    write_bin: Literal["off", "first", "full"] = Field(
+        "off", description="the raw DCA1000 capture beside the images, raw/<traj>.bin with its .cfg: off; first "
+        "(the first TDM loop of every frame, the chirps the images are made from); full (every loop of every frame, "
+        "as the DCA1000 records the profile). true / false read as first / off")
     workers: int = Field(2, ge=1)
     ray_address: str | None = Field(None, description="Ray cluster address ('auto', 'ray://…' or 'local')")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _without_input_record(cls, data):
+        """A ``generate.json`` reads back as its config: its record of the input files is no setting."""
+        if isinstance(data, dict) and INPUT_HASHES_KEY in data:
+            data = {k: v for k, v in data.items() if k != INPUT_HASHES_KEY}
+        return data
 
     @field_validator("overrides")
     @classmethod
@@ -63,6 +75,12 @@ class GenerateConfig(BaseModel):
                 if not low <= high:
                     raise ValueError(f"randomise {key}: low {low} > high {high}")
         return v
+
+    @field_validator("write_bin", mode="before")
+    @classmethod
+    def _write_bin(cls, v):
+        """A boolean (the option before it took a value) as "first" (true) or "off" (false)."""
+        return ("first" if v else "off") if isinstance(v, bool) else v
 
     def trajectory_names(self) -> list[str]:
         return [str(self.first_name + k) for k in range(self.trajectories)]
@@ -80,8 +98,12 @@ class GenerateConfig(BaseModel):
         return group_knobs(values)
 
 
-#: settings that do not change the data: a rerun may differ in these (``trajectories`` may grow)
+#: settings that do not change the data: a rerun may differ in these (``trajectories`` may grow,
+#: and ``poses`` with it: a list that begins with the other's)
 RUN_SETTINGS = frozenset({"out", "workers", "ray_address", "trajectories"})
+#: the key of ``generate.json`` beside the settings: sha256 of every input file by path
+#: (``writer.input_hashes``), dropped when a record is read back as a ``GenerateConfig``
+INPUT_HASHES_KEY = "input_sha256"
 #: settings that are tables of knobs: a command line's entries are added to a file's
 KNOB_TABLES = ("overrides", "randomise")
 

@@ -34,12 +34,57 @@ def office_seed(config: GenerateConfig, k: int) -> int | None:
 
 
 def radar_config(config: GenerateConfig, k: int):
-    """The radar profile of trajectory ``k``: the ``.cfg`` (or RadarHD's), then its ``radar.*`` knobs."""
+    """The radar profile of trajectory ``k``: the ``.cfg`` (or RadarHD's), then its ``radar.*`` knobs.
+    A value the profile does not allow is a one-line ``ValueError`` naming where it came from (the
+    ``.cfg``, ``--set`` or ``--randomise``) and the allowed range."""
+    from pydantic import ValidationError
+
+    from radarsim.radar.config import CfgError, RadarConfig
+
+    try:
+        radar = RadarConfig.from_ti_cfg(config.radar_cfg) if config.radar_cfg else RadarConfig()
+    except CfgError as exc:
+        if isinstance(exc.__cause__, ValidationError):
+            raise ValueError(_profile_problems(exc.__cause__, lambda field: config.radar_cfg, values=True)) from None
+        raise
+    knobs = config.knobs(k)["radar"]
+    if not knobs:
+        return radar
+    try:
+        return RadarConfig.model_validate({**radar.model_dump(), **knobs})
+    except ValidationError as exc:
+        raise ValueError(_profile_problems(exc, lambda field: _knob_source(config, k, f"radar.{field}"))) from None
+
+
+def _knob_source(config: GenerateConfig, k: int, key: str) -> str:
+    """Where knob ``key``'s value for trajectory ``k`` came from, as the command line writes it."""
+    if config.randomise and key in config.randomise:
+        low, high = config.randomise[key]
+        value = config.knobs(k)[key.partition(".")[0]][key.partition(".")[2]]
+        return f"--randomise {key}={low:g}:{high:g} (trajectory {config.trajectory_names()[k]} drew {value:.6g})"
+    if config.overrides and key in config.overrides:
+        return f"--set {key}={config.overrides[key]:g}"
+    return f"the radar profile's {key}"
+
+
+def _profile_problems(exc, source, values: bool = False) -> str:
+    """One line for a ``RadarConfig`` validation error: each field's problem after ``source(field)``
+    (where its value came from; with ``values`` the value too), and the range a field bounded on
+    both sides allows."""
     from radarsim.radar.config import RadarConfig
 
-    radar = RadarConfig.from_ti_cfg(config.radar_cfg) if config.radar_cfg else RadarConfig()
-    knobs = config.knobs(k)["radar"]
-    return RadarConfig.model_validate({**radar.model_dump(), **knobs}) if knobs else radar
+    problems = []
+    for error in exc.errors():
+        field = str(error["loc"][0]) if error["loc"] else ""
+        message = error["msg"].removeprefix("Value error, ").replace("Input should be", "must be")
+        info = RadarConfig.model_fields.get(field)
+        bounds = [f"{symbol} {getattr(m, attr):g}" for m in (info.metadata if info else [])
+                  for attr, symbol in (("gt", ">"), ("ge", "≥"), ("lt", "<"), ("le", "≤")) if hasattr(m, attr)]
+        got = f", got {error['input']!r}" if values and field else ""
+        allowed = f" (allowed: {field} {' and '.join(bounds)})" if len(bounds) > 1 else ""
+        problems.append(f"{source(field) if field else 'radar profile'}: {field + ' ' if field else ''}{message}"
+                        f"{got}{allowed}")
+    return "; ".join(problems)
 
 
 def procedural_office(config: GenerateConfig, k: int):
@@ -139,10 +184,20 @@ def trajectory_for(config: GenerateConfig, k: int, world: World, frame_period_s:
 
 
 def check_inputs(config: GenerateConfig) -> None:
-    """Everything that can be checked before any work: the radar profile of every trajectory, its
-    array, and every pose file (an error names the file; no worker is started)."""
+    """Everything that can be checked before any work: the user's mesh with its material map
+    (readable, every mesh mapped, every map entry used, finite vertices) or the office preset,
+    the radar profile of every trajectory, its array, and every pose file (an error names the
+    file; no worker is started)."""
     from radarsim.radar.dsp import check_radarhd_array
 
+    if config.mesh:
+        from radarsim.scene.meshes import load_scene
+
+        load_scene(config.mesh, config.materials)
+    else:
+        from radarsim.scene.office import load_preset
+
+        load_preset(config.preset)
     for k in range(config.trajectories):
         radar = radar_config(config, k)
         try:

@@ -10,6 +10,7 @@ radar and the lidar.
 from __future__ import annotations
 
 import fnmatch
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -155,6 +156,7 @@ def build_scene(meshes: list[tuple[str, np.ndarray, np.ndarray, str]], library: 
             materials.append(library[material])
         v = np.asarray(v, dtype=np.float64).reshape(-1, 3)
         f = np.asarray(f, dtype=np.int64).reshape(-1, 3)
+        _check_mesh(name, v, f)
         vertices.append(v)
         faces.append(f + offset)
         face_material.append(np.full(len(f), index[material]))
@@ -163,6 +165,20 @@ def build_scene(meshes: list[tuple[str, np.ndarray, np.ndarray, str]], library: 
         offset += len(v)
     return Scene(np.concatenate(vertices), np.concatenate(faces), np.concatenate(face_material), materials,
                  names, np.concatenate(face_mesh))
+
+
+def _check_mesh(name: str, vertices: np.ndarray, faces: np.ndarray) -> None:
+    """Refuse a mesh with a NaN or infinite vertex (it would trace as a different scene, not fail)
+    or a face that refers to a vertex it does not have; the message names the mesh and the vertex
+    (0-based, in the mesh's own order)."""
+    bad = np.flatnonzero(~np.isfinite(vertices).all(axis=1))
+    if len(bad):
+        raise SceneError(f"mesh {name!r}: vertex {bad[0]} is {vertices[bad[0]].tolist()}, not a finite position "
+                         f"({len(bad)} such vertices in all); fix or remove them in the mesh file")
+    outside = np.flatnonzero(((faces < 0) | (faces >= len(vertices))).any(axis=1))
+    if len(outside):
+        raise SceneError(f"mesh {name!r}: face {outside[0]} refers to vertices {faces[outside[0]].tolist()}, but the "
+                         f"mesh has {len(vertices)} vertices")
 
 
 def write_meshes(path: str | Path, meshes: list[tuple[str, np.ndarray, np.ndarray, str]]) -> Path:
@@ -204,14 +220,19 @@ def read_material_map(path: str | Path | None) -> dict[str, str]:
 OWN_RADIO_MATERIAL_PREFIX = "radarsim_"
 
 
+def map_entry(name: str, mapping: dict[str, str]) -> str | None:
+    """The glob of ``mapping`` that decides mesh ``name``'s material: the first that matches it."""
+    return next((pattern for pattern in mapping if fnmatch.fnmatchcase(name, pattern)), None)
+
+
 def resolve_material(name: str, own_material: str | None, mapping: dict[str, str],
                      library: dict[str, RadarMaterial]) -> str | None:
     """The radar material of a mesh: the first matching glob of the map, else its own material
     name when the library knows it (``mat-`` prefixes, as Sionna writes them, and radarsim's
     ``radarsim_`` prefix stripped)."""
-    for pattern, material in mapping.items():
-        if fnmatch.fnmatchcase(name, pattern):
-            return material
+    pattern = map_entry(name, mapping)
+    if pattern is not None:
+        return mapping[pattern]
     if own_material:
         own = own_material.removeprefix("mat-").removeprefix(OWN_RADIO_MATERIAL_PREFIX)
         if own in library:
@@ -222,7 +243,8 @@ def resolve_material(name: str, own_material: str | None, mapping: dict[str, str
 def load_scene(path: str | Path, materials_toml: str | Path | None = None, frequency_hz: float = 77e9) -> Scene:
     """Read a mesh file (trimesh) or a Mitsuba XML scene and give every mesh a radar material.
 
-    Unmapped meshes are an error that lists them all.
+    Unmapped meshes are an error that lists them all; so is an entry of the map that decides no
+    mesh's material (a typo, or a glob an earlier one shadows), listing the meshes' names.
     """
     path = Path(path)
     if not path.exists():
@@ -237,29 +259,148 @@ def load_scene(path: str | Path, materials_toml: str | Path | None = None, frequ
             unmapped.append(f"{name} (material {own!r})" if own else name)
         else:
             meshes.append((name, v, f, material))
+    unused = _unused_entries(mapping, [name for name, *_ in groups])
     if unmapped:
         raise SceneError(f"{path}: no radar material for {len(unmapped)} mesh(es): {', '.join(unmapped)}; map them in "
                          "the [materials] table of a TOML file (glob patterns allowed), e.g. "
                          f"\"{unmapped[0].split()[0]}\" "
-                         "= \"concrete\"")
-    return build_scene(meshes, library)
+                         "= \"concrete\"" + (f"; {materials_toml}: {unused}" if unused else ""))
+    if unused:
+        raise SceneError(f"{materials_toml}: {unused}")
+    try:
+        return build_scene(meshes, library)
+    except SceneError as exc:
+        raise SceneError(f"{path}: {exc}") from None
+
+
+def scene_files(path: str | Path) -> list[Path]:
+    """The files ``load_scene`` reads a scene from: ``path`` and those it refers to that exist (a
+    Mitsuba XML scene's mesh files, an OBJ's MTL libraries, a glTF's buffers), e.g. to tell whether
+    any of them changed."""
+    import json
+    import xml.etree.ElementTree as ET
+
+    path = Path(path)
+    referred: list[str] = []
+    try:
+        suffix = path.suffix.lower()
+        if suffix == ".xml":
+            referred = [e.get("value") for shape in ET.parse(path).getroot().iter("shape")
+                        for e in shape.findall("string") if e.get("name") == "filename" and e.get("value")]
+        elif suffix == ".obj":
+            referred = [line.split(None, 1)[1].strip() for line in path.read_text(errors="replace").splitlines()
+                        if line.startswith("mtllib ")]
+        elif suffix == ".gltf":
+            referred = [b["uri"] for b in json.loads(path.read_text()).get("buffers", [])
+                        if isinstance(b.get("uri"), str) and not b["uri"].startswith("data:")]
+    except (OSError, ValueError, ET.ParseError, AttributeError, TypeError):
+        pass  # load_scene says what is wrong with the file
+    return [path] + [p for p in dict.fromkeys((path.parent / r).resolve() for r in referred) if p.is_file()]
+
+
+#: how many mesh names an error about the material map lists
+LISTED_NAMES = 20
+
+
+def _unused_entries(mapping: dict[str, str], names: list[str]) -> str:
+    """What is wrong with the entries of ``mapping`` that decide no mesh's material (empty when
+    every entry does): those that match no name, those whose meshes an earlier glob takes; with
+    the meshes' names, since such an entry is almost always a typo."""
+    deciding = {map_entry(name, mapping) for name in names}
+    problems = []
+    for pattern in mapping:
+        if pattern in deciding:
+            continue
+        matched = [name for name in names if fnmatch.fnmatchcase(name, pattern)]
+        if matched:
+            first = map_entry(matched[0], mapping)
+            problems.append(f"{pattern!r} matches only meshes an earlier entry maps ({first!r} takes "
+                            f"{matched[0]}); move it before {first!r}")
+        else:
+            problems.append(f"{pattern!r} matches no mesh")
+    if not problems:
+        return ""
+    names = list(dict.fromkeys(names))
+    shown = ", ".join(names[:LISTED_NAMES]) + (f", … ({len(names)} in all)" if len(names) > LISTED_NAMES else "")
+    entries, decide = ("entries", "decide") if len(problems) > 1 else ("entry", "decides")
+    return (f"material map {entries} that {decide} no mesh's material: {'; '.join(problems)}. The meshes are "
+            f"named: {shown}; fix or remove the {entries}")
 
 
 #: trimesh OBJ options: every ``o`` object and ``g`` group (and, within one, every ``usemtl``) its
-#: own mesh, named by trimesh ``object``, ``group`` or ``object_group``, plus ``_<usemtl>`` when the
-#: MTL file defines several materials (a glob such as ``"wall*"`` maps them all). trimesh's default
-#: merges them into one mesh named after the first object, so the map could give only one material.
-OBJ_SPLIT_OPTIONS = {"split_objects": True, "split_groups": True, "group_material": True}
+#: own mesh, plus ``_<usemtl>`` in its name when the MTL file defines several materials (a glob such
+#: as ``"wall*"`` maps them all). trimesh's default merges them into one mesh named after the first
+#: object, so the map could give only one material. ``_obj_parts`` turns every ``o`` and ``g``
+#: line into an object of its own first, so that trimesh's ``object_group`` names
+#: (``wall_east_desk`` for ``g desk`` inside ``o wall_east``) never reach the map.
+OBJ_SPLIT_OPTIONS = {"split_objects": True, "split_groups": False, "group_material": True}
+#: the object name ``_obj_parts`` gives the n-th part of an OBJ file, and how trimesh's node names
+#: of it read (trimesh appends ``_<usemtl>``, or ``_1`` to keep names apart)
+_OBJ_PART = "radarsim-part-{:06d}-"
+_OBJ_PART_NODE = re.compile(r"radarsim-part-(\d{6})-(.*)", re.DOTALL)
+
+
+def _obj_parts(path: Path, text: str) -> tuple[str, list[str]]:
+    """An OBJ file's ``text`` with every ``o`` and ``g`` line turned into an ``o`` line naming a
+    placeholder (``_OBJ_PART``), and the name each placeholder stands for, as the file writes it: a
+    group's own name (``g desk`` inside ``o wall_east`` is ``desk``), else its object's (a bare
+    ``g`` returns to the object). Faces of one object and group are one part wherever they lie; the
+    same group name in two objects is two parts (two meshes of that name, apart for the walker). A
+    ``v`` line with a NaN or infinite coordinate is refused here, by line and vertex number."""
+    lines = text.splitlines()
+    parts: dict[tuple[str | None, str | None], int] = {}
+    names: list[str] = []
+    current_object, vertex = None, 0
+    for number, line in enumerate(lines, 1):
+        words = line.split(None, 1)
+        if not words:
+            continue
+        if words[0] == "v":
+            vertex += 1
+            try:
+                xyz = [float(x) for x in (words[1].split()[:3] if len(words) > 1 else [])]
+            except ValueError:
+                continue  # not a number: trimesh says what it cannot read
+            if not np.isfinite(xyz).all():
+                raise SceneError(f"{path}:{number}: vertex {vertex} is {line.strip()!r}, not a finite position; fix "
+                                 "or remove it (faces count vertices from 1 in file order)")
+        elif words[0] in ("o", "g"):
+            name = words[1].split("#", 1)[0].strip() if len(words) > 1 else ""
+            if words[0] == "o":
+                current_object, group = name or None, None
+            else:
+                group = name or None
+            key = (current_object, group)
+            if key not in parts:
+                parts[key] = len(names)
+                names.append(group or current_object or path.stem)
+            lines[number - 1] = "o " + _OBJ_PART.format(parts[key])
+    return "\n".join(lines) + "\n", names
+
+
+def _part_name(node: str, names: list[str]) -> str:
+    """The name of a trimesh node read from ``_obj_parts``' text: its part's name, with what trimesh
+    appended (``_<usemtl>``, a ``_1`` that keeps names apart); other nodes keep theirs."""
+    match = _OBJ_PART_NODE.fullmatch(node)
+    return names[int(match[1])] + match[2] if match and int(match[1]) < len(names) else node
 
 
 def _read_trimesh(path: Path) -> list[tuple[str, np.ndarray, np.ndarray, str | None]]:
-    """Nodes of a trimesh-readable file (OBJ objects and groups kept apart) with their world
-    transform and own material name."""
+    """Nodes of a trimesh-readable file (OBJ objects and groups kept apart, named as the file
+    writes them) with their world transform and own material name."""
     import trimesh
 
-    options = OBJ_SPLIT_OPTIONS if path.suffix.lower() == ".obj" else {}
+    names: list[str] = []
     try:
-        loaded = trimesh.load(path, force="scene", process=False, **options)
+        if path.suffix.lower() == ".obj":
+            text, names = _obj_parts(path, trimesh.util.decode_text(path.read_bytes()))
+            loaded = trimesh.load(trimesh.util.wrap_as_stream(text.encode()), file_type="obj", force="scene",
+                                  process=False, resolver=trimesh.resolvers.FilePathResolver(str(path)),
+                                  **OBJ_SPLIT_OPTIONS)
+        else:
+            loaded = trimesh.load(path, force="scene", process=False)
+    except SceneError:
+        raise
     except Exception as exc:  # noqa: BLE001 - trimesh raises many types for bad files
         raise SceneError(f"{path}: trimesh cannot read it ({exc})") from exc
     groups = []
@@ -270,7 +411,7 @@ def _read_trimesh(path: Path) -> list[tuple[str, np.ndarray, np.ndarray, str | N
             continue
         vertices = trimesh.transform_points(mesh.vertices, transform)
         material = getattr(getattr(mesh.visual, "material", None), "name", None)
-        groups.append((str(node), vertices, np.asarray(mesh.faces), material))
+        groups.append((_part_name(str(node), names), vertices, np.asarray(mesh.faces), material))
     if not groups:
         raise SceneError(f"{path}: no triangle meshes in the file")
     return groups

@@ -76,6 +76,17 @@ def test_generate_reads_a_config_file_and_given_options_override_it(tmp_path):
     assert record["out"] == str(out) and record["workers"] == 1
     assert record["overrides"] == {"office.clutter": 0.5, "radar.noise_figure_db": 20.0}
     assert sorted(p.name for p in (out / "radar").iterdir()) == ["R_900_0.png", "R_900_1.png", "R_900_2.png"]
+    import hashlib
+
+    config_file = tmp_path / "generate.toml"
+    assert record["input_sha256"] == {str(config_file): hashlib.sha256(config_file.read_bytes()).hexdigest()}
+    assert "radarsim: 3 frame pairs to generate (1 trajectory): about " in result.output
+    # the file is on record, but a rerun is compared on its settings: a new comment changes nothing
+    config_file.write_text("# the same settings\n" + config_file.read_text())
+    result = runner.invoke(app, ["generate", "--config", str(config_file), "--out", str(out), "--frames", "3",
+                                 "--set", "radar.noise_figure_db=20"])
+    assert result.exit_code == 0, result.output
+    assert not (out / ".staging").exists()
 
 
 def test_generate_config_file_errors_name_the_key_and_the_file(tmp_path):
@@ -94,7 +105,7 @@ def test_generate_config_file_errors_name_the_key_and_the_file(tmp_path):
 def test_failed_trajectories_exit_1(tmp_path, monkeypatch):
     import radarsim.dataset.generate as generate_module
 
-    def fails(config, progress=True):
+    def fails(config, progress=True, config_file=None, notify=None):
         raise generate_module.TrajectoryError({"901": "ValueError: bad scene"}, finished=1)
 
     monkeypatch.setattr(generate_module, "generate", fails)

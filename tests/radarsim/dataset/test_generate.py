@@ -160,3 +160,115 @@ def test_seed_stages_keep_their_values():
     assert {s.name: int(s) for s in SeedStage} == {"WALK": 1, "STATIC": 2, "RECEIVER": 3, "LIDAR": 4, "TRACER": 5,
                                                     "RANDOMISE": 6}
     assert stage_seed(5, 1, SeedStage.TRACER, 3) == int(np.random.SeedSequence([5, 1, 5, 3]).generate_state(1)[0])
+
+
+def _openradar_organize(raw_frame: np.ndarray, num_chirps: int, num_rx: int, num_samples: int) -> np.ndarray:
+    """What OpenRadar's ``DCA1000.organize`` does with one frame of int16 words (complex, 2 LVDS
+    lanes): I of two samples, then their Q; ``[num_chirps, num_rx, num_samples]`` with num_chirps
+    = loops × TX."""
+    frame = np.zeros(len(raw_frame) // 2, dtype=complex)
+    frame[0::2] = raw_frame[0::4] + 1j * raw_frame[2::4]
+    frame[1::2] = raw_frame[1::4] + 1j * raw_frame[3::4]
+    return frame.reshape((num_chirps, num_rx, num_samples))
+
+
+def test_full_raw_capture_holds_every_loop_of_every_frame(tmp_path):
+    """--write-bin full: frames × loops × TX × RX × samples int16 I/Q in DCA1000 order, its .cfg
+    with the profile's 64 loops, read back alike by OpenRadar's organize, the reader and bin2images;
+    its first loop and the images are those of --write-bin first with the same seed, bit for bit."""
+    from PIL import Image
+    from typer.testing import CliRunner
+
+    from radarsim.cli import app
+    from radarsim.radar.config import RadarConfig
+    from radarsim.radar.dca1000 import read_bin, read_capture
+
+    small = {**SMALL, "frames": 2}
+    full, first = tmp_path / "full", tmp_path / "first"
+    generate(GenerateConfig(out=str(full), trajectories=1, seed=5, write_bin="full", **small), progress=False)
+    generate(GenerateConfig(out=str(first), trajectories=1, seed=5, write_bin="first", **small), progress=False)
+    radar = RadarConfig()  # the generated trajectory's profile: RadarHD's
+    frames, loops, tx, rx, samples = 2, radar.loops_per_frame, len(radar.tx_order), radar.rx_channels, \
+        radar.adc_samples
+    assert (loops, tx, rx, samples) == (64, 3, 4, 512)
+    capture, cfg = full / "raw" / "900.bin", full / "raw" / "900.cfg"
+    assert capture.stat().st_size == frames * loops * tx * rx * samples * 2 * 2  # int16 I and Q
+    profile = RadarConfig.from_ti_cfg(cfg)
+    assert (profile.loops_per_frame, profile.tx_order, profile.frames_per_capture) == (loops, radar.tx_order, frames)
+    assert json.loads((full / "meta" / "900" / "config.json").read_text())["dca1000_chirps_per_frame"] == loops * tx
+    cube = read_capture(capture, profile)
+    assert cube.shape == (frames, loops * tx, rx, samples)
+    words = np.fromfile(capture, dtype="<i2").reshape(frames, -1)
+    for f in range(frames):
+        organized = _openradar_organize(words[f], loops * tx, rx, samples)
+        assert np.array_equal(organized, cube[f])
+    by_loop = cube.reshape(frames, loops, tx, rx, samples)
+    assert np.array_equal(by_loop[:, 0], read_bin(first / "raw" / "900.bin", chirps_per_frame=tx))
+    assert not np.array_equal(by_loop[:, 1], by_loop[:, 0])  # later loops: their own chirps and noise
+    assert _images(full) == _images(first)
+    result = CliRunner().invoke(app, ["bin2images", str(capture), "--out", str(tmp_path / "back"), "--traj", "900"])
+    assert result.exit_code == 0, result.output
+    for i in range(frames):
+        assert np.array_equal(np.asarray(Image.open(tmp_path / "back" / "radar" / f"R_900_{i}.png")),
+                              np.asarray(Image.open(full / "radar" / f"R_900_{i}.png")))
+
+
+def test_full_raw_capture_measures_the_walking_speed(tmp_path):
+    """The radar walks at 1 m/s towards a trihedral 4 m ahead: the full capture's range-Doppler
+    peak in the reflector's range bins sits at −1 m/s (approaching) within one Doppler bin
+    (λ / (2 · 64 · T_loop) = 0.14 m/s), as the 64 loops' phase progression says."""
+    import trimesh
+
+    from radarsim.radar.config import RadarConfig
+    from radarsim.radar.dca1000 import read_capture
+    from radarsim.radar.dsp import doppler_velocities_m_per_s, range_axis_m, range_doppler_heatmap
+    from radarsim.scene.meshes import trihedral_mesh
+
+    apex = np.array([4.0, 0.0, 1.0])
+    vertices, faces = trihedral_mesh(apex, [-1.0, 0.0, 0.0], 0.25)
+    scene = trimesh.Scene()
+    scene.add_geometry(trimesh.Trimesh(vertices, np.concatenate([faces, faces[:, ::-1]]), process=False),
+                       node_name="trihedral", geom_name="trihedral")
+    scene.export(tmp_path / "reflector.glb")
+    (tmp_path / "materials.toml").write_text('[materials]\n"trihedral*" = "metal"\n')
+    (tmp_path / "walk.tum").write_text("0.0 0 0 1.0 0 0 0 1\n0.05 0.05 0 1.0 0 0 0 1\n")
+    out = tmp_path / "walk"
+    generate(GenerateConfig(out=str(out), mesh=str(tmp_path / "reflector.glb"),
+                            materials=str(tmp_path / "materials.toml"), poses=[str(tmp_path / "walk.tum")],
+                            trajectories=1, frames=2, rays=100_000, workers=1, realism_defaults=False,
+                            write_bin="full"), progress=False)
+    profile = RadarConfig.from_ti_cfg(out / "raw" / "900.cfg")
+    frame = read_capture(out / "raw" / "900.bin", profile)[0]
+    heatmap = range_doppler_heatmap(frame, profile)  # [doppler, range]
+    near = np.abs(range_axis_m(profile) - 4.0) < 0.1
+    doppler_bin = np.unravel_index(np.argmax(heatmap[:, near]), heatmap[:, near].shape)[0]
+    velocity = doppler_velocities_m_per_s(profile.loops_per_frame, profile.loop_time_s, profile.wavelength_m)
+    assert abs(velocity[doppler_bin] - (-1.0)) <= profile.velocity_resolution_m_per_s
+
+
+def test_write_bin_option_values(tmp_path, monkeypatch):
+    """--write-bin takes off, first or full; alone (last, or before another option) it is first, as
+    the flag it was, and --no-write-bin is off; a config's true / false read as first / off."""
+    from typer.testing import CliRunner
+
+    import radarsim.dataset.generate as generate_module
+    from radarsim.cli import app
+
+    class Resolved(Exception):
+        """The config the command would generate with, instead of generating."""
+
+    def fake_generate(config, *args, **kwargs):
+        raise Resolved(config)
+
+    monkeypatch.setattr(generate_module, "generate", fake_generate)
+    base = ["generate", "--out", str(tmp_path / "d")]
+    cases = {(): "off", ("--write-bin",): "first", ("--write-bin", "--seed", "2"): "first",
+             ("--write-bin", "first"): "first", ("--write-bin", "full"): "full", ("--write-bin=full",): "full",
+             ("--write-bin", "off"): "off", ("--no-write-bin",): "off"}
+    for extra, expected in cases.items():
+        result = CliRunner().invoke(app, [*base, *extra])
+        assert isinstance(result.exception, Resolved), (extra, result.output)
+        assert result.exception.args[0].write_bin == expected, extra
+    assert CliRunner().invoke(app, [*base, "--write-bin", "every"]).exit_code != 0
+    assert GenerateConfig(out="d", write_bin=True).write_bin == "first"
+    assert GenerateConfig(out="d", write_bin=False).write_bin == "off"

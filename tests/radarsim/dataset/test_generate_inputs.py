@@ -1,8 +1,10 @@
 """Bad inputs to ``radarsim generate`` and what a capture must hold: pose files, reruns with
 other settings, crashing or killed workers, the DCA1000 capture and its profile, seeds on record."""
 
+import hashlib
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -13,6 +15,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from radarhd.data import RadarHDDataset
 from radarsim.cli import app
 from radarsim.dataset.config import GenerateConfig
 from radarsim.dataset.generate import generate
@@ -231,3 +234,191 @@ def test_the_shipped_domain_randomisation_config_resolves_to_per_walk_draws_in_i
         group, _, name = key.partition(".")
         values = [d[group][name] for d in draws]
         assert all(low <= v <= high for v in values) and values[0] != values[1], key
+
+
+#: a wall and, in a ``g`` group inside the wall's ``o`` object, a desk
+ROOM_OBJ = ("v 0 0 0\nv 4 0 0\nv 4 3 0\nv 0 3 0\nv 0 0 2.5\nv 4 0 2.5\nv 4 3 2.5\nv 1 1 0\nv 2 1 0\nv 2 2 0.8\n"
+            "o wall_east\nf 2 3 7\nf 2 7 6\ng desk\nf 8 9 10\n")
+ROOM_MAP = '[materials]\n"desk" = "metal"\n"wall_*" = "plasterboard"\n'
+TINY = ["--trajectories", "1", "--frames", "2", "--rays", "2000", "--max-depth", "2", "--workers", "1"]
+
+
+def _room(tmp_path, obj: str = ROOM_OBJ, materials: str = ROOM_MAP) -> list[str]:
+    """``generate`` options of a one-trajectory run through the room (``ROOM_OBJ``) with a static
+    pose file."""
+    (tmp_path / "room.obj").write_text(obj)
+    (tmp_path / "materials.toml").write_text(materials)
+    poses = static_pose_file(tmp_path / "walk.tum", n=2)
+    return ["--mesh", str(tmp_path / "room.obj"), "--materials", str(tmp_path / "materials.toml"), "--poses",
+            str(poses), *TINY]
+
+
+@pytest.mark.parametrize(("obj", "materials", "message"), [
+    (ROOM_OBJ, '[materials]\n"wall_*" = "plasterboard"\n',
+     'room.obj: no radar material for 1 mesh(es): desk; map them in the [materials] table of a TOML file (glob '
+     'patterns allowed), e.g. "desk" = "concrete"'),
+    (ROOM_OBJ.split("o wall_east")[0] + "o empty\n", ROOM_MAP, "room.obj: no triangle meshes in the file"),
+    (ROOM_OBJ, "[materials\n", "materials.toml: cannot read materials TOML (Expected ']' at the end of a table "
+                               "declaration (at line 1, column 11))"),
+    (ROOM_OBJ, '[materials]\n"desk" = "oak"\n"wall_*" = "plasterboard"\n',
+     "room.obj: mesh 'desk': unknown radar material 'oak'; known: brick,"),
+    (ROOM_OBJ, ROOM_MAP + '"lamp" = "metal"\n',
+     "materials.toml: material map entry that decides no mesh's material: 'lamp' matches no mesh. The meshes are "
+     "named: desk, wall_east; fix or remove the entry"),
+    (ROOM_OBJ.replace("v 2 2 0.8", "v 2 nan 0.8"), ROOM_MAP,
+     "room.obj:10: vertex 10 is 'v 2 nan 0.8', not a finite position; fix or remove it"),
+], ids=["unmapped-group", "empty-mesh", "toml-syntax", "unknown-material", "unused-map-entry", "nan-vertex"])
+def test_mesh_and_map_errors_stop_generate_before_any_work(tmp_path, obj, materials, message):
+    """They were trajectory failures (exit 1, "rerun the same command", a .staging and a
+    generate.json left); now they are input errors: exit 2, nothing in --out."""
+    out = tmp_path / "ds"
+    result = runner.invoke(app, ["generate", "--out", str(out), *_room(tmp_path, obj, materials)])
+    assert result.exit_code == 2, result.output
+    assert message in result.output and "trajectories failed" not in result.output
+    assert not out.exists()
+
+
+def test_an_unknown_preset_stops_generate_before_any_work(tmp_path):
+    out = tmp_path / "ds"
+    result = runner.invoke(app, ["generate", "--out", str(out), "--preset", "singel_room", *TINY])
+    assert result.exit_code == 2 and "no office preset 'singel_room'; known: " in result.output
+    assert not out.exists()
+
+
+def test_an_out_that_cannot_be_a_dataset_folder_is_refused_before_any_work(tmp_path):
+    """An --out that is a file, lies under one, or cannot be written: one line, exit 2 (it was a raw
+    ``[Errno 17] File exists``)."""
+    taken = tmp_path / "taken"
+    taken.write_text("keep me")
+    cases = [(taken, f"--out {taken}: is a file; give a folder"),
+             (taken / "ds", f"--out {taken / 'ds'}: cannot be created, {taken} is a file; choose another path")]
+    if Path("/proc/self").is_dir():  # nothing can be created there, even by root
+        cases.append((Path("/proc/radarsim_ds"), "--out /proc/radarsim_ds: /proc is not writable; choose another path"))
+    for out, message in cases:
+        result = runner.invoke(app, ["generate", "--out", str(out), "--preset", "single_room", *TINY])
+        assert result.exit_code == 2 and message in result.output and "Errno" not in result.output, result.output
+    assert taken.read_text() == "keep me"
+
+
+def test_a_run_the_disk_cannot_hold_is_refused_after_its_estimate(tmp_path, monkeypatch):
+    """--frames 100000000: the estimate of disk and time comes first, then the refusal, at once
+    and with nothing written (before, nothing was said for a minute)."""
+    import shutil
+
+    monkeypatch.setattr(shutil, "disk_usage", lambda path: shutil._ntuple_diskusage(100e9, 50e9, 50e9))
+    out = tmp_path / "ds"
+    result = runner.invoke(app, ["generate", "--out", str(out), "--preset", "single_room", "--trajectories", "2",
+                                 "--frames", "100000000"])
+    assert result.exit_code == 2
+    lines = [line for line in result.output.splitlines() if line]
+    assert re.fullmatch(r"radarsim: 200000000 frame pairs to generate \(2 trajectories\): about [\d.]+ TB on disk "
+                        r"\([\d.]+ kB a frame pair; 50\.0 GB free on .*'s file system\) and about "
+                        r"231\.5 days–289\.4 days at 8–10 frame pairs/s, typical of 2 cores with 100k rays",
+                        lines[0]), lines[0]
+    assert re.fullmatch(rf"radarsim: --out {re.escape(str(out))}: 200000000 frame pairs need about [\d.]+ TB on "
+                        rf"disk \([\d.]+ kB a frame pair\), but {re.escape(str(tmp_path))}'s file system has 50\.0 "
+                        r"GB free; generate fewer --frames or --trajectories, or choose another --out",
+                        lines[1]), lines[1]
+    assert len(lines) == 2 and not out.exists()
+
+
+def test_the_time_estimate_uses_the_folders_own_throughput(tmp_path):
+    from radarsim.dataset.generate import estimate
+
+    config = GenerateConfig(out=str(tmp_path), trajectories=2, frames=36_000, preset="single_room")
+    assert "about 2.0 h–2.5 h at 8–10 frame pairs/s, typical of 2 cores" in estimate(config, [0, 1]).describe()
+    (tmp_path / "throughput.json").write_text(json.dumps({"frame_pairs_per_s": 2.0}))
+    plan = estimate(config, [1])
+    assert plan.frames == 36_000 and plan.files == 3 * 36_000 + 4
+    assert "about 5.0 h at 2.00 frame pairs/s, as the last run into this folder" in plan.describe()
+
+
+def test_an_input_file_edited_between_runs_is_refused(tmp_path):
+    """A material map (or pose file) edited between two runs into one folder: the rerun is refused
+    by name, and generate.json keeps the sha256 of the files its trajectories were made from."""
+    out = tmp_path / "ds"
+    options = ["generate", "--out", str(out), *_room(tmp_path)]
+    result = runner.invoke(app, options)
+    assert result.exit_code == 0, result.output
+    record = json.loads((out / "generate.json").read_text())
+    files = {name: hashlib.sha256(Path(name).read_bytes()).hexdigest()
+             for name in (str(tmp_path / n) for n in ("room.obj", "materials.toml", "walk.tum"))}
+    assert record["input_sha256"] == files
+    assert GenerateConfig.model_validate(record).mesh == str(tmp_path / "room.obj")  # still reads as its config
+    (tmp_path / "materials.toml").write_text(ROOM_MAP.replace("metal", "wood"))
+    result = runner.invoke(app, options)
+    new = hashlib.sha256((tmp_path / "materials.toml").read_bytes()).hexdigest()
+    assert result.exit_code == 2
+    assert (f"{out} already holds 1 trajectories generated from other input files: {tmp_path / 'materials.toml'} "
+            f"(sha256 {files[str(tmp_path / 'materials.toml')][:12]}… → {new[:12]}…) changed since; restore it to "
+            "finish the dataset, or choose another --out for the new version") in result.output.replace("\n", "")
+    assert json.loads((out / "generate.json").read_text()) == record
+    (tmp_path / "materials.toml").write_text(ROOM_MAP)
+    edit_tum_line(tmp_path / "walk.tum", 1, 1, "2.5")
+    result = runner.invoke(app, options)
+    assert result.exit_code == 2 and "walk.tum (sha256 " in result.output
+
+
+def test_more_trajectories_and_pose_files_continue_a_finished_folder(tmp_path):
+    """README: more trajectories are fine, with --trajectories alone or with a pose file each (the
+    second --poses file was refused as "other settings"); other settings still are refused."""
+    first, second = static_pose_file(tmp_path / "a.tum", n=2), static_pose_file(tmp_path / "b.tum", n=2)
+    out = tmp_path / "ds"
+    base = ["generate", "--out", str(out), "--preset", "single_room", *TINY[2:]]
+    assert runner.invoke(app, [*base, "--trajectories", "1", "--poses", str(first)]).exit_code == 0
+    result = runner.invoke(app, [*base, "--trajectories", "2", "--poses", str(first), "--poses", str(second)])
+    assert result.exit_code == 0, result.output
+    assert "radarsim: 2 frame pairs to generate (1 trajectory)" in result.output  # 900 is kept, 901 made
+    assert RadarHDDataset.open(out).trajectories == ["900", "901"]
+    record = json.loads((out / "generate.json").read_text())
+    assert record["trajectories"] == 2 and record["poses"] == [str(first), str(second)]
+    assert set(record["input_sha256"]) == {str(first), str(second)}
+    assert runner.invoke(app, [*base, "--trajectories", "1", "--poses", str(first)]).exit_code == 0  # fewer: done
+    assert json.loads((out / "generate.json").read_text())["poses"] == [str(first), str(second)]
+    result = runner.invoke(app, [*base, "--trajectories", "2", "--poses", str(second), "--poses", str(first)])
+    assert result.exit_code == 2 and "generated with other settings (poses" in result.output
+    walks = tmp_path / "walks"
+    assert runner.invoke(app, [*base, "--out", str(walks), "--trajectories", "1"]).exit_code == 0
+    result = runner.invoke(app, [*base, "--out", str(walks), "--trajectories", "2"])
+    assert result.exit_code == 0 and RadarHDDataset.open(walks).trajectories == ["900", "901"]
+    result = runner.invoke(app, [*base, "--out", str(walks), "--trajectories", "3", "--seed", "1"])
+    assert result.exit_code == 2 and "generated with other settings (seed 0 → 1)" in result.output
+
+
+def test_comment_only_pose_file_and_bad_frame_periods_say_so_in_one_line(tmp_path):
+    comments = tmp_path / "comments.tum"
+    comments.write_text("# t x y z qx qy qz qw\n# nothing yet\n")
+    out = tmp_path / "ds"
+    result = runner.invoke(app, ["generate", "--out", str(out), "--preset", "single_room", "--poses", str(comments),
+                                 *TINY])
+    assert result.exit_code == 2 and "TUM lines need" not in result.output
+    assert result.output.strip() == (f"radarsim: {comments}: no poses (the file holds only comments or blank lines); "
+                                     "give one line of t x y z qx qy qz qw per pose")
+    (tmp_path / "negative.cfg").write_text(RadarConfig().to_ti_cfg().replace(" 50 1 0\n", " -50 1 0\n"))
+    for options, message in [
+            (["--set", "radar.frame_period_s=-0.05"],
+             "--set radar.frame_period_s=-0.05: frame_period_s must be greater than 0"),
+            (["--randomise", "radar.frame_period_s=-1:0.05"],
+             "--randomise radar.frame_period_s=-1:0.05 (trajectory 900 drew -0.554645): frame_period_s must be "
+             "greater than 0"),
+            (["--cfg", str(tmp_path / "negative.cfg")],
+             f"{tmp_path / 'negative.cfg'}: frame_period_s must be greater than 0, got -0.05")]:
+        result = runner.invoke(app, ["generate", "--out", str(out), "--preset", "single_room", *options, *TINY])
+        assert result.exit_code == 2 and result.output.strip() == f"radarsim: {message}", result.output
+    assert not out.exists()
+
+
+def test_a_folder_recorded_with_the_old_boolean_write_bin_continues(tmp_path):
+    """generate.json written before --write-bin took off / first / full says true or false: a rerun
+    with the same settings continues, and another capture mode is still other settings."""
+    out = tmp_path / "ds"
+    base = ["generate", "--out", str(out), "--preset", "single_room", *TINY]
+    assert runner.invoke(app, [*base, "--trajectories", "1"]).exit_code == 0
+    record = json.loads((out / "generate.json").read_text())
+    assert record["write_bin"] == "off"
+    (out / "generate.json").write_text(json.dumps({**record, "write_bin": False}))
+    result = runner.invoke(app, [*base, "--trajectories", "2"])
+    assert result.exit_code == 0, result.output
+    assert json.loads((out / "generate.json").read_text())["write_bin"] == "off"  # recorded anew
+    result = runner.invoke(app, [*base, "--trajectories", "3", "--write-bin"])
+    assert result.exit_code == 2 and "generated with other settings (write_bin 'off' → 'first')" in result.output

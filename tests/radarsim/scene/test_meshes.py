@@ -130,3 +130,60 @@ def test_obj_object_mapped_to_an_unknown_material_is_named(tmp_path):
     path = _obj_file(tmp_path, "o")
     with pytest.raises(SceneError, match="mesh 'desk': unknown radar material 'oak'"):
         load_scene(path, _map(tmp_path, '"wall" = "concrete"\n"desk" = "oak"\n'))
+
+
+def test_obj_group_inside_an_object_is_named_as_written(tmp_path):
+    """``g desk`` after ``o wall_east``: the desk is ``desk`` (trimesh would name it
+    ``wall_east_desk``, which ``"wall_*"`` made plasterboard while the ``desk`` entry went unused)."""
+    path = tmp_path / "office.obj"
+    path.write_text(f"{_OBJ_VERTICES}o wall_east\nf 1 2 3\nf 1 3 4\ng desk\nf 1 2 4\n")
+    scene = load_scene(path, _map(tmp_path, '"desk" = "metal"\n"wall_*" = "plasterboard"\n'))
+    by_mesh = {name: {scene.materials[i].name for i in scene.face_material[scene.face_mesh == k]}
+               for k, name in enumerate(scene.mesh_names)}
+    assert by_mesh == {"wall_east": {"plasterboard"}, "desk": {"metal"}}
+
+
+def test_obj_group_name_in_two_objects_stays_two_meshes(tmp_path):
+    """The same ``g`` name in two objects: two meshes of that name (two obstacles for the walker),
+    a bare ``g`` returns to the object's name."""
+    path = tmp_path / "office.obj"
+    path.write_text(f"{_OBJ_VERTICES}o chair_1\ng seat\nf 1 2 3\no chair_2\ng seat\nf 1 2 4\ng\nf 1 3 4\n")
+    scene = load_scene(path, _map(tmp_path, '"seat" = "fabric"\n"chair_*" = "metal"\n'))
+    assert sorted(scene.mesh_names) == ["chair_2", "seat", "seat"]
+
+
+def test_material_map_entries_that_decide_no_mesh_are_refused(tmp_path):
+    path = _obj_file(tmp_path, "o")
+    with pytest.raises(SceneError) as error:
+        load_scene(path, _map(tmp_path, '"wall" = "concrete"\n"desk" = "wood"\n"chiar" = "fabric"\n'))
+    assert str(error.value) == (f"{tmp_path / 'materials.toml'}: material map entry that decides no mesh's material: "
+                                "'chiar' matches no mesh. The meshes are named: desk, wall; fix or remove the entry")
+    with pytest.raises(SceneError, match=r"'desk' matches only meshes an earlier entry maps \('\*' takes desk\); "
+                                         r"move it before '\*'"):
+        load_scene(path, _map(tmp_path, '"*" = "concrete"\n"desk" = "wood"\n'))
+    # an unmapped mesh and a typo for it: both in one message
+    with pytest.raises(SceneError, match=r"no radar material for 1 mesh\(es\): desk; .*'dsk' matches no mesh"):
+        load_scene(path, _map(tmp_path, '"wall" = "concrete"\n"dsk" = "wood"\n'))
+
+
+def test_non_finite_vertices_are_refused_where_the_mesh_is_read(tmp_path):
+    """A NaN in an OBJ ``v`` line names the file's line and vertex; an infinite vertex in a GLB
+    names the mesh and its vertex; neither becomes a silently different scene."""
+    path = tmp_path / "office.obj"
+    path.write_text(f"{_OBJ_VERTICES}v 2 nan 0.8\no wall\nf 1 2 3\n")
+    with pytest.raises(SceneError) as error:
+        load_scene(path, _map(tmp_path, '"wall" = "concrete"\n'))
+    assert str(error.value) == (f"{path}:5: vertex 5 is 'v 2 nan 0.8', not a finite position; fix or remove it "
+                                "(faces count vertices from 1 in file order)")
+    from radarsim.scene.meshes import write_meshes
+
+    v, f = box_mesh([0, 0, 1], [2, 2, 2])
+    v = v.copy()
+    v[5, 2] = np.inf
+    glb = write_meshes(tmp_path / "room.glb", [("shell", v, f, "concrete")])
+    with pytest.raises(SceneError) as error:
+        load_scene(glb)
+    assert str(error.value) == (f"{glb}: mesh 'shell': vertex 5 is [1.0, -1.0, inf], not a finite position (1 such "
+                                "vertices in all); fix or remove them in the mesh file")
+    with pytest.raises(SceneError, match=r"mesh 'crate': face 0 refers to vertices \[0, 1, 8\], but the mesh has 8"):
+        build_scene([("crate", np.zeros((8, 3)), np.array([[0, 1, 8]]), "concrete")], default_library())
