@@ -11,8 +11,8 @@ per frame. The fit is a grid search (root-mean-square difference of the profiles
     .venv/bin/python benchmarks/azimuth_beam.py ../shared/data/radarhd_dataset5/train \\
         ../shared/data/radarhd_dataset5/test --out runs/azimuth_beam.json
 
-On the shipped data (session 11): every training walk and test walks 117–139 match TX2 ≥ 20 dB down
-(a four-element row); test walks 227–250 an eight-element row.
+On the shipped data (measured 2026-12-16): every training walk and test walks 117–139 match TX2
+≥ 20 dB down (a four-element row); test walks 227–250 an eight-element row.
 """
 
 from __future__ import annotations

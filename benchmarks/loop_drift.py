@@ -1,8 +1,8 @@
-"""Odometry drift of the real walks where they revisit a place facing the same way (issue 17):
+"""Odometry drift of the real walks where they revisit a place facing the same way:
 KISS-ICP poses from each trajectory's lidar images, then ``radarhd.experiments.twin.loop_drift``
 (the same check ``radarsim twin`` records), for every trajectory of the given splits.
 
-    .venv/bin/python benchmarks/loop_drift.py [--splits train,test] [--out docs/loop_drift]
+    .venv/bin/python benchmarks/loop_drift.py [--splits train,test] [--out runs/loop_drift]
 
 The test split's geometry comes from its lidar only, as the twins' does; no score of it is read.
 Writes ``OUT.json`` and ``OUT.md``.
@@ -28,7 +28,7 @@ def main() -> None:
     parser.add_argument("--real", type=Path, default=Path("../shared/data/radarhd_dataset5"))
     parser.add_argument("--splits", default="train,test")
     parser.add_argument("--trajs", help="comma-separated trajectories (default: all of each split)")
-    parser.add_argument("--out", type=Path, default=Path("docs/loop_drift"))
+    parser.add_argument("--out", type=Path, default=Path("runs/loop_drift"))
     args = parser.parse_args()
     settings = TwinSettings()
     rows = []

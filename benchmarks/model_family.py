@@ -2,8 +2,8 @@
 
 First the training throughput of every candidate (batch 6, bf16 autocast + channels_last, the fast
 path of ``radarhd train``), measured side by side: rounds that alternate the candidates in one
-process, median per candidate, so that a shared machine's swings (2x here within one session)
-hit all alike. Then each candidate trains, in its own process, for the number of samples it
+process, median per candidate, so that a shared machine's swings (2x here within one day,
+2026-12-15) hit all alike. Then each candidate trains, in its own process, for the number of samples it
 runs in the wall time the reference candidate (the first) needs for ``--samples``: budget =
 samples × its rate / the reference's rate, so the one-cycle schedule completes and a slow spell
 of the machine does not cut one candidate short. Validation and probability cut on trajectory

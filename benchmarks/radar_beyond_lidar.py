@@ -7,9 +7,9 @@ range r moved to s·r; both profiles smoothed by 3 rows).
     .venv/bin/python benchmarks/radar_beyond_lidar.py ../shared/data/radarhd_dataset5/train data/x \\
         --out runs/radar_beyond_lidar.json
 
-Session 11: real walks' radar profiles match the lidar's best stretched by ~1.2 (their radar
-occupancy median 4.4 m against the lidar's 2.75 m), twins of training walks by ~1.1, procedural
-offices by 1.0.
+On the shipped data (measured 2026-12-16): real walks' radar profiles match the lidar's best
+stretched by ~1.2 (their radar occupancy median 4.4 m against the lidar's 2.75 m), twins of
+training walks by ~1.1, procedural offices by 1.0.
 """
 
 from __future__ import annotations

@@ -3,10 +3,10 @@ set against the same training set (the real-vs-real floor), with the statistics,
 distance and the two-sample tests of ``radarsim inspect`` computed once and the same way for all.
 
     .venv/bin/python benchmarks/realism_table.py --dataset "old defaults=data/odo_sim" \\
-        --dataset "physics=data/r16_phys" --classifier features --out docs/realism_v2
+        --dataset "physics=data/sim_physics" --classifier features --out runs/realism_table
 
 Writes ``OUT.json`` and ``OUT.md`` (one row per dataset, the reference last). Ratios are synthetic
-median / real-training median; "within" marks the issue's targets (pixels 0.8–1.25×, blobs and
+median / real-training median; "within" marks the realism targets (pixels 0.8–1.25×, blobs and
 range bands ±20 %).
 """
 
@@ -72,7 +72,7 @@ def main() -> None:
     parser.add_argument("--classifier", action="append", choices=("features", "cnn"),
                         help="two-sample classifiers (repeatable; default features)")
     parser.add_argument("--no-two-sample", action="store_true", help="statistics and distances only (fast)")
-    parser.add_argument("--out", type=Path, default=Path("docs/realism_v2"))
+    parser.add_argument("--out", type=Path, default=Path("runs/realism_table"))
     args = parser.parse_args()
     classifiers = [] if args.no_two_sample else args.classifier or ["features"]
     real = RadarHDDataset.open(args.real)

@@ -1,4 +1,5 @@
-"""Where each radar column's strongest return lies against the frame's own lidar (issue 16, session 13).
+"""Where each radar column's strongest return lies against the frame's own lidar (realism study,
+2026-12-16).
 
 For every frame (every ``--every``-th of each trajectory) and every radar column whose brightest
 pixel is within 10 % of the frame's peak (the "strong" columns, which set what the 5 % cut keeps):
@@ -9,7 +10,7 @@ training walks the strong returns lie a broad 0-2 m beyond the lidar's first ret
 within ±0.3 m): the radar's brightest surfaces are not what the lidar's ±0.3 m slice meets first.
 
     .venv/bin/python benchmarks/strong_returns.py ../shared/data/radarhd_dataset5/train data/sim \\
-        --out runs/strong_returns.json [--figure docs/img/real_strong_returns_s13.png --picks test/247/50,...]
+        --out runs/strong_returns.json [--figure runs/strong_returns.png --picks test/247/50,...]
 """
 
 from __future__ import annotations

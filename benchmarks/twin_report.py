@@ -1,11 +1,11 @@
-"""The twin report (issue 17): paired agreement of real frames with their twins, before and after the
+"""The twin report: paired agreement of real frames with their twins, before and after the
 twin calibration, on the fit trajectories, the held-out training trajectories and the test set's,
 beside both baselines; the calibrated values with their uncertainty; the loop drift. Reads the
 folders ``radarsim twin`` and ``radarsim twin-calibrate`` wrote, writes Markdown and JSON.
 
     .venv/bin/python benchmarks/twin_report.py --train-before runs/twins_before --train-after runs/twins_after \\
         --test-before runs/twins_test_before --test-after runs/twins_test_after --calibration runs/twin_cal \\
-        --out docs/twins
+        --out runs/twin_report
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ def main() -> None:
         parser.add_argument(f"--{name}", type=Path, required=True)
     for name in ("train-after", "test-after"):  # not needed when the calibration kept the shipped defaults
         parser.add_argument(f"--{name}", type=Path)
-    parser.add_argument("--out", type=Path, default=Path("docs/twins"))
+    parser.add_argument("--out", type=Path, default=Path("runs/twin_report"))
     args = parser.parse_args()
 
     calibration = json.loads((args.calibration / "calibration.json").read_text())

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# One prepared GPU run (issue 15): the sim-to-real experiment with the published UNet1 in every arm
+# One prepared GPU run: the sim-to-real experiment with the published UNet1 in every arm
 # (real-only and synthetic→real at 5 % and 25 % real, one seed, the default 7,200-sample budget per
 # arm), capped so that it fits a lent device's 10 minutes, then the report of the finished arms
 # (rerun the same command on a later lease to go on). For the `run` tool, e.g. with the synthetic

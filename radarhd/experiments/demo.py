@@ -14,8 +14,9 @@ from pathlib import Path
 
 from rich.console import Console
 
-#: radar rays per synthetic frame: 100k made generation half of the 11.1 min the demo took after issue
-#: 16's transmission and details (0.82 pairs/s on 2 cores); synthesis and tracing scale with rays
+#: radar rays per synthetic frame: 100k made generation half of the 11.1 min the demo took once
+#: transmission and metal details were traced (2026-12-15; 0.82 pairs/s on 2 cores); synthesis and
+#: tracing scale with rays
 DEMO_RAYS = 60_000
 #: the demo's recipe (measured in README "The end-to-end demo"): budgets in samples, wall time only a cap
 PRETRAIN_SAMPLES = 1_200

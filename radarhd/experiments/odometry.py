@@ -1,4 +1,4 @@
-"""Odometry and mapping from RadarHD-style point clouds (issue: downstream use).
+"""Odometry and mapping from RadarHD-style point clouds (downstream use).
 
 Sources per trajectory: the lidar images (ground truth clouds), a trained network's predictions,
 and CFAR on the radar images at its best threshold. Each becomes 2-D points (z = 0) in the sensor

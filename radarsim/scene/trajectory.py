@@ -38,7 +38,8 @@ class WalkConfig:
     #: shortcuts may not cut closer than the path they replace, and waypoints and stops are drawn
     #: from the most open cells. 0 (default) = shortest paths, which pass ``clearance_m`` from
     #: corners: walks 1 m off the walls look more like real walks to the realism statistics but a
-    #: network trained on them transferred worse to real frames (README "Realism, session 9")
+    #: network trained on them transferred worse to real frames (docs: realism results, walk clearance,
+    #: 2026-12-15)
     preferred_clearance_m: float = 0.0
     yaw_rate_deg_per_s: float = 90.0  #: turning in place at corners
     stop_probability: float = 0.3  #: chance of a stop at each waypoint

@@ -53,7 +53,7 @@ def test_train_runs_both_stages_from_the_command_line(tiny_dataset, tmp_path):
     assert json.loads((out / "config.json").read_text())["init_from"]["checkpoint"] == str(out / "pretrain" / "last.pt")
 
 
-# --- config files (issue 14): --config FILE, command-line options override it ------------------
+# --- config files: --config FILE, command-line options override it ------------------------------
 
 
 def test_train_reads_a_toml_config_and_the_command_line_overrides_it(tiny_dataset, tmp_path):

@@ -127,7 +127,8 @@ def test_cosine_pattern_radiation_efficiency_is_its_integral_over_the_sphere(qa,
 def test_realism_default_element_pattern_radiates_no_more_than_it_accepts():
     """A 10.5 dBi peak (AWR1843BOOST) with the realism defaults' beam widths: efficiency ≤ 1 (a
     passive element cannot radiate more than it is fed) and above 0.8 (a patch loses little).
-    Session 6's fit, cos^1.3 in azimuth, gave 1.33: beams too wide for the peak gain."""
+    The twin calibration's fit (2026-12-15), cos^1.3 in azimuth, gave 1.33: beams too wide for the
+    peak gain."""
     from radarsim.dataset.knobs import REALISM_DEFAULTS
 
     pattern = cosine_pattern(azimuth_exponent=REALISM_DEFAULTS["receiver.element_azimuth_exponent"],
