@@ -1,5 +1,5 @@
-"""Evaluation reports: per-frame CSV, summary JSON, CDF plot (like the paper's Fig. 6) and a
-terminal table, from the rows of ``radarhd.evaluate.evaluate``."""
+"""Evaluation reports: per-frame CSV, summary JSON, CDF plot (like the paper's Fig. 6), a picture
+of example frames and a terminal table, from the rows of ``radarhd.evaluate.evaluate``."""
 
 from __future__ import annotations
 
@@ -149,44 +149,139 @@ def plot_cdfs(rows: Sequence[FrameScore], path: Path, methods: list[str] | None 
     plt.close(fig)
 
 
-def plot_examples(dataset, frames: Sequence[tuple[str, int]], predictions: dict, path: Path,
-                  cfar_threshold_db: float | None = None, cfar_window=None, count: int = 4) -> None:
-    """A few frames side by side in Cartesian (x forward, y left, as the paper's figures): the
-    radar input, each prediction set, the best CFAR and the lidar, so the numbers get a picture.
-    ``frames`` are spread evenly over the evaluated frames."""
+#: colours of the example frames picture (Okabe–Ito blue and vermillion: apart for colour-blind
+#: readers too); every method's panel draws its scored points in the same colour
+LABEL_RGB = (0, 114, 178)  #: the lidar label's points
+PRED_RGB = (213, 94, 0)  #: a prediction's (or CFAR's) scored points, drawn over the label
+EXAMPLES_DPI = 150
+EXAMPLES_PANEL_IN = (5.6, 3.3)  #: one panel with its title and tick labels [in]
+EXAMPLES_TOP_IN = 0.45  #: the legend strip above the panels [in]
+EXAMPLES_MARGIN_M = 0.2  #: space between the outermost cells and a panel's frame [m]
+
+
+def scored_cells(points: np.ndarray) -> np.ndarray:
+    """The Cartesian cells ``[256 x, 512 y]`` (bool) of a point cloud of the published metric
+    (``geometry.polar_image_to_points``): each point lies on a cell centre. The single point
+    (0, 0) an empty image is scored as is no cell centre and marks nothing."""
+    from radarhd.geometry import CART_X_GRID_M, CART_Y_GRID_M
+
+    cells = np.zeros((len(CART_X_GRID_M), len(CART_Y_GRID_M)), dtype=bool)
+    rows = np.searchsorted(CART_X_GRID_M, points[:, 0]).clip(0, len(CART_X_GRID_M) - 1)
+    cols = np.searchsorted(CART_Y_GRID_M, points[:, 1]).clip(0, len(CART_Y_GRID_M) - 1)
+    on_grid = (CART_X_GRID_M[rows] == points[:, 0]) & (CART_Y_GRID_M[cols] == points[:, 1])
+    cells[rows[on_grid], cols[on_grid]] = True
+    return cells
+
+
+def _cell_edges() -> tuple[float, float, float, float]:
+    """``(y min, y max, x min, x max)`` [m]: the outer edges of the Cartesian cells, whose centres
+    are ``CART_Y_GRID_M`` / ``CART_X_GRID_M`` (the ``extent`` of an ``[x, y]`` image)."""
+    from radarhd.geometry import CART_X_GRID_M, CART_Y_GRID_M
+
+    half_x = (CART_X_GRID_M[1] - CART_X_GRID_M[0]) / 2
+    half_y = (CART_Y_GRID_M[1] - CART_Y_GRID_M[0]) / 2
+    return (CART_Y_GRID_M[0] - half_y, CART_Y_GRID_M[-1] + half_y, CART_X_GRID_M[0] - half_x,
+            CART_X_GRID_M[-1] + half_x)
+
+
+def examples_limits() -> tuple[tuple[float, float], tuple[float, float]]:
+    """``((left, right), (bottom, top))`` [m], the axis limits of every example panel: lateral y on
+    the horizontal axis with +y (left of the sensor) on the left, forward x up, as the paper's
+    figures; the whole field of view with a margin, so that no cell lies under a spine."""
+    y_min, y_max, x_min, x_max = _cell_edges()
+    return (y_max + EXAMPLES_MARGIN_M, y_min - EXAMPLES_MARGIN_M), (x_min - EXAMPLES_MARGIN_M,
+                                                                  x_max + EXAMPLES_MARGIN_M)
+
+
+def _overlay(label: np.ndarray, pred: np.ndarray) -> np.ndarray:
+    """RGBA ``[256 x, 512 y, 4]`` uint8: the label's cells and, over them, the prediction's, at
+    full opacity; transparent elsewhere."""
+    rgba = np.zeros(label.shape + (4,), dtype=np.uint8)
+    rgba[label] = LABEL_RGB + (255,)
+    rgba[pred] = PRED_RGB + (255,)
+    return rgba
+
+
+def examples_figure(dataset, frames: Sequence[tuple[str, int]], predictions: dict,
+                    cfar_threshold_db: float | None = None, cfar_window=None, count: int = 4):
+    """The figure of ``plot_examples``: one row per picked frame, the radar input with the lidar
+    label's points, then one panel per prediction set (and the CFAR threshold) showing exactly the
+    point sets the published metric scores — the lidar label's points in blue and the method's
+    points over them in vermillion, every point one Cartesian cell at full colour (a faint pixel
+    that the metric keeps is as visible as a sure one; what it drops is not drawn) — titled with
+    that frame's Chamfer and modified Hausdorff distance. Every panel has the same extent in metres."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
 
     from radarhd.cfar import CfarWindow, cfar_radar_image, detections_to_lidar_image
-    from radarhd.geometry import CART_X_GRID_M, CART_Y_GRID_M, polar_to_cartesian
+    from radarhd.geometry import MAX_RANGE_M, polar_image_to_points, polar_to_cartesian
+    from radarhd.metrics import label_image, point_cloud_distances
 
     picked = [frames[int(k)] for k in np.linspace(0, len(frames) - 1, min(count, len(frames)))]
-    columns = ["radar"] + list(predictions) + ([f"CFAR {cfar_threshold_db:g} dB"] if cfar_threshold_db else []) \
-        + ["lidar"]
-    fig, axes = plt.subplots(len(picked), len(columns), figsize=(2.3 * len(columns), 2.0 * len(picked)), dpi=90,
-                             squeeze=False)
-    extent = (CART_Y_GRID_M[-1], CART_Y_GRID_M[0], CART_X_GRID_M[0], CART_X_GRID_M[-1])  # +y (left) on the left
+    methods = list(predictions) + ([f"CFAR {cfar_threshold_db:g} dB"] if cfar_threshold_db else [])
+    n_cols = 1 + len(methods)
+    width, height = EXAMPLES_PANEL_IN
+    fig_h = height * len(picked) + EXAMPLES_TOP_IN
+    fig, axes = plt.subplots(len(picked), n_cols, figsize=(width * n_cols, fig_h), dpi=EXAMPLES_DPI,
+                             squeeze=False, sharex=True, sharey=True)
+    extent = _cell_edges()
+    (left, right), (bottom, top) = examples_limits()
+    fov = np.linspace(-np.pi / 2, np.pi / 2, 181)
     for row, (traj, frame) in enumerate(picked):
         radar = dataset.radar(traj, frame)
-        images = [np.repeat(radar, 512 // radar.shape[1], axis=1)]
-        images += [predictions[name].image(traj, frame) for name in predictions]
+        label_points = polar_image_to_points(label_image(dataset.lidar(traj, frame)))
+        label = scored_cells(label_points)
+        images = [predictions[name].image(traj, frame) for name in predictions]
         if cfar_threshold_db:
             images.append(detections_to_lidar_image(cfar_radar_image(radar, cfar_threshold_db,
                                                                      cfar_window or CfarWindow())))
-        images.append(dataset.lidar(traj, frame))
-        for col, (name, image) in enumerate(zip(columns, images, strict=True)):
+        ax = axes[row, 0]
+        ax.imshow(polar_to_cartesian(np.repeat(radar, 512 // radar.shape[1], axis=1)), origin="lower",
+                  extent=extent, cmap="gray_r", vmin=0, vmax=255, aspect="equal", interpolation="nearest",
+                  zorder=1)
+        ax.imshow(_overlay(label, np.zeros_like(label)), origin="lower", extent=extent, aspect="equal",
+                  interpolation="nearest", zorder=1.1)
+        ax.set_title(f"trajectory {traj} frame {frame}: radar input (grey, black = 255)\n"
+                     "and the lidar label's points", fontsize=9)
+        for col, (name, image) in enumerate(zip(methods, images, strict=True), start=1):
+            pred_points = polar_image_to_points(image)
+            pred = scored_cells(pred_points)
+            d = point_cloud_distances(label_points, pred_points)
             ax = axes[row, col]
-            ax.imshow(polar_to_cartesian(image)[:, ::-1], origin="lower", extent=extent, cmap="magma",
-                      vmin=0, vmax=255, aspect="equal", interpolation="nearest")
-            ax.set_xticks([])
-            ax.set_yticks([])
-            if row == 0:
-                ax.set_title(name, fontsize=8)
-            if col == 0:
-                ax.set_ylabel(f"{traj} / {frame}", fontsize=8)
-    fig.tight_layout()
+            ax.imshow(_overlay(label, pred), origin="lower", extent=extent, aspect="equal",
+                      interpolation="nearest", zorder=1)
+            points = f"{d.pred_points} scored points" if pred.any() else "no point (scored as one at 0, 0)"
+            ax.set_title(f"{name}: Chamfer {d.chamfer_m:.3f} m, MHD {d.mhd_m:.3f} m\n"
+                         f"{points} (lidar {d.label_points})", fontsize=9)
+        for ax in axes[row]:
+            ax.plot(MAX_RANGE_M * np.sin(fov), MAX_RANGE_M * np.cos(fov), color="0.8", linewidth=0.8, zorder=0.5)
+            ax.set_xlim(left, right)
+            ax.set_ylim(bottom, top)
+            ax.set_xticks(np.arange(10, -10.5, -2.5))
+            ax.set_yticks(np.arange(0, 10.5, 2.5))
+            ax.tick_params(labelsize=8, labelbottom=True, labelleft=True)
+            ax.grid(color="0.9", linewidth=0.6)
+            ax.set_axisbelow(True)
+            ax.set_xlabel("y, left of the sensor [m]", fontsize=8)
+            ax.set_ylabel("x, forward [m]", fontsize=8)
+    fig.legend(handles=[Patch(color=np.array(LABEL_RGB) / 255, label="lidar label (its scored points)"),
+                        Patch(color=np.array(PRED_RGB) / 255,
+                              label="prediction: exactly the points the metric scores, after its cut")],
+               loc="upper center", ncol=2, fontsize=10, frameon=False)
+    fig.tight_layout(rect=(0, 0, 1, 1 - EXAMPLES_TOP_IN / fig_h))
+    return fig
+
+
+def plot_examples(dataset, frames: Sequence[tuple[str, int]], predictions: dict, path: Path,
+                  cfar_threshold_db: float | None = None, cfar_window=None, count: int = 4) -> None:
+    """A few frames (spread evenly over ``frames``) in Cartesian metres, each method's scored
+    points over the lidar's, so the numbers get a picture (see ``examples_figure``)."""
+    import matplotlib.pyplot as plt
+
+    fig = examples_figure(dataset, frames, predictions, cfar_threshold_db, cfar_window, count)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
     plt.close(fig)
