@@ -10,7 +10,8 @@ simulator settings, each scored against real radar images with ``radarsim inspec
 Resumable: finished candidate datasets are reused. Writes ``OUT/sweep.json`` and prints a table.
 
 Calibration with a maintained optimiser instead of hand rounds (``--optuna N``): Optuna's TPE
-sampler proposes N settings of the knobs in ``SEARCH_SPACE`` (relative to the datasheet physics),
+sampler proposes N settings of the knobs in ``SEARCH_SPACE`` (the ``SEARCH_KNOBS``, each over its
+range in the knob registry ``radarsim.dataset.knobs.KNOBS``; relative to the datasheet physics),
 each scored against the *fit* half of the real training trajectories (every other one, sorted;
 ``--real-half``), and the best is then scored against the other half and the real test set, which
 never steered it. The study is a journal file in OUT, so an interrupted calibration goes on where
@@ -32,7 +33,7 @@ from radarsim.analysis.realism import realism_distance
 from radarsim.analysis.statistics import compare_statistics, frame_statistics
 from radarsim.dataset.config import GenerateConfig
 from radarsim.dataset.generate import generate
-from radarsim.dataset.knobs import REALISM_DEFAULTS
+from radarsim.dataset.knobs import REALISM_DEFAULTS, search_space
 
 #: the candidates tried for the shipped defaults (overrides relative to the code's defaults)
 CANDIDATES: dict[str, dict[str, float]] = {
@@ -52,16 +53,11 @@ CANDIDATES: dict[str, dict[str, float]] = {
 }
 
 
-#: what ``--optuna`` searches: knob → (low, high, log scale)
-SEARCH_SPACE: dict[str, tuple[float, float, bool]] = {
-    "office.roughness_scale": (0.5, 4.0, True),
-    "office.diffuse_scale": (0.25, 4.0, True),
-    "office.details": (0.0, 1.0, False),
-    "office.clutter": (0.4, 1.0, False),
-    "receiver.channel_phase_rms_deg": (0.0, 60.0, False),
-    "receiver.channel_gain_rms_db": (0.0, 3.0, False),
-    "radar.noise_figure_db": (12.0, 30.0, False),
-}
+#: the knobs ``--optuna`` searches
+SEARCH_KNOBS = ("office.roughness_scale", "office.diffuse_scale", "office.details", "office.clutter",
+                "receiver.channel_phase_rms_deg", "receiver.channel_gain_rms_db", "radar.noise_figure_db")
+#: what ``--optuna`` searches: knob → (low, high, log scale), the registry's ranges
+SEARCH_SPACE: dict[str, tuple[float, float, bool]] = search_space(SEARCH_KNOBS)
 
 
 def real_halves(real: str) -> tuple[list[Path], list[Path]]:

@@ -35,6 +35,33 @@ def _load_config(cfg: Path | None):
 
 
 FRAMES_HELP = "frames per trajectory (one pose per radar frame: 20 Hz with RadarHD's profile)"
+#: knobs the help of ``--set`` and ``--randomise`` shows, with their values, units and ranges from
+#: the registry (``radarsim.dataset.knobs``)
+SET_EXAMPLES = ("office.roughness_scale", "office.clutter", "receiver.tx2_gain_db", "radar.noise_figure_db",
+                "material.carpet.permittivity_scale", "tracer.polarisation_deg")
+RANDOMISE_EXAMPLES = ("office.roughness_scale", "receiver.channel_phase_rms_deg", "radar.noise_figure_db")
+
+
+def _knob_help(kind: str) -> str:
+    """The help of ``--set`` (``kind`` "set") or ``--randomise``, its examples from the knob registry."""
+    from radarsim.dataset.knobs import help_examples
+
+    if kind == "set":
+        return (f"override a knob, NAME=VALUE (repeatable; any value its model accepts), e.g. [unit, the range "
+                f"of searches and --randomise] {help_examples(SET_EXAMPLES)}; knobs: office.<OfficeConfig "
+                "field>, receiver.<ReceiverOptions field>, radar.<RadarConfig field>, material.<library "
+                "material>.permittivity_scale, tracer.polarisation_deg (unset = unpolarised)")
+    return (f"domain randomisation, NAME=LOW:HIGH drawn uniformly per trajectory inside the knob's range "
+            f"(repeatable), e.g. these whole ranges: {help_examples(RANDOMISE_EXAMPLES, ranges=True)}")
+
+
+def _mesh_knobs() -> str:
+    """The ``office.*`` knobs that act on a user mesh's materials (``SurfaceScales``' fields)."""
+    from dataclasses import fields
+
+    from radarsim.scene.materials import SurfaceScales
+
+    return ", ".join(f"office.{f.name}" for f in fields(SurfaceScales))
 CfgOpt = Annotated[Path | None, typer.Option("--cfg", help="TI mmWave SDK CLI .cfg (default: RadarHD's AWR1843 "
                                                              "profile)", exists=True, dir_okay=False)]
 
@@ -238,14 +265,9 @@ def generate_command(
              "frame, as the DCA1000 records the profile: for Doppler or real-time chains; 64× the size with "
              "RadarHD's), off", rich_help_panel="Radar")] = _default("write_bin"),
     knob: Annotated[list[str] | None, typer.Option(
-        "--set", help="override a knob, NAME=VALUE: office.diffuse_scale=2, office.clutter=1, "
-                      "receiver.leakage_db=-50 [dB], radar.noise_figure_db=12 [dB], "
-                      "tracer.polarisation_deg=90 [deg, E-field from the sensor's y axis; unset = "
-                      "unpolarised] … (repeatable)",
-        rich_help_panel="Realism")] = None,
+        "--set", help=_knob_help("set"), rich_help_panel="Realism")] = None,
     randomise: Annotated[list[str] | None, typer.Option(
-        help="domain randomisation, NAME=LOW:HIGH drawn uniformly per trajectory, e.g. "
-             "office.roughness_scale=0.5:2 (repeatable)", rich_help_panel="Realism")] = None,
+        help=_knob_help("randomise"), rich_help_panel="Realism")] = None,
     realism_defaults: Annotated[bool, typer.Option(
         help="start from the knob values tuned to real RadarHD captures (off: datasheet physics)",
         rich_help_panel="Realism")] = _default("realism_defaults"),
@@ -279,7 +301,8 @@ def generate_command(
 def stress_command(
     out: Annotated[Path, typer.Option(help="sweep folder: one dataset per value, OUT/<parameter>=<value>/")],
     parameter: Annotated[str, typer.Option(help="roughness_scale, metal_share, glass_share or max_depth")],
-    values: Annotated[str | None, typer.Option(help="comma-separated values (default: a sensible sweep)")] = None,
+    values: Annotated[str | None, typer.Option(help="comma-separated values inside the knob's range (default: "
+                                                    "values spanning it; max_depth 1 to 3)")] = None,
     preset: Annotated[str, typer.Option(help="office preset")] = "office_default",
     trajectories: Annotated[int, typer.Option(min=1)] = 2,
     frames: Annotated[int, typer.Option(min=1, help=FRAMES_HELP)] = 100,
@@ -444,8 +467,8 @@ def twin_command(
     wall_material: Annotated[str, typer.Option(help="radar material of the fitted walls")] = "plasterboard",
     rays: Annotated[int, typer.Option(min=1000, help="radar rays per frame")] = _default("rays"),
     knob: Annotated[list[str] | None, typer.Option(
-        "--set", help="override a realism knob, NAME=VALUE (as in generate; office.roughness_scale, "
-                      "office.diffuse_scale, office.transmission act on a mesh)")] = None,
+        "--set", help=f"override a realism knob, NAME=VALUE (as in generate; {_mesh_knobs()} act on a "
+                      "mesh)")] = None,
     realism_defaults: Annotated[bool, typer.Option(help="start from the tuned realism knobs")] = True,
     calibration: Annotated[Path | None, typer.Option(
         help="calibration.json of `radarsim twin-calibrate`: its best knobs (on the datasheet physics, "

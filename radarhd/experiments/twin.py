@@ -31,6 +31,7 @@ from radarhd.data import RadarHDDataset
 from radarhd.experiments.odometry import REAL_FRAME_PERIOD_S, KissSettings, kiss_icp_poses, lidar_clouds
 from radarhd.metrics import frame_distances, label_image
 from radarsim.analysis.agreement import AGREEMENT_CFAR_DB, AGREEMENT_KEYS, AgreementSummary, frame_agreement
+from radarsim.dataset.knobs import search_space
 from radarsim.scene.floorplan import Floorplan, FloorplanSettings, fit_floorplan
 
 #: the baselines every twin is read beside, and how tables name them
@@ -373,25 +374,19 @@ def agreement_table(summaries: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
-#: what ``calibrate_twins`` fits: knob → (low, high, log scale), relative to the datasheet physics
-CALIBRATION_SPACE: dict[str, tuple[float, float, bool]] = {
-    #: the lobe width up to ×30 (each material's capped at 60°) and the Lambertian share down to
-    #: ×0.05: session-8 calibrations ended at the old bound ×5 (×4.79 of 5), and single-change twin
-    #: scans (session 9) found the best agreement beyond it, a wide lobe with a small Lambertian share
-    "office.roughness_scale": (0.3, 30.0, True),
-    "office.diffuse_scale": (0.05, 5.0, True),
-    "radar.noise_figure_db": (12.0, 32.0, False),
-    "receiver.channel_phase_rms_deg": (0.0, 60.0, False),
-    "receiver.channel_gain_rms_db": (0.0, 3.0, False),
-    #: TX2's gain: the training captures' azimuth beam is the four-element one of TX2 off (session 11)
-    "receiver.tx2_gain_db": (-40.0, 0.0, False),
-    "office.permittivity_scale": (0.5, 2.0, True),  #: every material's ε' and σ (the walls' among them) ...
-    "material.carpet.permittivity_scale": (0.5, 2.0, True),  #: ... then the floor's,
-    "material.ceiling_board.permittivity_scale": (0.5, 2.0, True),  #: the ceiling's
-    "material.wood.permittivity_scale": (0.5, 2.0, True),  #: and wooden furniture's on top (metal: a conductor)
-    "receiver.element_azimuth_exponent": (0.3, 4.0, True),  #: the element pattern cos(az)^qa ...
-    "receiver.element_elevation_exponent": (1.0, 12.0, True),  #: ... · cos(el)^qe
-}
+#: the knobs ``calibrate_twins`` fits, relative to the datasheet physics: the surfaces, the noise,
+#: the channel mismatch, TX2's gain (the training captures' azimuth beam is the four-element one of
+#: TX2 off, 2026-12-16), every material's ε' and σ (the walls' among them), then the floor's, the
+#: ceiling's and wooden furniture's on top (metal: a conductor), and the element pattern
+#: cos(az)^qa · cos(el)^qe
+CALIBRATION_KNOBS = ("office.roughness_scale", "office.diffuse_scale", "radar.noise_figure_db",
+                     "receiver.channel_phase_rms_deg", "receiver.channel_gain_rms_db", "receiver.tx2_gain_db",
+                     "office.permittivity_scale", "material.carpet.permittivity_scale",
+                     "material.ceiling_board.permittivity_scale", "material.wood.permittivity_scale",
+                     "receiver.element_azimuth_exponent", "receiver.element_elevation_exponent")
+#: what ``calibrate_twins`` fits: knob → (low, high, log scale), each the knob registry's range
+#: (``radarsim.dataset.knobs.KNOBS``)
+CALIBRATION_SPACE: dict[str, tuple[float, float, bool]] = search_space(CALIBRATION_KNOBS)
 #: ``radar.range_bias_m`` is left out: it lowers the fit's CFAR Chamfer (0.300 → 0.268 m at 0.3 m on
 #: twins of 112 and 126) by putting returns behind the walls, while the real radar images align
 #: best with the unbiased twins' (image correlation against a range shift peaks at −0.04 m), so a

@@ -10,7 +10,7 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from radarsim.dataset.knobs import REALISM_DEFAULTS, check_knobs, group_knobs
+from radarsim.dataset.knobs import REALISM_DEFAULTS, check_knobs, group_knobs, knob
 from radarsim.dataset.seeds import SeedStage, stage_seed
 
 
@@ -26,7 +26,8 @@ class GenerateConfig(BaseModel):
                                                                 "office.diffuse_scale, receiver.leakage_db, "
                                                                 "radar.noise_figure_db …")
     randomise: dict[str, tuple[float, float]] | None = Field(
-        None, description="domain randomisation: knob → (low, high), drawn uniformly per trajectory (after overrides)")
+        None, description="domain randomisation: knob → (low, high) inside the knob's range (radarsim.dataset.knobs."
+        "KNOBS), drawn uniformly per trajectory (after overrides)")
     mesh: str | None = Field(None, description="user mesh or Mitsuba XML scene instead of a procedural office")
     materials: str | None = Field(None, description="TOML mapping mesh names to radar materials")
     trajectories: int = Field(2, ge=1)
@@ -39,8 +40,9 @@ class GenerateConfig(BaseModel):
     walk_clearance_m: float = Field(0.0, ge=0, description="walks keep this far from obstacles where the free "
                                     "space allows [m]; 0 = shortest paths, which pass walk_min_clearance_m from "
                                     "corners")
-    #: 0.6 since session 12 (0.45 before): synthetic-only networks on 0.6 m walks scored 0.075 m
-    #: Chamfer / 0.109 m MHD better on the real validation walks (README "Realism, session 12")
+    #: 0.6 since 2026-12-16 (0.45 before): synthetic-only networks on 0.6 m walks scored 0.075 m
+    #: Chamfer / 0.109 m MHD better on the real validation walks (docs: realism results, walk
+    #: clearance, 2026-12-16)
     walk_min_clearance_m: float = Field(0.6, gt=0, le=2.0, description="no walk comes nearer than this to any "
                                         "obstacle in the walking band [m]")
     static: bool = Field(False, description="static viewpoints instead of walks")
@@ -74,6 +76,7 @@ class GenerateConfig(BaseModel):
             for key, (low, high) in v.items():
                 if not low <= high:
                     raise ValueError(f"randomise {key}: low {low} > high {high}")
+                knob(key).check_range(low, high)
         return v
 
     @field_validator("write_bin", mode="before")
@@ -88,7 +91,7 @@ class GenerateConfig(BaseModel):
     def knobs(self, k: int) -> dict[str, dict[str, float]]:
         """The knob values of trajectory ``k`` grouped by ``office`` / ``receiver`` / ``radar``:
         realism defaults, overrides, then this trajectory's draw of the randomised ones (seeded, so
-        reruns agree)."""
+        reruns agree). A trajectory reads them once, as typed configs (``world.resolve_knobs``)."""
         values = {**(REALISM_DEFAULTS if self.realism_defaults else {}), **(self.overrides or {})}
         if self.randomise:
             rng = np.random.default_rng(stage_seed(self.seed, k, SeedStage.RANDOMISE))
@@ -145,5 +148,5 @@ def resolve_config(path: Path | str | None, given: dict) -> GenerateConfig:
             if error["type"] == "missing" and field == "out":
                 problems.append("no output folder: give --out (or out = \"…\" in a --config file)")
             else:
-                problems.append(f"{where}{location}: {error['msg']}")
+                problems.append(f"{where}{location}: {error['msg'].removeprefix('Value error, ')}")
         raise ValueError("; ".join(problems)) from None

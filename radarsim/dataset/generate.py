@@ -1,6 +1,6 @@
 """``radarsim generate``: synthetic RadarHD datasets, one trajectory per job.
 
-The stages live beside this entry point: ``knobs`` (realism knobs and their defaults),
+The stages live beside this entry point: ``knobs`` (the knob registry: names, defaults, ranges),
 ``config`` (``GenerateConfig``, from the command line or a TOML file), ``seeds``, ``world``
 (profile, scene, trajectory), ``pipeline`` (one trajectory, frame by frame), ``writer`` (staging,
 publishing, the dataset's records) and ``runners`` (this process, local processes or Ray). Output
@@ -91,7 +91,8 @@ def _remove_empty(folder: Path) -> None:
 
 
 #: frame pairs/s of ``radarsim generate`` with its defaults (100k rays, 2 processes) on 2 cores
-#: (README, "Measured figures"): the time estimate of a folder without a ``throughput.json``
+#: (docs: speed results, generation, 2026-12-15): the time estimate of a folder without a
+#: ``throughput.json``
 TYPICAL_FRAME_PAIRS_PER_S = (8.0, 10.0)
 #: bytes of one frame's PNG by image folder, for the disk estimate before any frame is written
 #: (measured ones replace them: a few hundred bytes to a few kB each)

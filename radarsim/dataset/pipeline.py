@@ -1,6 +1,8 @@
 """One trajectory of a generated dataset, stage by stage.
 
-Set-up: radar profile → world (office or mesh) → trajectory → synthesizer and lidar. Per frame:
+Set-up: the trajectory's knobs, read once as typed configs (``world.resolve_knobs``: radar profile,
+office config, receiver, tracer, materials) → world (office or mesh) → trajectory → synthesizer and
+lidar. Per frame:
 pose → ray tracing (paths) → FMCW synthesis of the single- and multi-bounce paths (summed, then
 the receiver: leakage, noise, ADC) → DSP → radar image and multipath label; lidar scan → lidar
 image; then the writer. Each stage's time is summed over the frames (``STAGES``, seconds).
@@ -20,7 +22,7 @@ import numpy as np
 from radarsim.dataset import writer
 from radarsim.dataset.config import GenerateConfig
 from radarsim.dataset.seeds import SeedStage, stage_seed
-from radarsim.dataset.world import World, build_world, office_seed, radar_config, trajectory_for
+from radarsim.dataset.world import TrajectoryKnobs, World, build_world, office_seed, resolve_knobs, trajectory_for
 
 #: the per-frame stages whose time is recorded (plus ``setup``, once per trajectory)
 STAGES = ("tracing", "synthesis", "lidar", "dsp", "writing")
@@ -34,7 +36,7 @@ class TrajectorySetup:
     radar: object  #: radarsim.radar.config.RadarConfig, with the trajectory's radar.* knobs
     world: World
     trajectory: object  #: radarsim.scene.trajectory.Trajectory, one pose per frame
-    knobs: dict[str, dict[str, float]]
+    knobs: TrajectoryKnobs  #: the trajectory's knobs, resolved once
     synthesizer: object  #: radarsim.radar.synthesis.Synthesizer with the receiver.* knobs
     lidar: object  #: radarsim.propagation.lidar.LidarConfig
     #: with ``write_bin="full"``: the synthesizer of every frame's later TDM loops (``later_loops_synthesizer``)
@@ -78,21 +80,20 @@ def _front_lidar(seed: int):
 
 
 def set_up(config: GenerateConfig, k: int) -> TrajectorySetup:
-    """Trajectory ``k``'s profile, world, poses, synthesizer and lidar, seeded per stage."""
-    from radarsim.radar.synthesis import ReceiverOptions, Synthesizer
+    """Trajectory ``k``'s knobs (resolved here, once), profile, world, poses, synthesizer and lidar,
+    seeded per stage."""
+    from radarsim.radar.synthesis import Synthesizer
 
-    radar = radar_config(config, k)
-    world = build_world(config, k)
-    trajectory = trajectory_for(config, k, world, radar.frame_period_s)
-    knobs = config.knobs(k)
     # a worker process of several uses its share of the cores (NumPy / finufft and Dr.Jit's kernels
     # alike), a trajectory generated here all of them, a Ray task its one CPU
     threads = _CORES_PER_PROCESS or (1 if config.ray_address else (os.cpu_count() or 1))
+    knobs = resolve_knobs(config, k, threads)
+    radar = knobs.radar
+    world = build_world(config, k, knobs)
+    trajectory = trajectory_for(config, k, world, radar.frame_period_s)
     if _CORES_PER_PROCESS:
         _drjit_threads(threads)
-    receiver = ReceiverOptions(seed=stage_seed(config.seed, k, SeedStage.RECEIVER), threads=threads,
-                               **knobs["receiver"])
-    synthesizer = Synthesizer(radar, options=receiver)
+    synthesizer = Synthesizer(radar, options=knobs.receiver)
     later_loops = (later_loops_synthesizer(synthesizer, stage_seed(config.seed, k, SeedStage.RECEIVER,
                                                                    LATER_LOOPS_STREAM))
                    if config.write_bin == "full" else None)
@@ -147,13 +148,11 @@ def _drjit_threads(threads: int) -> None:
 
 
 def tracer_settings(setup: TrajectorySetup, config: GenerateConfig, k: int, i: int):
-    """Frame ``i``'s tracer settings: the dataset's rays and depth, the frame's seed, the
-    trajectory's ``tracer.*`` knobs (``tracer.polarisation_deg`` unset: unpolarised)."""
-    from radarsim.propagation.tracing import TracerSettings
+    """Frame ``i``'s tracer settings: the trajectory's (the dataset's rays and depth, its
+    ``tracer.*`` knobs; ``tracer.polarisation_deg`` unset: unpolarised) with the frame's seed."""
+    from dataclasses import replace
 
-    return TracerSettings(rays=config.rays, max_depth=config.max_depth,
-                          seed=stage_seed(config.seed, k, SeedStage.TRACER, i),
-                          polarisation_deg=setup.knobs.get("tracer", {}).get("polarisation_deg"))
+    return replace(setup.knobs.tracer, seed=stage_seed(config.seed, k, SeedStage.TRACER, i))
 
 
 def simulate_frame(setup: TrajectorySetup, config: GenerateConfig, k: int, i: int, timer: StageTimer) -> FrameImages:
@@ -194,7 +193,7 @@ def resolved_record(config_json: str, config: GenerateConfig, k: int, setup: Tra
              "tracer": f"seed_sequence({config.seed}, {k}, {int(SeedStage.TRACER)}, frame)"}
     scene = setup.world.scene
     return {"generate": json.loads(config_json), "trajectory": setup.name, "index": k,
-            "radar": setup.radar.model_dump(), "seeds": seeds, "knobs": setup.knobs,
+            "radar": setup.radar.model_dump(), "seeds": seeds, "knobs": setup.knobs.values,
             "frames": len(setup.trajectory), "scene_triangles": scene.n_faces, "materials": scene.material_names(),
             "dca1000_chirps_per_frame": capture.chirps_per_frame,
             "dca1000_cfg": writer.capture_record(setup.name) if config.write_bin != "off" else None}

@@ -5,7 +5,8 @@ Matched means: the same seeds everywhere, and the office generator draws the sam
 whatever the material shares are (each metal/glass choice consumes one draw), so the geometry and
 the walks are identical across the sweep and only the swept property changes. Each value gets its
 own dataset folder ``OUT/<parameter>=<value>/`` with multipath labels; ``OUT/sweep.json`` lists
-them.
+them. An office knob's default sweep spans its range in the knob registry
+(``radarsim.dataset.knobs``), and values outside that range are refused.
 """
 
 from __future__ import annotations
@@ -15,20 +16,32 @@ from pathlib import Path
 
 from radarsim.dataset.config import GenerateConfig
 from radarsim.dataset.generate import generate
+from radarsim.dataset.knobs import Knob, knob
 
-#: swept parameter → how it enters the generator
+#: swept parameter → how it enters the generator: the ``office.*`` knob of that name, or the
+#: tracer's depth (``GenerateConfig.max_depth``)
 PARAMETERS = {
     "roughness_scale": "office",
     "metal_share": "office",
     "glass_share": "office",
     "max_depth": "tracer",
 }
-DEFAULT_VALUES = {
-    "roughness_scale": (0.25, 0.5, 1.0, 2.0),
-    "metal_share": (0.0, 0.3, 0.6, 0.9),
-    "glass_share": (0.0, 0.3, 0.6, 0.9),
-    "max_depth": (1, 2, 3),
-}
+#: values of an office knob's default sweep, spanning its range (``Knob.grid``)
+SWEEP_POINTS = 4
+#: the default sweep of ``max_depth``
+MAX_DEPTHS = (1, 2, 3)
+
+
+def swept_knob(parameter: str) -> Knob | None:
+    """The registry's knob that ``parameter`` sweeps (None for ``max_depth``)."""
+    return knob(f"office.{parameter}") if PARAMETERS[parameter] == "office" else None
+
+
+def default_values(parameter: str) -> tuple[float, ...]:
+    """The default sweep of ``parameter``: ``SWEEP_POINTS`` values across its knob's range, on the
+    knob's scale (geometric for roughness), or ``MAX_DEPTHS``."""
+    swept = swept_knob(parameter)
+    return swept.grid(SWEEP_POINTS) if swept is not None else MAX_DEPTHS
 
 
 def sweep_folder(out: Path, parameter: str, value: float) -> Path:
@@ -42,7 +55,12 @@ def run_stress(base: GenerateConfig, parameter: str, values: list[float] | None 
         raise ValueError(f"cannot sweep {parameter!r}; choose one of {', '.join(PARAMETERS)}")
     if base.mesh and PARAMETERS[parameter] == "office":
         raise ValueError(f"{parameter} is an office knob; it cannot be swept on a user mesh (use max_depth)")
-    values = list(values or DEFAULT_VALUES[parameter])
+    values = list(values or default_values(parameter))
+    swept = swept_knob(parameter)
+    outside = [v for v in values if swept is not None and not swept.low <= v <= swept.high]
+    if outside:
+        raise ValueError(f"{parameter} {', '.join(f'{v:g}' for v in outside)} leaves {swept.name}'s range "
+                         f"{swept.range_text()}; sweep within it")
     out = Path(base.out)
     entries = []
     for value in values:

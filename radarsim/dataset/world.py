@@ -1,6 +1,7 @@
-"""The world of trajectory ``k``: its radar profile, scene (procedural office or the user's mesh),
-obstacles for walking and trajectory (a seeded walk, a static viewpoint, or a pose file), and the
-checks of those inputs before any work."""
+"""The world of trajectory ``k``: its knobs (read once, as the typed configs they set:
+``resolve_knobs``), radar profile, scene (procedural office or the user's mesh), obstacles for
+walking and trajectory (a seeded walk, a static viewpoint, or a pose file), and the checks of those
+inputs before any work."""
 
 from __future__ import annotations
 
@@ -24,6 +25,51 @@ class World:
     origin_m: np.ndarray
 
 
+@dataclass(frozen=True)
+class TrajectoryKnobs:
+    """Trajectory ``k``'s knobs, read once where it starts (``resolve_knobs``) and handed down as the
+    typed configs they set. ``values``: the record (``GenerateConfig.knobs``, written to
+    ``meta/<traj>/config.json``); ``radar``: the profile with its ``radar.*`` knobs; ``office``: the
+    procedural office's config (preset, ``office.*`` knobs and its seed), None for a user mesh;
+    ``surfaces``: a user mesh's ``office.*`` knobs that act on its materials (None: none set, or an
+    office, whose ``office`` holds them); ``materials``: the ``material.<name>.*`` knobs by material
+    (empty: none set); ``receiver``: the receiver impairments and the trajectory's receiver seed;
+    ``tracer``: rays, depth and the ``tracer.*`` knobs (each frame adds its seed: ``pipeline.tracer_settings``)."""
+
+    values: dict[str, dict[str, float]]
+    radar: object  #: radarsim.radar.config.RadarConfig
+    office: object | None  #: radarsim.scene.office.OfficeConfig
+    surfaces: object | None  #: radarsim.scene.materials.SurfaceScales
+    materials: dict[str, object]  #: material name → radarsim.scene.materials.SurfaceScales
+    receiver: object  #: radarsim.radar.synthesis.ReceiverOptions
+    tracer: object  #: radarsim.propagation.tracing.TracerSettings
+
+
+def resolve_knobs(config: GenerateConfig, k: int, threads: int | None = None) -> TrajectoryKnobs:
+    """Trajectory ``k``'s knobs (``GenerateConfig.knobs``, drawn once) as typed configs;
+    ``threads``: the receiver's (None: ``ReceiverOptions``' default)."""
+    from dataclasses import fields, replace
+
+    from radarsim.propagation.tracing import TracerSettings
+    from radarsim.radar.synthesis import ReceiverOptions
+    from radarsim.scene.materials import SurfaceScales
+
+    values = config.knobs(k)
+    radar = radar_config(config, k, values)
+    office = None if config.mesh else _office_config(config, k, values["office"])
+    scales = {f.name for f in fields(SurfaceScales)}
+    on_materials = {name: v for name, v in values["office"].items() if name in scales}
+    materials: dict[str, SurfaceScales] = {}
+    for key, value in values.get("material", {}).items():
+        material, _, name = key.rpartition(".")
+        materials[material] = replace(materials.get(material, SurfaceScales()), **{name: value})
+    receiver = ReceiverOptions(seed=stage_seed(config.seed, k, SeedStage.RECEIVER),
+                               **({"threads": threads} if threads is not None else {}), **values["receiver"])
+    tracer = TracerSettings(rays=config.rays, max_depth=config.max_depth, **values.get("tracer", {}))
+    return TrajectoryKnobs(values, radar, office, SurfaceScales(**on_materials) if config.mesh and on_materials
+                           else None, materials, receiver, tracer)
+
+
 def office_seed(config: GenerateConfig, k: int) -> int | None:
     """The seed of trajectory ``k``'s procedural office: preset seed + 1000 · seed + k (None for a mesh)."""
     if config.mesh:
@@ -33,10 +79,11 @@ def office_seed(config: GenerateConfig, k: int) -> int | None:
     return load_preset(config.preset).seed + config.seed * 1000 + k
 
 
-def radar_config(config: GenerateConfig, k: int):
-    """The radar profile of trajectory ``k``: the ``.cfg`` (or RadarHD's), then its ``radar.*`` knobs.
-    A value the profile does not allow is a one-line ``ValueError`` naming where it came from (the
-    ``.cfg``, ``--set`` or ``--randomise``) and the allowed range."""
+def radar_config(config: GenerateConfig, k: int, values: dict[str, dict[str, float]] | None = None):
+    """The radar profile of trajectory ``k``: the ``.cfg`` (or RadarHD's), then its ``radar.*`` knobs
+    (of ``values``, its knob values: ``config.knobs(k)`` when not given). A value the profile does
+    not allow is a one-line ``ValueError`` naming where it came from (the ``.cfg``, ``--set`` or
+    ``--randomise``) and the allowed range."""
     from pydantic import ValidationError
 
     from radarsim.radar.config import CfgError, RadarConfig
@@ -47,20 +94,22 @@ def radar_config(config: GenerateConfig, k: int):
         if isinstance(exc.__cause__, ValidationError):
             raise ValueError(_profile_problems(exc.__cause__, lambda field: config.radar_cfg, values=True)) from None
         raise
-    knobs = config.knobs(k)["radar"]
-    if not knobs:
+    values = config.knobs(k) if values is None else values
+    if not values["radar"]:
         return radar
     try:
-        return RadarConfig.model_validate({**radar.model_dump(), **knobs})
+        return RadarConfig.model_validate({**radar.model_dump(), **values["radar"]})
     except ValidationError as exc:
-        raise ValueError(_profile_problems(exc, lambda field: _knob_source(config, k, f"radar.{field}"))) from None
+        raise ValueError(_profile_problems(exc, lambda field: _knob_source(config, k, f"radar.{field}", values))
+                         ) from None
 
 
-def _knob_source(config: GenerateConfig, k: int, key: str) -> str:
-    """Where knob ``key``'s value for trajectory ``k`` came from, as the command line writes it."""
+def _knob_source(config: GenerateConfig, k: int, key: str, values: dict[str, dict[str, float]]) -> str:
+    """Where knob ``key``'s value for trajectory ``k`` (of its knob ``values``) came from, as the
+    command line writes it."""
     if config.randomise and key in config.randomise:
         low, high = config.randomise[key]
-        value = config.knobs(k)[key.partition(".")[0]][key.partition(".")[2]]
+        value = values[key.partition(".")[0]][key.partition(".")[2]]
         return f"--randomise {key}={low:g}:{high:g} (trajectory {config.trajectory_names()[k]} drew {value:.6g})"
     if config.overrides and key in config.overrides:
         return f"--set {key}={config.overrides[key]:g}"
@@ -87,55 +136,56 @@ def _profile_problems(exc, source, values: bool = False) -> str:
     return "; ".join(problems)
 
 
-def procedural_office(config: GenerateConfig, k: int):
-    """Trajectory ``k``'s procedural office (``radarsim.scene.office.Office``: preset, ``office.*``
-    knobs, ``office_seed``); for a dataset made without ``mesh``."""
+def _office_config(config: GenerateConfig, k: int, office_knobs: dict[str, float]):
+    """Trajectory ``k``'s office config: the preset, its ``office.*`` knobs, ``office_seed``."""
     from dataclasses import replace
 
-    from radarsim.scene.office import generate_office, load_preset
+    from radarsim.scene.office import load_preset
 
-    office_config = replace(load_preset(config.preset), **config.knobs(k)["office"])
-    return generate_office(replace(office_config, seed=office_seed(config, k)))
+    return replace(replace(load_preset(config.preset), **office_knobs), seed=office_seed(config, k))
 
 
-def build_world(config: GenerateConfig, k: int) -> World:
-    """Trajectory ``k``'s world: the user's mesh, or its procedural office (``procedural_office``)."""
+def procedural_office(config: GenerateConfig, k: int, knobs: TrajectoryKnobs | None = None):
+    """Trajectory ``k``'s procedural office (``radarsim.scene.office.Office`` of ``knobs.office``:
+    preset, ``office.*`` knobs, ``office_seed``); for a dataset made without ``mesh``."""
+    from radarsim.scene.office import generate_office
+
+    return generate_office((knobs or resolve_knobs(config, k)).office)
+
+
+def build_world(config: GenerateConfig, k: int, knobs: TrajectoryKnobs | None = None) -> World:
+    """Trajectory ``k``'s world under its ``knobs`` (resolved here when not given): the user's mesh,
+    or its procedural office (``procedural_office``)."""
+    knobs = knobs or resolve_knobs(config, k)
     if config.mesh:
-        return _mesh_world(config, k)
-    office = procedural_office(config, k)
-    scene = _material_knobs(office.scene(), config.knobs(k).get("material", {}))
+        return _mesh_world(config, knobs)
+    office = procedural_office(config, k, knobs)
+    scene = _material_knobs(office.scene(), knobs.materials)
     return World(scene, office.obstacles_2d(), (office.config.width_m, office.config.depth_m), np.zeros(3))
 
 
-def _material_knobs(scene, knobs: dict[str, float]):
-    """``scene`` with each material's ``material.<name>.permittivity_scale`` knob applied."""
-    from radarsim.scene.materials import scaled_material
+def _material_knobs(scene, materials: dict):
+    """``scene`` with each material's ``material.<name>.*`` knobs (``materials``: name →
+    ``SurfaceScales``) applied, when any is set."""
+    from radarsim.scene.materials import SurfaceScales
 
-    if knobs:
-        scene.materials = [scaled_material(m, permittivity_scale=knobs.get(f"{m.name}.permittivity_scale", 1.0))
-                           for m in scene.materials]
+    if materials:
+        scene.materials = [materials.get(m.name, SurfaceScales()).apply(m) for m in scene.materials]
     return scene
 
 
-#: the ``office.*`` knobs that act on a user mesh (its materials, ``scaled_material``'s arguments);
-#: the others shape procedural offices
-MESH_OFFICE_KNOBS = ("roughness_scale", "diffuse_scale", "transmission", "permittivity_scale")
-
-
-def _mesh_world(config: GenerateConfig, k: int) -> World:
-    """A user mesh, its materials under trajectory ``k``'s ``MESH_OFFICE_KNOBS``: the floor is its
-    bounding box's bottom; every named mesh whose height span reaches into the walking band is an
-    obstacle, except one spanning nearly the whole floor (a floor or ceiling slab, a room shell)."""
-    from radarsim.scene.materials import scaled_material
+def _mesh_world(config: GenerateConfig, knobs: TrajectoryKnobs) -> World:
+    """A user mesh, its materials under the ``office.*`` knobs that act on materials
+    (``knobs.surfaces``; the others shape procedural offices) and then the ``material.*`` ones: the
+    floor is its bounding box's bottom; every named mesh whose height span reaches into the walking
+    band is an obstacle, except one spanning nearly the whole floor (a floor or ceiling slab, a room shell)."""
     from radarsim.scene.meshes import load_scene
     from radarsim.scene.trajectory import blocks_walking
 
     scene = load_scene(config.mesh, config.materials)
-    knobs = config.knobs(k)
-    office_knobs = {name: v for name, v in knobs["office"].items() if name in MESH_OFFICE_KNOBS}
-    if office_knobs:
-        scene.materials = [scaled_material(m, **office_knobs) for m in scene.materials]
-    _material_knobs(scene, knobs.get("material", {}))
+    if knobs.surfaces is not None:
+        scene.materials = [knobs.surfaces.apply(m) for m in scene.materials]
+    _material_knobs(scene, knobs.materials)
     lo, hi = scene.vertices_m.min(axis=0), scene.vertices_m.max(axis=0)
     obstacles = []
     for m in range(len(scene.mesh_names)):

@@ -11,12 +11,14 @@ material is two layers with an air gap between them (a stud wall, a double pane)
 
 ITU-R P.2040-3 Table 3: ε' = a·f^b, σ = c·f^d [S/m], f in GHz; ε = ε' − j·σ/(ε0·ω).
 Fabric and carpet are approximations (no ITU entry): low-loss textiles ε' ≈ 1.5–2.5.
-Users add or override materials with TOML::
+Every material is one record (``MaterialRecord``: its ITU-R P.2040-3 row and its surface; the
+built-in ones are ``MATERIALS``). Users add or override materials with TOML, each table a record's
+fields (``load_materials``; ``load_library`` makes them the library at a frequency)::
 
     [materials.my_panel]
-    itu = "wood"            # start from an entry (optional)
+    itu = "wood"            # start from a Table 3 row (optional; or [a, b, c, d] of a row of your own)
     roughness_deg = 6.0     # width of the specular lobe
-    diffuse_fraction = 0.2  # share of the scattered power that is Lambertian
+    diffuse_fraction = 0.2  # share of the scattered power that is Lambertian (or rms_height_m = 0.0005)
     thickness_m = 0.018     # a thin layer that transmits (0 = opaque half-space)
     lidar_reflectivity = 0.4
 """
@@ -30,22 +32,6 @@ from pathlib import Path
 import numpy as np
 
 EPSILON_0 = 8.8541878128e-12  #: vacuum permittivity [F/m]
-
-#: ITU-R P.2040-3 Table 3 (a, b, c, d) and its frequency range [GHz]
-ITU_P2040 = {
-    "concrete": (5.24, 0.0, 0.0462, 0.7822),
-    "brick": (3.91, 0.0, 0.0238, 0.16),
-    "plasterboard": (2.73, 0.0, 0.0085, 0.9395),
-    "wood": (1.99, 0.0, 0.0047, 1.0718),
-    "glass": (6.31, 0.0, 0.0036, 1.3394),
-    "ceiling_board": (1.48, 0.0, 0.0011, 1.0750),
-    "chipboard": (2.58, 0.0, 0.0217, 0.7800),
-    "plywood": (2.71, 0.0, 0.33, 0.0),
-    "marble": (7.074, 0.0, 0.0055, 0.9262),
-    "floorboard": (3.66, 0.0, 0.0044, 1.3515),
-    "metal": (1.0, 0.0, 1e7, 0.0),
-}
-
 
 @dataclass(frozen=True)
 class RadarMaterial:
@@ -128,6 +114,133 @@ class RadarMaterial:
         return float(np.log(0.5) / np.log(np.cos(np.radians(self.roughness_deg))))
 
 
+def rayleigh_diffuse_fraction(rms_height_m: float, wavelength_m: float = 299_792_458.0 / 77e9) -> float:
+    """Share of the scattered power that leaves the specular direction from a surface of RMS height
+    ``rms_height_m``: 1 − ρ², ρ² = exp(−(4π·h·cos θ/λ)²) the Kirchhoff (Beckmann) specular
+    reduction at normal incidence. Below the Rayleigh criterion h < λ/8 (0.49 mm at 77 GHz) a surface
+    is smooth: at 3.9 mm wavelength painted plaster (h ≈ 0.1 mm) keeps 95 % of its power specular."""
+    return float(1 - np.exp(-(4 * np.pi * rms_height_m / wavelength_m) ** 2))
+
+
+#: a millimetre [m]: the built-in records give finishes and sheets in mm
+MM = 1e-3
+#: ``MaterialRecord`` fields a materials TOML table may set (besides ``base``)
+RECORD_KEYS = ("itu", "relative_permittivity", "conductivity_s_per_m", "roughness_deg", "rms_height_m",
+               "diffuse_fraction", "thickness_m", "lidar_reflectivity", "lidar_transparent")
+
+
+@dataclass(frozen=True)
+class MaterialRecord:
+    """One material: where its permittivity comes from and what its surface is; ``material`` makes
+    the ``RadarMaterial`` at a frequency.
+
+    Permittivity: ``itu``, the ITU-R P.2040-3 Table 3 coefficients (a, b, c, d) of row ``itu_row``
+    (its own name unless given: polished concrete takes concrete's), ε' = a·f^b, σ = c·f^d [S/m], f
+    in GHz; ``relative_permittivity`` / ``conductivity_s_per_m``, frequency-independent values of its
+    own (a material without a Table 3 entry, fabric and carpet: low-loss textiles ε' ≈ 2–2.5), which
+    replace the row's where both are set. Surface: ``roughness_deg`` (the specular lobe's
+    half-width, from facet slopes), the diffuse share as ``rms_height_m`` (RMS surface height, through
+    ``rayleigh_diffuse_fraction`` at the frequency, rounded to 4 decimals) or as ``diffuse_fraction``,
+    ``thickness_m`` (one layer; 0 = opaque half-space), ``lidar_reflectivity`` and
+    ``lidar_transparent``; one left None is ``RadarMaterial``'s default. ``library``: in the built-in
+    library (False: a Table 3 row only, reached as ``itu = "<row>"`` in a materials TOML)."""
+
+    name: str
+    itu: tuple[float, float, float, float] | None = None
+    itu_row: str | None = None
+    relative_permittivity: float | None = None
+    conductivity_s_per_m: float | None = None
+    roughness_deg: float | None = None
+    rms_height_m: float | None = None
+    diffuse_fraction: float | None = None
+    thickness_m: float | None = None
+    lidar_reflectivity: float | None = None
+    lidar_transparent: bool | None = None
+    library: bool = True
+
+    def __post_init__(self) -> None:
+        if self.itu is not None:
+            object.__setattr__(self, "itu", tuple(float(v) for v in self.itu))  # a TOML array is a list
+            if len(self.itu) != 4:
+                raise ValueError(f"material {self.name}: itu needs the four Table 3 coefficients [a, b, c, d]")
+            if self.itu_row is None:
+                object.__setattr__(self, "itu_row", self.name)
+        if self.rms_height_m is not None and self.diffuse_fraction is not None:
+            raise ValueError(f"material {self.name}: give rms_height_m or diffuse_fraction, not both")
+
+    def material(self, frequency_hz: float = 77e9, name: str | None = None) -> RadarMaterial:
+        """The ``RadarMaterial`` at ``frequency_hz`` (named ``name``, default the record's)."""
+        relative_permittivity, conductivity = self.relative_permittivity, self.conductivity_s_per_m
+        if self.itu is not None:
+            a, b, c, d = self.itu
+            f_ghz = frequency_hz / 1e9
+            relative_permittivity = a * f_ghz**b if relative_permittivity is None else relative_permittivity
+            conductivity = c * f_ghz**d if conductivity is None else conductivity
+        if relative_permittivity is None or conductivity is None:
+            raise ValueError(f"material {self.name}: needs itu (a Table 3 row), base (a known material) or "
+                             "relative_permittivity and conductivity_s_per_m")
+        surface = {"roughness_deg": self.roughness_deg, "diffuse_fraction": self.diffuse_fraction,
+                   "lidar_reflectivity": self.lidar_reflectivity, "lidar_transparent": self.lidar_transparent,
+                   "thickness_m": self.thickness_m}
+        if self.rms_height_m is not None:
+            surface["diffuse_fraction"] = round(rayleigh_diffuse_fraction(self.rms_height_m,
+                                                                          299_792_458.0 / frequency_hz), 4)
+        return RadarMaterial(name or self.name, relative_permittivity, conductivity,
+                             **{k: v for k, v in surface.items() if v is not None})
+
+
+def _itu(name: str, a: float, b: float, c: float, d: float, **surface) -> MaterialRecord:
+    return MaterialRecord(name, itu=(a, b, c, d), **surface)
+
+
+#: The built-in materials, one record each: ITU-R P.2040-3 Table 3 rows, then the physics of each
+#: surface: RMS surface height (sets the diffuse share through ``rayleigh_diffuse_fraction``), specular
+#: lobe half-width [deg] (facet slopes), one-layer thickness (0 = opaque half-space) and lidar
+#: reflectivity. Heights are typical finishes (painted plaster and laminate 0.05–0.1 mm, painted
+#: concrete 0.2 mm, mineral-fibre ceiling tiles 0.5 mm, textiles ≥ 1 mm); thicknesses are common
+#: sheets (12.5 mm plasterboard, 6 mm glass, 18 mm chipboard). Plywood and marble are Table 3 rows
+#: without a library material. Fabric (a cubicle partition's cover, a chair) and carpet have no ITU
+#: entry: low-loss textiles, ε' ≈ 2–2.5, rough (diffuse), fabric a 5 mm layer, carpet opaque (on a slab).
+MATERIALS: tuple[MaterialRecord, ...] = (
+    #    Table 3: a, b, c, d                    rms height          lobe [deg]          thickness            lidar
+    _itu("concrete", 5.24, 0.0, 0.0462, 0.7822, rms_height_m=0.2 * MM, roughness_deg=4.0, thickness_m=0.0 * MM,
+         lidar_reflectivity=0.6),
+    _itu("brick", 3.91, 0.0, 0.0238, 0.16, rms_height_m=1.0 * MM, roughness_deg=6.0, thickness_m=0.0 * MM,
+         lidar_reflectivity=0.5),
+    _itu("plasterboard", 2.73, 0.0, 0.0085, 0.9395, rms_height_m=0.1 * MM, roughness_deg=2.0,
+         thickness_m=12.5 * MM, lidar_reflectivity=0.8),
+    _itu("wood", 1.99, 0.0, 0.0047, 1.0718, rms_height_m=0.05 * MM, roughness_deg=2.0, thickness_m=20.0 * MM,
+         lidar_reflectivity=0.5),
+    _itu("glass", 6.31, 0.0, 0.0036, 1.3394, rms_height_m=0.001 * MM, roughness_deg=0.5, thickness_m=6.0 * MM,
+         lidar_reflectivity=0.05, lidar_transparent=True),
+    _itu("ceiling_board", 1.48, 0.0, 0.0011, 1.0750, rms_height_m=0.5 * MM, roughness_deg=6.0,
+         thickness_m=15.0 * MM, lidar_reflectivity=0.7),
+    _itu("chipboard", 2.58, 0.0, 0.0217, 0.7800, rms_height_m=0.05 * MM, roughness_deg=2.0,
+         thickness_m=18.0 * MM, lidar_reflectivity=0.5),
+    _itu("plywood", 2.71, 0.0, 0.33, 0.0, library=False),
+    _itu("marble", 7.074, 0.0, 0.0055, 0.9262, library=False),
+    _itu("floorboard", 3.66, 0.0, 0.0044, 1.3515, rms_height_m=0.1 * MM, roughness_deg=3.0,
+         thickness_m=0.0 * MM, lidar_reflectivity=0.4),
+    _itu("metal", 1.0, 0.0, 1e7, 0.0, rms_height_m=0.02 * MM, roughness_deg=1.0, thickness_m=0.0 * MM,
+         lidar_reflectivity=0.3),
+    #: a hard floor (polished concrete, terrazzo, vinyl on screed): concrete's permittivity, smooth
+    _itu("polished_concrete", 5.24, 0.0, 0.0462, 0.7822, itu_row="concrete", rms_height_m=0.02 * MM,
+         roughness_deg=1.0, thickness_m=0.0 * MM, lidar_reflectivity=0.5),
+    MaterialRecord("fabric", relative_permittivity=2.0, conductivity_s_per_m=0.05, roughness_deg=20.0,
+                   diffuse_fraction=0.8, lidar_reflectivity=0.4, thickness_m=0.005),
+    MaterialRecord("carpet", relative_permittivity=2.5, conductivity_s_per_m=0.1, roughness_deg=20.0,
+                   diffuse_fraction=0.9, lidar_reflectivity=0.3),
+)
+
+
+def _table3() -> dict[str, tuple[float, float, float, float]]:
+    return {r.name: r.itu for r in MATERIALS if r.itu is not None and r.itu_row == r.name}
+
+
+#: ITU-R P.2040-3 Table 3 (a, b, c, d) by row: a view of ``MATERIALS`` (each row's own record)
+ITU_P2040: dict[str, tuple[float, float, float, float]] = _table3()
+
+
 def itu_material(itu_name: str, frequency_hz: float = 77e9, **kw) -> RadarMaterial:
     """A material from ITU-R P.2040-3 Table 3 at ``frequency_hz``."""
     if itu_name not in ITU_P2040:
@@ -137,78 +250,50 @@ def itu_material(itu_name: str, frequency_hz: float = 77e9, **kw) -> RadarMateri
     return RadarMaterial(kw.pop("name", itu_name), a * f_ghz**b, c * f_ghz**d, **kw)
 
 
-def rayleigh_diffuse_fraction(rms_height_m: float, wavelength_m: float = 299_792_458.0 / 77e9) -> float:
-    """Share of the scattered power that leaves the specular direction from a surface of RMS height
-    ``rms_height_m``: 1 − ρ², ρ² = exp(−(4π·h·cos θ/λ)²) the Kirchhoff (Beckmann) specular
-    reduction at normal incidence. Below the Rayleigh criterion h < λ/8 (0.49 mm at 77 GHz) a surface
-    is smooth: at 3.9 mm wavelength painted plaster (h ≈ 0.1 mm) keeps 95 % of its power specular."""
-    return float(1 - np.exp(-(4 * np.pi * rms_height_m / wavelength_m) ** 2))
-
-
-#: the physics behind the built-in library: RMS surface height [mm] (sets the diffuse share through
-#: ``rayleigh_diffuse_fraction``), specular lobe half-width [deg] (facet slopes), one-layer thickness
-#: [mm] (0 = opaque half-space) and lidar reflectivity. Heights are typical finishes (painted plaster
-#: and laminate 0.05–0.1 mm, painted concrete 0.2 mm, mineral-fibre ceiling tiles 0.5 mm, textiles
-#: ≥ 1 mm); thicknesses are common sheets (12.5 mm plasterboard, 6 mm glass, 18 mm chipboard).
-SURFACES = {
-    #                rms [mm]  lobe [deg]  thickness [mm]  lidar
-    "concrete": (0.2, 4.0, 0.0, 0.6),
-    "brick": (1.0, 6.0, 0.0, 0.5),
-    "plasterboard": (0.1, 2.0, 12.5, 0.8),
-    "wood": (0.05, 2.0, 20.0, 0.5),
-    "glass": (0.001, 0.5, 6.0, 0.05),
-    "ceiling_board": (0.5, 6.0, 15.0, 0.7),
-    "chipboard": (0.05, 2.0, 18.0, 0.5),
-    "floorboard": (0.1, 3.0, 0.0, 0.4),
-    "metal": (0.02, 1.0, 0.0, 0.3),
-    #: a hard floor (polished concrete, terrazzo, vinyl on screed): concrete's permittivity, smooth
-    "polished_concrete": (0.02, 1.0, 0.0, 0.5),
-}
-
-
-#: library materials whose permittivity is another ITU-R P.2040 row's
-_ITU_BASE = {"polished_concrete": "concrete"}
-
-
 def itu_row(name: str) -> str | None:
     """The ``ITU_P2040`` row whose ε' and σ the built-in material ``name`` (or its ``itu_`` alias)
     takes, None for one with values of its own (fabric, carpet) or unknown."""
-    base = name.removeprefix("itu_")
-    return _ITU_BASE.get(base, base) if base in SURFACES else None
+    record = next((r for r in MATERIALS if r.library and r.name == name.removeprefix("itu_")), None)
+    return record.itu_row if record is not None else None
+
+
+def default_records() -> dict[str, MaterialRecord]:
+    """The built-in library's records by the names meshes refer to: ``MATERIALS`` in the library,
+    then each again as ``itu_<name>`` (Sionna RT scene files name materials after ITU types:
+    itu_concrete, itu_metal, …)."""
+    records = {r.name: r for r in MATERIALS if r.library}
+    records.update({f"itu_{name}": replace(r, name=f"itu_{name}") for name, r in list(records.items())})
+    return records
 
 
 def default_library(frequency_hz: float = 77e9) -> dict[str, RadarMaterial]:
-    """The built-in library at ``frequency_hz``, from ``SURFACES`` and ITU-R P.2040-3; keys are the
-    names meshes refer to. Fabric (a cubicle partition's cover, a chair) and carpet have no ITU entry:
-    low-loss textiles, ε' ≈ 2–2.5, rough (diffuse), fabric a 5 mm layer, carpet opaque (on a slab)."""
-    wavelength = 299_792_458.0 / frequency_hz
-    lib = {}
-    for name, (rms_mm, lobe_deg, thickness_mm, lidar) in SURFACES.items():
-        lib[name] = itu_material(_ITU_BASE.get(name, name), frequency_hz, name=name, roughness_deg=lobe_deg,
-                                 diffuse_fraction=round(rayleigh_diffuse_fraction(rms_mm * 1e-3, wavelength), 4),
-                                 lidar_reflectivity=lidar, thickness_m=thickness_mm * 1e-3,
-                                 lidar_transparent=name == "glass")
-    lib["fabric"] = RadarMaterial("fabric", 2.0, 0.05, roughness_deg=20.0, diffuse_fraction=0.8,
-                                  lidar_reflectivity=0.4, thickness_m=0.005)
-    lib["carpet"] = RadarMaterial("carpet", 2.5, 0.1, roughness_deg=20.0, diffuse_fraction=0.9,
-                                  lidar_reflectivity=0.3)
-    # Sionna RT scene files name materials after ITU types: itu_concrete, itu_metal, …
-    lib.update({f"itu_{name}": replace(m, name=f"itu_{name}") for name, m in list(lib.items())})
-    return lib
+    """The built-in library at ``frequency_hz`` (``default_records``' materials); keys are the
+    names meshes refer to."""
+    return library_of(default_records(), frequency_hz)
 
 
-def load_library(path: str | Path | None = None, frequency_hz: float = 77e9) -> dict[str, RadarMaterial]:
-    """The default library updated by a TOML file's ``[materials.<name>]`` tables."""
-    lib = default_library(frequency_hz)
+def library_of(records: dict[str, MaterialRecord], frequency_hz: float = 77e9) -> dict[str, RadarMaterial]:
+    """The ``RadarMaterial`` of every library record at ``frequency_hz``, by name."""
+    return {name: r.material(frequency_hz) for name, r in records.items() if r.library}
+
+
+def load_materials(path: str | Path | None = None, frequency_hz: float = 77e9) -> dict[str, MaterialRecord]:
+    """The built-in records (``default_records``) updated by a TOML file's ``[materials.<name>]``
+    tables, each a record's fields (``RECORD_KEYS``): ``itu`` a Table 3 row's name (its ε' and σ,
+    the surface at ``RadarMaterial``'s defaults unless the table sets it) or its own [a, b, c, d];
+    ``base`` a known material (the built-ins and those defined above it) to start from; neither: the
+    record of its own name, else a new one. String values of ``[materials]`` map mesh names to
+    materials (``radarsim.scene.meshes.read_material_map``). Each material is checked at
+    ``frequency_hz``; a bad key or value is a ``ValueError`` naming the file and table."""
+    records = default_records()
     if path is None:
-        return lib
+        return records
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text())
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise ValueError(f"{path}: cannot read materials TOML ({exc})") from exc
-    allowed = {"itu", "base", "relative_permittivity", "conductivity_s_per_m", "roughness_deg", "diffuse_fraction",
-               "lidar_reflectivity", "lidar_transparent", "thickness_m"}
+    allowed = {"base", *RECORD_KEYS}
     for name, table in data.get("materials", {}).items():
         if not isinstance(table, dict):
             continue  # a name → material mapping (handled by the scene loader)
@@ -219,19 +304,39 @@ def load_library(path: str | Path | None = None, frequency_hz: float = 77e9) -> 
         fields = dict(table)
         base_name = fields.pop("base", None)
         itu = fields.pop("itu", None)
-        if itu is not None:
-            base = itu_material(itu, frequency_hz)
-        elif base_name is not None:
-            if base_name not in lib:
-                raise ValueError(f"{path}: [materials.{name}] base {base_name!r} is not a known material")
-            base = lib[base_name]
-        else:
-            base = lib.get(name)
         try:
-            lib[name] = replace(base, name=name, **fields) if base else RadarMaterial(name=name, **fields)
+            if isinstance(itu, str):
+                if itu not in ITU_P2040:
+                    raise KeyError(f"no ITU-R P.2040 material {itu!r}; known: {', '.join(ITU_P2040)}")
+                base = MaterialRecord(name, itu=ITU_P2040[itu], itu_row=itu)
+            elif itu is not None:
+                base = MaterialRecord(name, itu=tuple(itu))
+            elif base_name is not None:
+                if base_name not in records:
+                    raise ValueError(f"{path}: [materials.{name}] base {base_name!r} is not a known material")
+                base = records[base_name]
+            else:
+                base = records.get(name, MaterialRecord(name))
+            # the diffuse share is one setting: a table's rms height or fraction replaces the base's other
+            if "diffuse_fraction" in fields:
+                fields.setdefault("rms_height_m", None)
+            elif "rms_height_m" in fields:
+                fields.setdefault("diffuse_fraction", None)
+            record = replace(base, name=name, library=True, **fields)
+            record.material(frequency_hz)
+        except KeyError as exc:
+            raise ValueError(f"{path}: [materials.{name}]: {exc.args[0]}") from exc
         except (TypeError, ValueError) as exc:
+            if str(exc).startswith(f"{path}: "):
+                raise
             raise ValueError(f"{path}: [materials.{name}]: {exc}") from exc
-    return lib
+        records[name] = record
+    return records
+
+
+def load_library(path: str | Path | None = None, frequency_hz: float = 77e9) -> dict[str, RadarMaterial]:
+    """The default library updated by a TOML file's ``[materials.<name>]`` tables (``load_materials``)."""
+    return library_of(load_materials(path, frequency_hz), frequency_hz)
 
 
 def scaled_material(material: RadarMaterial, roughness_scale: float = 1.0, diffuse_scale: float = 1.0,
@@ -246,3 +351,21 @@ def scaled_material(material: RadarMaterial, roughness_scale: float = 1.0, diffu
                    relative_permittivity=float(max(material.relative_permittivity * permittivity_scale, 1.0)),
                    conductivity_s_per_m=material.conductivity_s_per_m * permittivity_scale,
                    thickness_m=material.thickness_m if transmission else 0.0)
+
+
+@dataclass(frozen=True)
+class SurfaceScales:
+    """The knobs that act on materials, ``scaled_material``'s arguments: every material's under
+    ``office.<field>`` (an office's and a user mesh's alike), one material's under
+    ``material.<name>.permittivity_scale`` (after the ``office.*`` ones). All at their defaults, a
+    material is unchanged."""
+
+    roughness_scale: float = 1.0
+    diffuse_scale: float = 1.0
+    transmission: bool = True
+    permittivity_scale: float = 1.0
+
+    def apply(self, material: RadarMaterial) -> RadarMaterial:
+        """``material`` under these scales (``scaled_material``)."""
+        return scaled_material(material, self.roughness_scale, self.diffuse_scale, self.transmission,
+                               self.permittivity_scale)

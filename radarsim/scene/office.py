@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from radarsim.scene.materials import default_library, scaled_material
+from radarsim.scene.materials import SurfaceScales, default_library
 from radarsim.scene.meshes import OWN_RADIO_MATERIAL_PREFIX, Scene, box_mesh, build_scene, write_meshes
 from radarsim.scene.trajectory import blocks_walking
 
@@ -121,8 +121,8 @@ class Office:
 
     def scene(self) -> Scene:
         c = self.config
-        library = {k: scaled_material(m, c.roughness_scale, c.diffuse_scale, c.transmission, c.permittivity_scale)
-                   for k, m in default_library().items()}
+        scales = SurfaceScales(c.roughness_scale, c.diffuse_scale, c.transmission, c.permittivity_scale)
+        library = {k: scales.apply(m) for k, m in default_library().items()}
         meshes = [(name, *box_mesh((lo + hi) / 2, hi - lo), material) for name, lo, hi, material in self.boxes]
         return build_scene(meshes, library)
 

@@ -111,3 +111,23 @@ def test_failed_trajectories_exit_1(tmp_path, monkeypatch):
     monkeypatch.setattr(generate_module, "generate", fails)
     result = runner.invoke(app, ["generate", "--out", str(tmp_path / "ds")])
     assert result.exit_code == 1 and "trajectory 901: ValueError: bad scene" in result.output
+
+
+def test_generate_help_shows_the_knob_registrys_examples_and_ranges():
+    """The --set / --randomise help is made from the knob registry: its units, ranges and tuned values."""
+    import re
+
+    from radarsim.cli import RANDOMISE_EXAMPLES, SET_EXAMPLES
+    from radarsim.dataset.knobs import knob
+
+    result = runner.invoke(app, ["generate", "--help"], env={"COLUMNS": "2000"})
+    assert result.exit_code == 0
+    text = re.sub(r"\s+", " ", result.output)
+    for name in RANDOMISE_EXAMPLES:
+        k = knob(name)
+        assert f"{name}={k.low:g}:{k.high:g} [{k.unit}]" in text
+    for name in SET_EXAMPLES:
+        k = knob(name)
+        assert f"{name}=" in text and f"{k.low:g} to {k.high:g}]" in text
+    rough = knob("office.roughness_scale")
+    assert f"office.roughness_scale={rough.realism_default:g} [×, {rough.low:g} to {rough.high:g}]" in text

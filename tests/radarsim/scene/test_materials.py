@@ -86,3 +86,66 @@ def test_thickness_is_a_materials_toml_key(tmp_path):
     path.write_text('[materials.bad]\nbase = "glass"\nthickness_m = -1.0\n')
     with pytest.raises(ValueError, match="thickness_m"):
         load_library(path)
+
+
+def test_one_record_per_material_gives_the_library_and_the_itu_table():
+    """``MATERIALS``: one record per material, its ITU-R P.2040-3 row and its surface; the library,
+    ``ITU_P2040`` and ``itu_row`` are views of them."""
+    from radarsim.scene.materials import ITU_P2040, MATERIALS, itu_material, itu_row
+
+    names = [r.name for r in MATERIALS]
+    assert len(names) == len(set(names))
+    library = default_library()
+    assert [n for n in library if not n.startswith("itu_")] == [r.name for r in MATERIALS if r.library]
+    assert ITU_P2040 == {r.name: r.itu for r in MATERIALS if r.itu is not None and r.itu_row == r.name}
+    for record in MATERIALS:
+        if record.itu is not None:
+            a, b, c, d = record.itu
+            assert ITU_P2040[record.itu_row] == record.itu
+            assert itu_material(record.itu_row).conductivity_s_per_m == pytest.approx(c * 77.0**d)
+        if record.library:
+            assert library[record.name] == record.material(FREQUENCY_HZ)
+            assert library[f"itu_{record.name}"].relative_permittivity == library[record.name].relative_permittivity
+            assert itu_row(record.name) == record.itu_row and itu_row(f"itu_{record.name}") == record.itu_row
+    assert itu_row("polished_concrete") == "concrete" and itu_row("fabric") is None and itu_row("plywood") is None
+    glass = library["glass"]
+    assert glass.lidar_transparent and glass.thickness_m == 0.006
+    assert glass.diffuse_fraction == round(rayleigh_diffuse_fraction(0.001e-3, WAVELENGTH_M), 4)
+
+
+def test_the_records_load_from_a_materials_toml(tmp_path):
+    """Every built-in record written as a ``[materials.<name>]`` table (its Table 3 coefficients and
+    surface) loads back as the same material; a table may give the RMS height instead of the share."""
+    from radarsim.scene.materials import MATERIALS, RECORD_KEYS, load_materials
+
+    def value(v):
+        return "true" if v is True else "false" if v is False else (f"[{', '.join(map(repr, v))}]"
+                                                                    if isinstance(v, tuple) else repr(v))
+
+    lines = []
+    for record in MATERIALS:
+        if record.library:
+            lines.append(f"[materials.copy_{record.name}]")
+            lines += [f"{key} = {value(getattr(record, key))}" for key in RECORD_KEYS
+                      if getattr(record, key) is not None]
+    path = tmp_path / "materials.toml"
+    path.write_text("\n".join(lines) + "\n")
+    library = load_library(path, 79e9)
+    for record in MATERIALS:
+        if record.library:
+            copy = library[f"copy_{record.name}"]
+            assert copy == record.material(79e9, name=f"copy_{record.name}")
+    records = load_materials(path)
+    assert records["copy_concrete"].itu == next(r.itu for r in MATERIALS if r.name == "concrete")
+    path.write_text('[materials.rough_wood]\nbase = "wood"\nrms_height_m = 0.002\n'
+                    '[materials.own]\nitu = [2.0, 0.0, 0.01, 1.0]\nroughness_deg = 5.0\n')
+    library = load_library(path)
+    assert library["rough_wood"].diffuse_fraction == round(rayleigh_diffuse_fraction(0.002, WAVELENGTH_M), 4)
+    assert library["rough_wood"].thickness_m == default_library()["wood"].thickness_m
+    assert library["own"].relative_permittivity == 2.0 and library["own"].conductivity_s_per_m == pytest.approx(0.77)
+    path.write_text('[materials.both]\nbase = "wood"\nrms_height_m = 0.002\ndiffuse_fraction = 0.3\n')
+    with pytest.raises(ValueError, match=r"\[materials.both\].*rms_height_m or diffuse_fraction"):
+        load_library(path)
+    path.write_text('[materials.nothing]\nroughness_deg = 3.0\n')
+    with pytest.raises(ValueError, match=r"\[materials.nothing\].*needs itu"):
+        load_library(path)
