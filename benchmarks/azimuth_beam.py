@@ -27,8 +27,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import environment, write_result  # noqa: E402
 
-from radarhd.data import RadarHDDataset
-from radarsim.analysis.statistics import strongest_return
+from radarapps.analysis.statistics import strongest_return
+from radarcore.data import RadarHDDataset
 from radarsim.radar.dsp import azimuth_fft, radarhd_radar_image, range_fft
 
 HALF = 12  #: columns each side of the peak

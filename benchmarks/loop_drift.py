@@ -1,5 +1,5 @@
 """Odometry drift of the real walks where they revisit a place facing the same way:
-KISS-ICP poses from each trajectory's lidar images, then ``radarhd.experiments.twin.loop_drift``
+KISS-ICP poses from each trajectory's lidar images, then ``radarapps.experiments.twin.loop_drift``
 (the same check ``radarsim twin`` records), for every trajectory of the given splits.
 
     .venv/bin/python benchmarks/loop_drift.py [--splits train,test] [--out runs/loop_drift]
@@ -18,9 +18,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import environment  # noqa: E402
 
-from radarhd.data import RadarHDDataset
-from radarhd.experiments.odometry import kiss_icp_poses, lidar_clouds
-from radarhd.experiments.twin import TwinSettings, loop_drift, loop_text
+from radarapps.experiments.odometry import kiss_icp_poses, lidar_clouds
+from radarapps.experiments.twin import TwinSettings, loop_drift, loop_text
+from radarcore.data import RadarHDDataset
 
 
 def main() -> None:

@@ -79,10 +79,10 @@ def train_candidate(spec: str, budget: int, lr: float, every: int, out_root: Pat
     """The run of one candidate on ``budget`` samples and its test predictions (raw and cut)."""
     import torch
 
-    from radarhd.data import RadarHDDataset
+    from radarcore.data import RadarHDDataset
+    from radarcore.paths import DEFAULT_REAL_TEST, DEFAULT_REAL_TRAIN
     from radarhd.evaluate import select_frames
     from radarhd.models import build_model, conv_macs_per_frame, count_parameters, model_config
-    from radarhd.paths import DEFAULT_REAL_TEST, DEFAULT_REAL_TRAIN
     from radarhd.predict import predict_dataset, write_cut_predictions
     from radarhd.train import TrainConfig, load_checkpoint, model_from_checkpoint, run_or_resume
 
@@ -131,9 +131,9 @@ def main() -> None:
 
     import subprocess
 
-    from radarhd.data import Predictions, RadarHDDataset
+    from radarcore.data import Predictions, RadarHDDataset
+    from radarcore.paths import DEFAULT_REAL_TEST
     from radarhd.evaluate import EvalPlan, evaluate, select_frames
-    from radarhd.paths import DEFAULT_REAL_TEST
     from radarhd.report import summarise_rows
 
     specs = args.candidates.split(",")

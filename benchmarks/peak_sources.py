@@ -31,8 +31,8 @@ def main() -> None:
     parser.add_argument("--top", type=int, default=8, help="sources listed per group")
     args = parser.parse_args()
 
-    from radarhd.data import RadarHDDataset
-    from radarsim.analysis.statistics import PEAK_NEAR_M, strongest_return
+    from radarapps.analysis.statistics import PEAK_NEAR_M, strongest_return
+    from radarcore.data import RadarHDDataset
     from radarsim.dataset.config import GenerateConfig
     from radarsim.dataset.pipeline import set_up, tracer_settings
     from radarsim.dataset.world import procedural_office

@@ -24,9 +24,9 @@ from scipy.ndimage import gaussian_filter1d
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import environment, write_result  # noqa: E402
 
-from radarhd.data import RadarHDDataset
-from radarhd.geometry import RADAR_AZIMUTH_GRID_DEG, RANGE_GRID_M
-from radarsim.analysis.statistics import KEPT_AZIMUTH_DEG, lidar_to_radar_columns
+from radarapps.analysis.statistics import KEPT_AZIMUTH_DEG, lidar_to_radar_columns
+from radarcore.data import RadarHDDataset
+from radarcore.geometry import RADAR_AZIMUTH_GRID_DEG, RANGE_GRID_M
 
 STRETCHES = (0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.6, 2.0)
 QUANTILES = (0.1, 0.25, 0.5, 0.75, 0.9)

@@ -1,6 +1,6 @@
 """Realism sweep: small matched synthetic datasets (same offices, walks and seeds) for candidate
 simulator settings, each scored against real radar images with ``radarsim inspect``'s statistics
-(``radarsim.analysis.realism.realism_distance``; 0 = identical). The winner set the simulator's defaults
+(``radarapps.analysis.realism.realism_distance``; 0 = identical). The winner set the simulator's defaults
 (``radarsim.dataset.knobs.REALISM_DEFAULTS``). Candidates are relative to the datasheet physics
 (``realism_defaults=False``); the shipped defaults are scored as one more candidate.
 
@@ -27,9 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from radarhd.data import RadarHDDataset
-from radarsim.analysis.realism import realism_distance
-from radarsim.analysis.statistics import compare_statistics, frame_statistics
+from radarapps.analysis.realism import realism_distance
+from radarapps.analysis.statistics import compare_statistics, frame_statistics
+from radarcore.data import RadarHDDataset
 from radarsim.dataset.config import GenerateConfig
 from radarsim.dataset.generate import generate
 from radarsim.dataset.knobs import REALISM_DEFAULTS

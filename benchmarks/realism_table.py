@@ -23,15 +23,15 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import environment  # noqa: E402
 
-from radarhd.data import RadarHDDataset
-from radarsim.analysis.realism import realism_distance, two_sample_test
-from radarsim.analysis.statistics import (
+from radarapps.analysis.realism import realism_distance, two_sample_test
+from radarapps.analysis.statistics import (
     LEVEL_BAND_EDGES_M,
     PLACEMENT_KEYS,
     compare_statistics,
     frame_statistics,
     summarise_statistics,
 )
+from radarcore.data import RadarHDDataset
 
 COLUMNS = ("radar_nonzero", "blobs", "blob_area_px", "blob_width_columns", "range_bands")
 

@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from radarhd.data import RadarHDDataset
-from radarsim.analysis.statistics import RANGE_GRID_M, lidar_relative_placement, lidar_to_radar_columns
+from radarapps.analysis.statistics import RANGE_GRID_M, lidar_relative_placement, lidar_to_radar_columns
+from radarcore.data import RadarHDDataset
 
 #: a column is strong when its brightest pixel is at least this share of the frame's peak
 STRONG_SHARE = 0.9

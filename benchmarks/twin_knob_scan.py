@@ -24,14 +24,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import ROOT  # noqa: E402
 
-from radarhd.geometry import MAX_RANGE_M, RANGE_GRID_M  # noqa: E402
+from radarcore.geometry import MAX_RANGE_M, RANGE_GRID_M  # noqa: E402
 
 ROW_M = float(RANGE_GRID_M[1])  #: one radar image row [m]
 
 
 def best_shift(real, twin, traj: str, frames: list[int], shifts: np.ndarray) -> np.ndarray:
     """Mean correlation of real radar frames with their twins shifted by ``shifts`` rows (further)."""
-    from radarsim.analysis.statistics import _correlation
+    from radarapps.analysis.statistics import _correlation
 
     total, n = np.zeros(len(shifts)), 0
     for j, frame in enumerate(frames):
@@ -52,7 +52,7 @@ def best_shift(real, twin, traj: str, frames: list[int], shifts: np.ndarray) -> 
 def front_pixels(radar: np.ndarray, lidar: np.ndarray) -> tuple[int, int]:
     """Lit pixels of a radar frame in front of its lidar's first wall (``lidar_relative_placement``'s
     rule), and how many of them lie in streak rows (``BAND_ROW_SHARE`` of the row's columns lit)."""
-    from radarsim.analysis.statistics import BAND_ROW_SHARE, lidar_relative_masks
+    from radarapps.analysis.statistics import BAND_ROW_SHARE, lidar_relative_masks
 
     _, front, _ = lidar_relative_masks(radar, lidar)
     streak = (radar > 0).mean(axis=1) >= BAND_ROW_SHARE
@@ -96,8 +96,15 @@ def main() -> None:
 
     from typer import BadParameter
 
-    from radarhd.data import RadarHDDataset
-    from radarhd.experiments.twin import (
+    from radarapps.analysis.statistics import (
+        LEVEL_BAND_EDGES_M,
+        PEAK_KEYS,
+        PEAK_NEAR_M,
+        band_levels_db,
+        lidar_relative_placement,
+        strongest_return,
+    )
+    from radarapps.experiments.twin import (
         AGREEMENT_CFAR_DB,
         TwinSettings,
         agreement_rows,
@@ -107,15 +114,8 @@ def main() -> None:
         twin_geometry,
         write_twin_files,
     )
-    from radarsim.analysis.statistics import (
-        LEVEL_BAND_EDGES_M,
-        PEAK_KEYS,
-        PEAK_NEAR_M,
-        band_levels_db,
-        lidar_relative_placement,
-        strongest_return,
-    )
-    from radarsim.cli import parse_knobs
+    from radarapps.sim_cli import parse_knobs
+    from radarcore.data import RadarHDDataset
     from radarsim.dataset.knobs import REALISM_DEFAULTS, check_knobs
 
     try:

@@ -15,14 +15,14 @@ import csv
 import json
 from pathlib import Path
 
-from radarhd.experiments.twin import (
+from radarapps.analysis.agreement import AGREEMENT_KEYS
+from radarapps.experiments.twin import (
     COMPARISON_LABELS,
     COMPARISONS,
     default_calibration_point,
     loop_text,
     summarise_agreement,
 )
-from radarsim.analysis.agreement import AGREEMENT_KEYS
 
 
 def read_rows(folder: Path) -> list[dict]:

@@ -1,7 +1,7 @@
 """Per-frame evaluation of predictions and CFAR against lidar with the published metric.
 
 Every method — a folder or tar of predictions, or CFAR at one threshold — is scored on the same
-frames by ``radarhd.metrics``. Work is spread over processes by trajectory chunks.
+frames by ``radarcore.metrics``. Work is spread over processes by trajectory chunks.
 """
 
 from __future__ import annotations
@@ -13,26 +13,26 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NamedTuple
 
 import numpy as np
 
-from radarhd.cfar import CfarWindow, cfar_radar_image, detections_to_lidar_image
-from radarhd.data import DEFAULT_HISTORY, DatasetError, Predictions, RadarHDDataset, sample_frames
-from radarhd.geometry import polar_image_to_points
-from radarhd.metrics import label_image, point_cloud_distances
-
-
-class FrameScore(NamedTuple):
-    """The published metric of one method on one frame: one row of ``evaluate`` (and of the CSV)."""
-
-    traj: str
-    frame: int
-    method: str
-    chamfer_m: float
-    mhd_m: float
-    label_points: int
-    pred_points: int
+from radarcore.cfar import CfarWindow, cfar_radar_image, detections_to_lidar_image
+from radarcore.data import DEFAULT_HISTORY, DatasetError, Predictions, RadarHDDataset, sample_frames
+from radarcore.errors import warn
+from radarcore.geometry import polar_image_to_points
+from radarcore.metrics import FrameScore, label_image, point_cloud_distances
+from radarhd.report import (
+    cfar_comparison,
+    examples_path,
+    plot_cdfs,
+    plot_examples,
+    print_table,
+    report_paths,
+    summaries_json,
+    summarise_rows,
+    write_json,
+    write_rows_csv,
+)
 
 
 @dataclass
@@ -182,7 +182,6 @@ def _progress(total: int, description: str):
 
 
 def _warn(message: str) -> None:
-    from radarhd.cli_support import warn
 
     warn("radarhd", message)
 
@@ -199,18 +198,6 @@ def run_evaluation(data: list[Path], preds: list[str], thresholds: Sequence[floa
 
     Raises ``DatasetError`` for unreadable data and ``ValueError`` when nothing can be scored;
     frames a prediction set lacks are passed to ``warn`` and left out of every method's score."""
-    from radarhd.report import (
-        cfar_comparison,
-        examples_path,
-        plot_cdfs,
-        plot_examples,
-        print_table,
-        report_paths,
-        summaries_json,
-        summarise_rows,
-        write_json,
-        write_rows_csv,
-    )
 
     dataset = RadarHDDataset.open(data, trajectories=trajs)
     predictions = open_predictions(preds, epoch)

@@ -23,8 +23,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from radarhd.data import DEFAULT_HISTORY
-from radarhd.geometry import LIDAR_AZIMUTH_BINS, RADAR_AZIMUTH_BINS, RANGE_BINS
+from radarcore.data import DEFAULT_HISTORY
+from radarcore.geometry import LIDAR_AZIMUTH_BINS, RADAR_AZIMUTH_BINS, RANGE_BINS
 
 #: Subnormal floats flushed to zero in every process that builds a network, before PyTorch starts
 #: its thread pool (threads inherit the setting; setting it later reaches only the calling thread).

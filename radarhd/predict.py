@@ -18,7 +18,17 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from radarhd.data import HistorySamples, RadarHDDataset, parse_prediction_filename, prediction_filename, write_png
+from radarcore.data import (
+    HistorySamples,
+    Predictions,
+    RadarHDDataset,
+    history_stack,
+    parse_prediction_filename,
+    prediction_filename,
+    write_png,
+)
+from radarcore.geometry import polar_image_to_points
+from radarcore.metrics import label_image, point_cloud_distances
 from radarhd.models import RadarHDUNet, cpu_supports_bf16, note_fp32_fallback
 
 MANIFEST = "predict.json"  #: in every prediction folder: the checkpoint (path, sha256, epoch) and run
@@ -200,9 +210,6 @@ def choose_probability_cut(model: RadarHDUNet, dataset: RadarHDDataset, keys: Se
     """The probability cut with the lowest sum of Chamfer and modified-Hausdorff medians (the
     published metric's two numbers, equal weight) on validation frames ``keys``. Returns
     ``{"probability_cut", "frames", "table": [{cut, chamfer_median_m, mhd_median_m}]}``."""
-    from radarhd.data import history_stack
-    from radarhd.geometry import polar_image_to_points
-    from radarhd.metrics import label_image, point_cloud_distances
 
     model = prepare_model(model, device, fast)
     scores = {cut: ([], []) for cut in cuts}
@@ -225,7 +232,6 @@ def trajectory_images(model: RadarHDUNet, dataset: RadarHDDataset, traj: str, fr
                       batch_size: int = 8, device: torch.device | str = "cpu",
                       fast: bool | None = None) -> dict[int, np.ndarray]:
     """Prediction images of ``frames`` of one trajectory, in memory: frame → ``[256, 512]`` uint8."""
-    from radarhd.data import history_stack
 
     model = prepare_model(model, device, fast)
     stack = dataset.radar_stack(traj)
@@ -246,7 +252,6 @@ def predict_dataset(model: RadarHDUNet, dataset: RadarHDDataset, out: Path, epoc
     """Write one prediction PNG per sample (frames ≥ history, every ``every``-th; or exactly
     ``frames``, ``(traj, frame)`` pairs); existing files are kept unless ``overwrite`` (so an
     interrupted run resumes). Returns the paths written or found."""
-    from radarhd.data import history_stack
 
     device = torch.device(device)
     model = prepare_model(model, device, fast)
@@ -275,7 +280,6 @@ def write_cut_predictions(raw_dir: Path, out: Path, keys: Sequence[tuple[str, in
     a folder made from another cut or source is emptied first, existing files are kept otherwise."""
     import shutil
 
-    from radarhd.data import Predictions
 
     record = {"probability_cut": probability_cut, "raw": str(raw_dir), **source}
     manifest = out / "cut.json"

@@ -8,21 +8,19 @@ import json
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from radarhd.metrics import summarise
-
-if TYPE_CHECKING:
-    from radarhd.evaluate import FrameScore
+from radarcore.cfar import CfarWindow, cfar_radar_image, detections_to_lidar_image
+from radarcore.geometry import CART_X_GRID_M, CART_Y_GRID_M, MAX_RANGE_M, polar_image_to_points, polar_to_cartesian
+from radarcore.metrics import FrameScore, label_image, point_cloud_distances, summarise
 
 ROW_FIELDS = ("traj", "frame", "method", "chamfer_m", "mhd_m", "label_points", "pred_points")
 
 
 @dataclass(frozen=True)
 class MethodSummary:
-    """One method's scores over its frames (``radarhd.metrics.summarise``); distances [m]. The
+    """One method's scores over its frames (``radarcore.metrics.summarise``); distances [m]. The
     fields are the keys of the ``methods`` entries of every JSON report (``summaries_json``)."""
 
     frames: int
@@ -163,7 +161,6 @@ def scored_cells(points: np.ndarray) -> np.ndarray:
     """The Cartesian cells ``[256 x, 512 y]`` (bool) of a point cloud of the published metric
     (``geometry.polar_image_to_points``): each point lies on a cell centre. The single point
     (0, 0) an empty image is scored as is no cell centre and marks nothing."""
-    from radarhd.geometry import CART_X_GRID_M, CART_Y_GRID_M
 
     cells = np.zeros((len(CART_X_GRID_M), len(CART_Y_GRID_M)), dtype=bool)
     rows = np.searchsorted(CART_X_GRID_M, points[:, 0]).clip(0, len(CART_X_GRID_M) - 1)
@@ -176,7 +173,6 @@ def scored_cells(points: np.ndarray) -> np.ndarray:
 def _cell_edges() -> tuple[float, float, float, float]:
     """``(y min, y max, x min, x max)`` [m]: the outer edges of the Cartesian cells, whose centres
     are ``CART_Y_GRID_M`` / ``CART_X_GRID_M`` (the ``extent`` of an ``[x, y]`` image)."""
-    from radarhd.geometry import CART_X_GRID_M, CART_Y_GRID_M
 
     half_x = (CART_X_GRID_M[1] - CART_X_GRID_M[0]) / 2
     half_y = (CART_Y_GRID_M[1] - CART_Y_GRID_M[0]) / 2
@@ -216,9 +212,6 @@ def examples_figure(dataset, frames: Sequence[tuple[str, int]], predictions: dic
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch
 
-    from radarhd.cfar import CfarWindow, cfar_radar_image, detections_to_lidar_image
-    from radarhd.geometry import MAX_RANGE_M, polar_image_to_points, polar_to_cartesian
-    from radarhd.metrics import label_image, point_cloud_distances
 
     picked = [frames[int(k)] for k in np.linspace(0, len(frames) - 1, min(count, len(frames)))]
     methods = list(predictions) + ([f"CFAR {cfar_threshold_db:g} dB"] if cfar_threshold_db else [])

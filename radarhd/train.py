@@ -27,9 +27,10 @@ import numpy as np
 import torch
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from radarhd.data import DatasetError, HistorySamples, InMemorySamples, RadarHDDataset, split_trajectories
+from radarcore.data import DatasetError, HistorySamples, InMemorySamples, RadarHDDataset, split_trajectories
 from radarhd.losses import BCE_WEIGHT, DICE_WEIGHT, radarhd_loss
 from radarhd.models import RadarHDUNet, UNetConfig, build_model, cpu_supports_bf16, model_config, note_fp32_fallback
+from radarhd.predict import choose_probability_cut
 
 
 class TrainConfig(BaseModel):
@@ -342,7 +343,6 @@ def choose_cuts(run: TrainingRun) -> dict:
     """The probability cut of ``last.pt`` and ``best.pt``, chosen on the validation trajectories
     (``predict.choose_probability_cut``) and stored in the checkpoint, which ``predict`` then applies.
     Without validation trajectories no cut is chosen (predictions stay the raw sigmoid)."""
-    from radarhd.predict import choose_probability_cut
 
     if not run.val_samples:
         return {}

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from radarhd.paths import shared_root
+from radarcore.paths import shared_root
 
 #: every test runs with Dr.Jit's debug mode (``radarsim.backend.JIT_DEBUG_ENV``), here and in the
 #: workers that tests start: a gather or scatter outside its array is reported instead of performed
@@ -51,8 +51,8 @@ def shared_data() -> Path:
 def write_tiny_dataset(root: Path, frames: dict[str, int], seed: int = 0) -> None:
     """A RadarHD folder layout whose radar frame i of trajectory t has every pixel = i + offset(t),
     so that history order and trajectory boundaries are visible in the stacked input."""
-    from radarhd.data import write_png
-    from radarhd.layout import LIDAR_DIR, RADAR_DIR, frame_path
+    from radarcore.data import write_png
+    from radarcore.layout import LIDAR_DIR, RADAR_DIR, frame_path
 
     rng = np.random.default_rng(seed)
     for k, (traj, n) in enumerate(frames.items()):

@@ -44,6 +44,8 @@ def test_the_lock_pins_every_dependency_within_pyproject_ranges():
     requirements += [Requirement(r) for extra in project["optional-dependencies"].values() for r in extra]
     for requirement in requirements:
         name = check_lock.normalise(requirement.name)
+        if name == check_lock.normalise(project["name"]):  # an extra that names others (test = [sim] + …)
+            continue
         assert name in locked, f"{requirement.name} is not in requirements.lock"
         assert requirement.specifier.contains(locked[name], prereleases=True), \
             f"requirements.lock's {requirement.name}=={locked[name]} is outside pyproject's {requirement.specifier}"

@@ -4,7 +4,7 @@ The stages live beside this entry point: ``knobs`` (realism knobs and their defa
 ``config`` (``GenerateConfig``, from the command line or a TOML file), ``seeds``, ``world``
 (profile, scene, trajectory), ``pipeline`` (one trajectory, frame by frame), ``writer`` (staging,
 publishing, the dataset's records) and ``runners`` (this process, local processes or Ray). Output
-(the radarhd reader takes it unchanged; names in ``radarhd.layout``)::
+(the radarhd reader takes it unchanged; names in ``radarcore.layout``)::
 
     OUT/radar/R_<traj>_<i>.png   OUT/lidar/L_<traj>_<i>.png   OUT/multipath/M_<traj>_<i>.png
     OUT/meta/<traj>/poses.tum, config.json (resolved, with seeds), timings.json, done.json
@@ -26,8 +26,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-from radarhd.cli_support import CommandError, PartialFailure, check_output_dir
-from radarhd.layout import IMAGE_DIRS, STAGING_DIR, THROUGHPUT_FILE
+from radarcore.errors import CommandError, PartialFailure, check_output_dir
+from radarcore.layout import IMAGE_DIRS, STAGING_DIR, THROUGHPUT_FILE
 from radarsim.dataset import runners, writer
 from radarsim.dataset.config import GenerateConfig
 from radarsim.dataset.pipeline import STAGES

@@ -1,4 +1,4 @@
-"""Writing a generated dataset (layout in ``radarhd.layout``): each trajectory is written to
+"""Writing a generated dataset (layout in ``radarcore.layout``): each trajectory is written to
 ``OUT/.staging/<traj>`` and moved into place only when complete, then marked ``done.json``, so an
 interrupted run never leaves a trajectory that looks finished and a rerun skips finished ones.
 Also the dataset's records: ``generate.json`` (the command's resolved config), ``throughput.json``
@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from radarhd.layout import (
+from radarcore.layout import (
     CONFIG_FILE,
     DONE_FILE,
     GENERATE_FILE,
@@ -52,7 +52,7 @@ def write_frame(stage: Path, name: str, i: int, radar_image: np.ndarray, lidar_i
     """Frame ``i``'s images (uint8: radar ``[256, 64]``, lidar and multipath ``[256, 512]``) and,
     with ``adc_codes`` ``[chirp, rx, sample]`` (the first TDM loop's chirps or every loop's, in
     transmission order), its DCA1000 frame appended to the staged capture."""
-    from radarhd.data import write_png
+    from radarcore.data import write_png
     from radarsim.radar.dca1000 import write_bin
 
     write_png(stage / RADAR_DIR / radar_name(name, i), radar_image)

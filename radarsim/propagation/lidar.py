@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from radarhd.geometry import LIDAR_AZIMUTH_BINS, MAX_RANGE_M, points_to_polar_image
+from radarcore.geometry import LIDAR_AZIMUTH_BINS, MAX_RANGE_M, points_to_polar_image
 from radarsim.propagation.tracing import RadarPose, first_hits
 from radarsim.scene.meshes import Scene
 

@@ -46,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+from radarsim.backend import mitsuba
 from radarsim.constants import SPEED_OF_LIGHT_M_PER_S
 from radarsim.propagation.paths import Paths
 from radarsim.scene.meshes import Scene
@@ -159,7 +160,6 @@ def trace(scene: Scene, pose: RadarPose, wavelength_m: float, settings: TracerSe
     Stages: ``_launch`` the wavefront over the field of view; per bounce ``_intersect``, ``_shade``
     (a shadow ray towards the radar) and ``_continue`` (BRDF sampling); ``_collect`` the returns.
     """
-    from radarsim.backend import mitsuba
 
     mi = mitsuba()
     frequency_hz = frequency_hz or SPEED_OF_LIGHT_M_PER_S / wavelength_m
@@ -799,7 +799,6 @@ def first_hits(scene: Scene, origins_m: np.ndarray, directions: np.ndarray,
 
     The same Mitsuba scene and ``ray_intersect`` as the radar tracer; the lidar uses it too.
     """
-    from radarsim.backend import mitsuba
 
     mi = mitsuba()
     origins = np.ascontiguousarray(np.broadcast_to(origins_m, np.shape(directions)), dtype=np.float32)

@@ -1,6 +1,6 @@
 """Radar signal processing as pure, vectorised NumPy functions (no torch): range, Doppler and
 azimuth FFTs, heatmaps, the RadarHD radar image (conventions doc §7, steps 1–9) and CFAR point
-clouds through ``radarhd.cfar`` (the project's one CFAR).
+clouds through ``radarcore.cfar`` (the project's one CFAR).
 
 Axis names: ``chirp`` (transmission order in a frame), ``loop`` (TDM repetitions), ``tx``,
 ``rx``, ``virtual`` (azimuth virtual channels), ``sample`` (fast time), ``range``, ``doppler``,
@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from radarhd.cfar import CfarWindow, ca_cfar
-from radarhd.geometry import MAX_RANGE_M, RADAR_AZIMUTH_BINS, points_to_polar_image
+from radarcore.cfar import CfarWindow, ca_cfar
+from radarcore.geometry import MAX_RANGE_M, RADAR_AZIMUTH_BINS, points_to_polar_image
 from radarsim.radar.config import AWR1843_RADARHD, RadarConfig
 
 #: end of the range axis of RadarHD's 512-point range FFT for its own profile (the code's ``MAX_RANGE``) [m]
@@ -199,7 +199,7 @@ def heatmap_cfar_points(heatmap: np.ndarray, threshold_db: float, window: CfarWi
                         min_range_bin: int = RADARHD_MIN_RANGE_BIN, config: RadarConfig = AWR1843_RADARHD
                         ) -> np.ndarray:
     """CFAR detections on a ``[64 azimuth, adc_samples range]`` magnitude heatmap → points ``[n, 2]`` (x, y) [m]
-    within RadarHD's field of view. Uses ``radarhd.cfar.ca_cfar`` on power in dB over
+    within RadarHD's field of view. Uses ``radarcore.cfar.ca_cfar`` on power in dB over
     ``[range, azimuth]``."""
     power_db = 20 * np.log10(np.maximum(np.asarray(heatmap, dtype=np.float64), 1e-30)).T  # (range, azimuth)
     valid = np.zeros_like(power_db, dtype=bool)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from radarhd.geometry import RADAR_AZIMUTH_BINS, points_to_polar_image
+from radarcore.geometry import RADAR_AZIMUTH_BINS, points_to_polar_image
 from radarsim.propagation.paths import Paths
 from radarsim.radar.config import AWR1843_RADARHD, RadarConfig
 from radarsim.radar.dsp import RADARHD_AZIMUTH_TX, radarhd_kept_bins, range_azimuth_heatmap

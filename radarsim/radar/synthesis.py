@@ -34,6 +34,7 @@ from typing import Literal
 
 import numpy as np
 
+from radarsim.backend import aligned_arrays, drjit_llvm
 from radarsim.constants import BOLTZMANN_J_PER_K, REFERENCE_TEMPERATURE_K, SPEED_OF_LIGHT_M_PER_S
 from radarsim.propagation.paths import Paths
 from radarsim.radar.antenna import AntennaArray, CosinePattern, awr1843boost, cosine_pattern
@@ -250,7 +251,6 @@ class Synthesizer:
         φ(τ₀ + δτ) = φ(τ₀) + f0·δτ − S·(τ₀·δτ + δτ²/2) + S·δτ·t_adc."""
         import drjit as dr
 
-        from radarsim.backend import aligned_arrays, drjit_llvm
 
         llvm = drjit_llvm()
         f64 = llvm.Float64

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from radarhd.geometry import MAX_RANGE_M
+from radarcore.geometry import MAX_RANGE_M
 from radarsim.scene.materials import default_library
 from radarsim.scene.meshes import box_mesh
 

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from radarsim.backend import mitsuba
 from radarsim.scene.materials import RadarMaterial, load_library
 
 
@@ -45,7 +46,6 @@ class Scene:
 
     def mitsuba_scene(self):
         if self._mi_scene is None:
-            from radarsim.backend import mitsuba
 
             mi = mitsuba()
             mesh = mi.Mesh("radarsim_scene", len(self.vertices_m), len(self.faces), has_vertex_normals=False)

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from radarhd.poses import read_tum_rows, write_tum_rows
+from radarcore.poses import read_tum_rows, write_tum_rows
 
 GRID_M = 0.1  #: free-space map resolution [m]
 #: heights above the floor [m] in which an obstacle blocks the walker: the floor slab, rugs and
@@ -75,7 +75,7 @@ class Trajectory:
 
     @classmethod
     def read_tum(cls, path: str | Path) -> Trajectory:
-        """A TUM file's poses (checked by ``radarhd.poses.read_tum_rows``); the sensor is taken as
+        """A TUM file's poses (checked by ``radarcore.poses.read_tum_rows``); the sensor is taken as
         level, so only the quaternions' yaw is kept."""
         rows = read_tum_rows(path)
         norm = np.linalg.norm(rows[:, 4:8], axis=1)

@@ -8,8 +8,8 @@ import torch
 from PIL import Image
 from typer.testing import CliRunner
 
-from radarhd.cli import app
-from radarhd.data import HistorySamples, InMemorySamples, RadarHDDataset, prediction_filename
+from radarapps.hd_cli import app
+from radarcore.data import HistorySamples, InMemorySamples, RadarHDDataset, prediction_filename
 from radarhd.losses import radarhd_loss
 from radarhd.models import PRESETS, UNetConfig, WidthShuffle, build_model
 from radarhd.predict import PROBABILITY_CUTS, predict_images, prepare_model
@@ -111,7 +111,7 @@ def test_probability_cut_chosen_on_validation_is_stored_and_applied(tiny_dataset
         assert result.exit_code == 0, result.output
         model = model_from_checkpoint(checkpoint).eval()
         ds = RadarHDDataset.open(tiny_dataset)
-        from radarhd.data import history_stack
+        from radarcore.data import history_stack
 
         x = history_stack(ds.radar_stack("12"), 4, 4)[None]
         expected = predict_images(model, x, "cpu", expect_cut)[0]

@@ -7,9 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from radarhd.cfar import CfarWindow, cfar_radar_image, detections_to_lidar_image
-from radarhd.evaluate import FrameScore
-from radarhd.geometry import (
+from radarcore.cfar import CfarWindow, cfar_radar_image, detections_to_lidar_image
+from radarcore.geometry import (
     CART_X_GRID_M,
     CART_Y_GRID_M,
     LIDAR_AZIMUTH_BINS,
@@ -20,7 +19,7 @@ from radarhd.geometry import (
     polar_image_to_points,
     polar_to_cartesian,
 )
-from radarhd.metrics import label_image, point_cloud_distances, summarise
+from radarcore.metrics import FrameScore, label_image, point_cloud_distances, summarise
 from radarhd.report import (
     LABEL_RGB,
     PRED_RGB,

@@ -5,7 +5,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from radarhd.data import Predictions, RadarHDDataset
+from radarcore.data import Predictions, RadarHDDataset
 from radarhd.losses import dice_loss, radarhd_loss
 from radarhd.predict import predict_dataset, probabilities_to_image
 from radarhd.train import TrainConfig, load_checkpoint, model_from_checkpoint, train
@@ -60,7 +60,7 @@ def test_train_checkpoint_resume_and_init(tiny_dataset, tmp_path):
 def test_training_learns_a_learnable_mapping(tmp_path):
     """Lidar occupancy at the radar's bright row: a tiny net learns it, and the loss of the
     third epoch is well below that of the first."""
-    from radarhd.data import write_png
+    from radarcore.data import write_png
 
     root = tmp_path / "rows"
     for traj in ("7", "12"):
@@ -90,7 +90,7 @@ def test_predict_writes_the_original_naming(tiny_dataset, tmp_path):
                             "003_12_34_pred.png"])
     preds = Predictions.open(tmp_path / "pred")
     with torch.no_grad():
-        from radarhd.data import HistorySamples
+        from radarcore.data import HistorySamples
 
         x = torch.from_numpy(HistorySamples(ds, ["7"], 4).input(10))[None]
         expected = probabilities_to_image(torch.sigmoid(model.eval()(x))[0, 0].numpy())
@@ -109,7 +109,7 @@ def test_distributed_training_with_torchrun(tiny_dataset, tmp_path):
 
     torchrun = Path(sys.executable).with_name("torchrun")
     out = tmp_path / "ddp"
-    cmd = [str(torchrun), "--nproc_per_node", "2", "-m", "radarhd.cli", "train", "--data", str(tiny_dataset),
+    cmd = [str(torchrun), "--nproc_per_node", "2", "-m", "radarapps.hd_cli", "train", "--data", str(tiny_dataset),
            "--model", "tiny", "--history", "4", "--width", "4", "--head-width", "4", "--val-trajs", "12",
            "--max-samples", "8", "--batch-size", "2", "--out", str(out)]
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=300)

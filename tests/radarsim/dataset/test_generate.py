@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from radarhd.data import HistorySamples, RadarHDDataset
+from radarcore.data import HistorySamples, RadarHDDataset
 from radarsim.dataset.config import GenerateConfig
 from radarsim.dataset.generate import generate
 from radarsim.dataset.knobs import REALISM_DEFAULTS
@@ -179,7 +179,7 @@ def test_full_raw_capture_holds_every_loop_of_every_frame(tmp_path):
     from PIL import Image
     from typer.testing import CliRunner
 
-    from radarsim.cli import app
+    from radarapps.sim_cli import app
     from radarsim.radar.config import RadarConfig
     from radarsim.radar.dca1000 import read_bin, read_capture
 
@@ -252,7 +252,7 @@ def test_write_bin_option_values(tmp_path, monkeypatch):
     from typer.testing import CliRunner
 
     import radarsim.dataset.generate as generate_module
-    from radarsim.cli import app
+    from radarapps.sim_cli import app
 
     class Resolved(Exception):
         """The config the command would generate with, instead of generating."""

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from radarhd.data import RadarHDDataset
-from radarsim.cli import app
+from radarapps.sim_cli import app
+from radarcore.data import RadarHDDataset
 from radarsim.dataset.config import GenerateConfig
 from radarsim.dataset.generate import generate
 from radarsim.dataset.runners import run_processes
@@ -145,7 +145,7 @@ def _alive(pid: int) -> bool:
 
 @pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux /proc")
 def test_killed_generate_takes_its_workers_with_it(tmp_path):
-    command = [sys.executable, "-m", "radarsim.cli", "generate", "--out", str(tmp_path / "ds"), "--preset",
+    command = [sys.executable, "-m", "radarapps.sim_cli", "generate", "--out", str(tmp_path / "ds"), "--preset",
                "single_room", "--trajectories", "2", "--frames", "400", "--rays", "20000", "--workers", "2"]
     parent = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     workers: list[int] = []

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from radarhd.data import RadarHDDataset
+from radarcore.data import RadarHDDataset
 from radarsim.dataset.config import GenerateConfig
 from radarsim.dataset.stress import run_stress
 from radarsim.dataset.world import build_world

@@ -7,7 +7,7 @@ import pytest
 from PIL import Image
 from typer.testing import CliRunner
 
-from radarsim.cli import app
+from radarapps.sim_cli import app
 from radarsim.propagation.paths import point_target_paths
 from radarsim.radar.antenna import awr1843boost, isotropic_pattern
 from radarsim.radar.config import RadarConfig

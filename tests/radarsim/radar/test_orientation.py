@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from radarhd.data import RadarHDDataset
-from radarhd.geometry import points_to_polar_image
-from radarsim.analysis.statistics import orientation_check
+from radarapps.analysis.statistics import orientation_check
+from radarcore.data import RadarHDDataset
+from radarcore.geometry import points_to_polar_image
 from radarsim.propagation.paths import point_target_paths
 from radarsim.radar.antenna import awr1843boost, isotropic_pattern
 from radarsim.radar.config import RadarConfig

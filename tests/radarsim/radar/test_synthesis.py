@@ -374,8 +374,8 @@ def test_realism_default_receiver_has_the_beam_of_the_real_training_captures(sha
     near boresight, through the RadarHD image chain: the brightest return's lobe is within two
     columns of the median over real training walks 112 and 126 (13–14 columns, a four-element row);
     the same receiver with TX2 on is an eight-element row's (at most 8) and fails that."""
-    from radarhd.data import RadarHDDataset
-    from radarsim.analysis.statistics import strongest_return
+    from radarapps.analysis.statistics import strongest_return
+    from radarcore.data import RadarHDDataset
     from radarsim.dataset.knobs import REALISM_DEFAULTS, group_knobs
     from radarsim.radar.dsp import frame_to_radarhd_image
 

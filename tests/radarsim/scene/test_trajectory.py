@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from radarhd.poses import read_tum_rows
+from radarcore.poses import read_tum_rows
 from radarsim.scene.office import generate_office, load_preset
 from radarsim.scene.trajectory import (
     GRID_M,

@@ -1,0 +1,42 @@
+"""The sim-to-real experiment's config (``radarhd sim2real``; ``radarapps.experiments.sim2real``
+runs it): its own module, light to import, so that the CLI's help reads its defaults without
+importing the training stack."""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from radarcore.cfar import DEFAULT_THRESHOLDS_DB
+from radarcore.paths import DEFAULT_ORIGINAL_PREDICTIONS, DEFAULT_REAL_TEST, DEFAULT_REAL_TRAIN
+
+
+class Sim2RealConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid", protected_namespaces=())
+
+    real_train: str = DEFAULT_REAL_TRAIN
+    real_test: str = DEFAULT_REAL_TEST
+    synthetic: dict[str, str] = Field(description="name → synthetic dataset (one synthetic and one sim2real "
+                                                  "arm family per entry)")
+    fractions: list[float] = Field([0.05, 0.25], min_length=1)
+    val_trajectories: list[str] = ["119"]
+    model: str = "cpu"
+    lr: float = Field(2e-3, gt=0, description="peak of the one-cycle schedule over each run's budget")
+    batch_size: int = 6
+    budget_samples: int = Field(7200, ge=1, description="training samples per arm, pretraining included")
+    pretrain_share: float = Field(0.5, gt=0, lt=1)
+    val_every: int = 20
+    every: int = Field(10, ge=1, description="evaluate every n-th real test frame")
+    original: str | None = DEFAULT_ORIGINAL_PREDICTIONS
+    cfar_thresholds_db: list[float] = list(DEFAULT_THRESHOLDS_DB)
+    seeds: list[int] = Field([0, 1, 2], min_length=1, description="every arm is trained once per seed; gains "
+                                                                  "average the seeds per frame")
+    convergence_factor: float | None = Field(2.0, gt=1, description="also train the real-only arm of the largest "
+                                             "fraction (first seed) at this multiple of the budget (None: skip)")
+    session_minutes: float | None = Field(None, gt=0, description="start no new arm after this many minutes; "
+                                          "rerun the same command to go on")
+    bootstrap: int = Field(2000, ge=100, description="bootstrap resamples of the test trajectories")
+    workers: int = 2
+    out: str = "runs/sim2real"
+
+    def seed_list(self) -> list[int]:
+        return list(self.seeds)

@@ -1,0 +1,633 @@
+"""``radarhd``: train, predict, evaluate and CFAR on RadarHD data (real or synthetic).
+
+Distances are in metres, CFAR thresholds in dB, budgets in samples or minutes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from radarapps.cli_support import CommandApp
+from radarcore.cfar import DEFAULT_THRESHOLDS_DB
+from radarcore.data import DEFAULT_HISTORY
+from radarcore.errors import CommandError, check_output_dir, check_output_file
+
+PROGRAM = "radarhd"
+app = CommandApp(program=PROGRAM, add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                 help=__doc__)
+
+_EVAL = "Frames"
+_CFAR = "CFAR"
+_OUT = "Outputs"
+
+
+def _load_model(ckpt: Path | None):
+    """The model of a checkpoint (None without one)."""
+    if ckpt is None:
+        return None
+    from radarhd.train import load_checkpoint, model_from_checkpoint
+
+    return model_from_checkpoint(load_checkpoint(ckpt))
+
+
+def _parse_list(text: str | None) -> list[str] | None:
+    if text is None or text.strip() == "":
+        return None
+    return [t.strip() for t in text.split(",") if t.strip()]
+
+
+def _parse_thresholds(text: str) -> list[float]:
+    """``1..8`` (step 1), ``1,3,5`` or ``none``."""
+    text = text.strip()
+    if text.lower() in ("", "none"):
+        return []
+    try:
+        if ".." in text:
+            lo, hi = (float(v) for v in text.split(".."))
+        else:
+            return [float(v) for v in text.split(",")]
+    except ValueError:
+        raise CommandError(f"--thresholds {text!r}: expected 'LO..HI', a comma-separated list of dB or 'none'") \
+            from None
+    if hi < lo:
+        raise CommandError(f"--thresholds {text!r}: an empty range ({lo:g} dB > {hi:g} dB); write it low to high, "
+                           f"e.g. '{hi:g}..{lo:g}', or 'none' for no CFAR")
+    return [float(v) for v in range(int(lo), int(hi) + 1)]
+
+
+def _thresholds_text(thresholds) -> str:
+    """``1..8`` for a run of whole dB, else a list: how ``--thresholds`` writes ``thresholds``."""
+    values = [float(t) for t in thresholds]
+    if values and values == [float(v) for v in range(int(values[0]), int(values[0]) + len(values))]:
+        return f"{values[0]:g}..{values[-1]:g}"
+    return ",".join(f"{v:g}" for v in values)
+
+
+def _check_report_paths(out_json: Path | None, option: str = "--json", examples: bool = False) -> None:
+    """Every file a report at ``out_json`` writes (the JSON, CSV and CDF plot, and with
+    ``examples`` the example frames picture) can be written: checked before any scoring."""
+    from radarhd.report import examples_path, report_paths
+
+    if out_json is None:
+        return
+    check_output_file(out_json, option)
+    written = report_paths(out_json)
+    for path in written[1:] + ([examples_path(written[-1])] if examples else []):
+        check_output_file(path, option, beside=out_json)
+
+
+def _given(context: typer.Context, *names: str) -> list[str]:
+    """Which of these parameters of the running command the user gave (not left at their default)."""
+    return [n for n in names if context.get_parameter_source(n).name not in ("DEFAULT", "DEFAULT_MAP")]
+
+
+def _read_config_file(path: Path, model: type) -> dict:
+    """The fields of a TOML config file for the pydantic ``model``; an unknown key is an error that
+    names it and the file."""
+    import tomllib
+
+    try:
+        fields = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise CommandError(f"--config {path}: not valid TOML ({exc})") from None
+    unknown = [key for key in fields if key not in model.model_fields]
+    if unknown:
+        raise CommandError(f"--config {path}: unknown key{'s' if len(unknown) > 1 else ''} "
+                           f"{', '.join(map(repr, unknown))}; {model.__name__} has {', '.join(model.model_fields)}")
+    return fields
+
+
+def _resolve_config(model: type, config_file: Path | None, options: dict, what: str, base: dict | None = None):
+    """``model`` from ``base`` (e.g. the fields of the run being resumed), overridden by the config
+    file's fields, overridden by the ``options`` given on the command line; a validation error
+    names the field (and the file)."""
+    from pydantic import ValidationError
+
+    fields = {**(base or {}), **(_read_config_file(config_file, model) if config_file else {}), **options}
+    try:
+        return model(**fields)
+    except ValidationError as exc:
+        where = f" (--config {config_file} and the command line)" if config_file else ""
+        raise CommandError(f"invalid {what}{where}: {exc}") from None
+
+
+ConfigOpt = Annotated[Path | None, typer.Option(
+    "--config", help="TOML file of the config's fields (keys as in the config.json it writes); options given "
+                     "on the command line override it", exists=True, dir_okay=False)]
+DataOpt = Annotated[list[Path], typer.Option("--data", help="dataset root: folder (radar/, lidar/) or "
+                                                            "tar(s); repeat to combine", exists=True)]
+EveryOpt = Annotated[int, typer.Option(min=1, help="evaluate every n-th frame from --start", rich_help_panel=_EVAL)]
+StartOpt = Annotated[int, typer.Option(min=0, help=f"first frame index (the model needs {DEFAULT_HISTORY} earlier "
+                                                   "frames)", rich_help_panel=_EVAL)]
+TrajOpt = Annotated[str | None, typer.Option("--trajs", help="comma-separated trajectories (default: all)",
+                                             rich_help_panel=_EVAL)]
+WorkersOpt = Annotated[int, typer.Option(min=1, help="processes")]
+JsonOpt = Annotated[Path | None, typer.Option("--json", help="summary JSON; the per-frame CSV and CDF "
+                                                           "plot go beside it", rich_help_panel=_OUT)]
+_DEFAULT_THRESHOLDS = _thresholds_text(DEFAULT_THRESHOLDS_DB)  #: "1..8", as --thresholds writes it
+
+
+@app.command("eval")
+def eval_command(
+    data: DataOpt,
+    pred: Annotated[list[str], typer.Option(help="[NAME=]folder or tar of <epoch>_<traj>_<frame>_pred.png; "
+                                                 "repeatable")] = [],  # noqa: B006
+    thresholds: Annotated[str, typer.Option(help="CFAR thresholds [dB] to add as baselines: 'LO..HI', list "
+                                                 "or 'none'", rich_help_panel=_CFAR)] = "none",
+    every: EveryOpt = 1,
+    start: StartOpt = DEFAULT_HISTORY,
+    trajs: TrajOpt = None,
+    out_json: JsonOpt = None,
+    epoch: Annotated[int | None, typer.Option(min=0, help="score the predictions of this epoch (needed when a "
+                                                          "--pred folder holds several)")] = None,
+    workers: WorkersOpt = 2,
+) -> None:
+    """Score predictions (and optionally CFAR) with the published metric: polar → Cartesian,
+    threshold, Chamfer and modified Hausdorff distance [m]; medians over frames. Frames that a
+    prediction set lacks are reported and left out of every method's score."""
+    from radarhd.evaluate import run_evaluation
+
+    values = _parse_thresholds(thresholds)
+    _check_report_paths(out_json, examples=bool(pred))
+    run_evaluation(data, pred, values, every, start, out_json, workers, trajs=_parse_list(trajs), epoch=epoch)
+
+
+@app.command("cfar")
+def cfar_command(
+    data: DataOpt,
+    thresholds: Annotated[str, typer.Option(help="thresholds [dB] above the training-cell mean: "
+                                                 "'LO..HI' (step 1), list", rich_help_panel=_CFAR)]
+    = _DEFAULT_THRESHOLDS,
+    guard_range: Annotated[int, typer.Option(min=0, help="guard cells each side in range",
+                                             rich_help_panel=_CFAR)] = 2,
+    guard_azimuth: Annotated[int, typer.Option(min=0, help="guard cells each side in azimuth",
+                                               rich_help_panel=_CFAR)] = 1,
+    train_range: Annotated[int, typer.Option(min=0, help="training cells beyond the guard, each side, "
+                                                         "in range", rich_help_panel=_CFAR)] = 4,
+    train_azimuth: Annotated[int, typer.Option(min=0, help="training cells beyond the guard, each side, "
+                                                           "in azimuth", rich_help_panel=_CFAR)] = 2,
+    every: EveryOpt = 10,
+    start: StartOpt = DEFAULT_HISTORY,
+    trajs: TrajOpt = None,
+    out_json: JsonOpt = None,
+    write_images: Annotated[Path | None, typer.Option(help="also write CFAR images (256 × 512, 0/255) "
+                                                           "here, named <threshold>_<traj>_<frame>_pred.png",
+                                                      rich_help_panel=_OUT)] = None,
+    workers: WorkersOpt = 2,
+) -> None:
+    """2-D cell-averaging CFAR on the radar images, evaluated with the same metric as a network."""
+    from radarcore.cfar import CfarWindow
+    from radarhd.evaluate import run_evaluation
+
+    window = CfarWindow(guard_range, guard_azimuth, train_range, train_azimuth)
+    values = _parse_thresholds(thresholds)
+    if not values:
+        raise CommandError("--thresholds: give at least one threshold")
+    _check_report_paths(out_json)
+    if write_images:
+        check_output_dir(write_images, "--write-images")
+    run_evaluation(data, [], values, every, start, out_json, workers, window=window,
+                   trajs=_parse_list(trajs), title="CFAR (cell averaging)")
+    if write_images:
+        _write_cfar_images(data, _parse_list(trajs), start, every, values, window, write_images)
+
+
+def _write_cfar_images(data: list[Path], trajs: list[str] | None, start: int, every: int, thresholds: list[float],
+                       window, out: Path) -> None:
+    from radarcore.cfar import cfar_radar_image, detections_to_lidar_image
+    from radarcore.data import RadarHDDataset, prediction_filename, write_png
+    from radarhd.evaluate import _progress, select_frames
+
+    dataset = RadarHDDataset.open(data, trajectories=trajs)
+    frames = select_frames(dataset, start=start, every=every)
+    bar, task = _progress(len(frames), "writing CFAR images")
+    with bar:
+        for traj, frame in frames:
+            images = detections_to_lidar_image(cfar_radar_image(dataset.radar(traj, frame), thresholds, window))
+            for threshold, image in zip(thresholds, images, strict=True):
+                write_png(out / f"{threshold:g}dB" / prediction_filename(int(threshold), traj, frame), image)
+            bar.update(task, advance=1)
+
+
+#: ``radarhd train`` options → TrainConfig fields (the rest keep their names)
+_TRAIN_FIELDS = {"trajs": "trajectories", "val_trajs": "val_trajectories"}
+
+
+def _resumed_run_fields(config_file: Path | None, options: dict) -> dict:
+    """The TrainConfig fields of the run that ``--resume`` continues, as its ``OUT/config.json``
+    records them (the options given, on the command line or in --config, then override them). A
+    run without that file can only be resumed with its --data (and other options) given again."""
+    from radarhd.train import TrainConfig
+
+    given = {**(_read_config_file(config_file, TrainConfig) if config_file else {}), **options}
+    out = Path(given.get("out") or TrainConfig.model_fields["out"].default)
+    check_output_dir(out, "--out")
+    saved = out / "config.json"
+    try:
+        recorded = json.loads(saved.read_text())["train"]
+        if not isinstance(recorded, dict):
+            raise TypeError(recorded)
+    except FileNotFoundError:
+        if "data" in given:
+            return {}
+        raise CommandError(f"--resume needs the run's --data: {saved}, which records it, does not exist; check "
+                           "--out, or give --data and the run's other options again") from None
+    except (OSError, ValueError, KeyError, TypeError):
+        if "data" in given:
+            return {}
+        raise CommandError(f"--resume needs the run's --data: {saved} is not the config.json of a radarhd train "
+                           "run; give --data and the run's other options again") from None
+    typer.echo(f"resuming {out}: options not given are those recorded in {saved}", err=True)
+    return {key: value for key, value in recorded.items() if key in TrainConfig.model_fields} | {"out": str(out)}
+
+
+@app.command("train")
+def train_command(
+    context: typer.Context,
+    config_file: ConfigOpt = None,
+    data: Annotated[list[Path] | None, typer.Option("--data", help="dataset root: folder (radar/, lidar/) or "
+                                                                   "tar(s); repeat to combine", exists=True,
+                                                    rich_help_panel="Data")] = None,
+    out: Annotated[Path | None, typer.Option(help="run folder: config.json, loss.csv, last.pt, best.pt")] = None,
+    model: Annotated[str | None, typer.Option(help="preset: unet1 (published, 54.5 GFLOP/frame), half, cpu "
+                                                   "(2.5 GFLOP), tiny", rich_help_panel="Model")] = None,
+    width: Annotated[int | None, typer.Option(help="override: first-block channels", rich_help_panel="Model")] = None,
+    head_width: Annotated[int | None, typer.Option(help="override: width-upsampling channels",
+                                                   rich_help_panel="Model")] = None,
+    head_convs: Annotated[int | None, typer.Option(help="override: convs per width-upsampling block (1, 2)",
+                                                   rich_help_panel="Model")] = None,
+    history: Annotated[int | None, typer.Option(help="override: earlier radar frames per sample "
+                                                     f"(unet1: {DEFAULT_HISTORY})", rich_help_panel="Model")] = None,
+    trajs: Annotated[str | None, typer.Option("--trajs", help="training trajectories (default: all)",
+                                              rich_help_panel="Data")] = None,
+    val_trajs: Annotated[str | None, typer.Option("--val-trajs", help="held-out validation trajectories",
+                                                  rich_help_panel="Data")] = None,
+    val_count: Annotated[int | None, typer.Option(min=0, help="hold out this many random trajectories when "
+                                                              "--val-trajs is unset", rich_help_panel="Data")] = None,
+    every: Annotated[int | None, typer.Option(min=1, help="use every n-th frame as a sample",
+                                              rich_help_panel="Data")] = None,
+    val_every: Annotated[int | None, typer.Option(min=1, help="validate on every n-th validation frame",
+                                                  rich_help_panel="Data")] = None,
+    epochs: Annotated[int | None, typer.Option(min=1, rich_help_panel="Budget")] = None,
+    max_samples: Annotated[int | None, typer.Option(min=1, help="stop after this many samples",
+                                                    rich_help_panel="Budget")] = None,
+    max_minutes: Annotated[float | None, typer.Option(min=0.01, help="stop after this wall time [min]",
+                                                      rich_help_panel="Budget")] = None,
+    batch_size: Annotated[int | None, typer.Option(min=1, rich_help_panel="Optimiser")] = None,
+    lr: Annotated[float | None, typer.Option(help="Adam learning rate", rich_help_panel="Optimiser")] = None,
+    weight_decay: Annotated[float | None, typer.Option(rich_help_panel="Optimiser")] = None,
+    seed: Annotated[int | None, typer.Option()] = None,
+    workers: Annotated[int | None, typer.Option(min=0, help="DataLoader worker processes")] = None,
+    device: Annotated[str | None, typer.Option(help="auto, cpu, cuda, cuda:N")] = None,
+    amp: Annotated[bool | None, typer.Option("--amp/--no-amp", help="mixed precision on CUDA")] = None,
+    init: Annotated[Path | None, typer.Option(help="start from this checkpoint's weights (fine-tuning)",
+                                              exists=True, dir_okay=False)] = None,
+    pretrain_data: Annotated[list[Path] | None, typer.Option(
+        help="two stages in one run: pretrain on these datasets (e.g. synthetic, all trajectories) into "
+             "OUT/pretrain, then fine-tune on --data (repeatable)", exists=True,
+        rich_help_panel="Pretraining")] = None,
+    pretrain_samples: Annotated[int | None, typer.Option(min=1, help="stage 1 budget [samples]",
+                                                         rich_help_panel="Pretraining")] = None,
+    pretrain_minutes: Annotated[float | None, typer.Option(min=0.01, help="stage 1 budget [min]",
+                                                           rich_help_panel="Pretraining")] = None,
+    pretrain_lr: Annotated[float | None, typer.Option(help="stage 1 learning rate (default: --lr)",
+                                                      rich_help_panel="Pretraining")] = None,
+    resume: Annotated[bool, typer.Option(help="continue the run in --out from last.pt, with the options its "
+                                              "config.json records (--data included); options given override "
+                                              "them")] = False,
+) -> None:
+    """Train a RadarHD U-Net: 0.9·BCE + 0.1·Dice, Adam. Synthetic and real data go through the same
+    reader; sim-to-real is --pretrain-data SYN … --data REAL, or two runs joined by --init.
+    Options left out take their value from --config, else TrainConfig's default (radarhd/train.py);
+    OUT/config.json records the resolved config.
+    Multi-GPU: ``torchrun --nproc_per_node N -m radarapps.hd_cli train ...``."""
+    from radarhd.train import TrainConfig, train
+
+    values = dict(data=[str(p) for p in data or ()], out=str(out), model=model, width=width, head_width=head_width,
+                  head_convs=head_convs, history=history, trajs=_parse_list(trajs), val_trajs=_parse_list(val_trajs),
+                  val_count=val_count, every=every, val_every=val_every, epochs=epochs, max_samples=max_samples,
+                  max_minutes=max_minutes, batch_size=batch_size, lr=lr, weight_decay=weight_decay, seed=seed,
+                  workers=workers, device=device, amp=amp, init=str(init),
+                  pretrain_data=[str(p) for p in pretrain_data or ()], pretrain_samples=pretrain_samples,
+                  pretrain_minutes=pretrain_minutes, pretrain_lr=pretrain_lr)
+    options = {_TRAIN_FIELDS.get(name, name): values[name] for name in _given(context, *values)}
+    recorded = _resumed_run_fields(config_file, options) if resume else None
+    config = _resolve_config(TrainConfig, config_file, options, "training options", base=recorded)
+    check_output_dir(Path(config.out), "--out")
+    config.unet()
+    try:
+        summary = train(config, resume=resume)
+    except RuntimeError as exc:  # torch's CUDA / DDP failures, --device cuda without a GPU: one line, as always
+        raise CommandError(str(exc)) from exc
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (radarhd.train.TrainingInterrupted)
+        signum = getattr(exc, "signum", signal.SIGINT)
+        typer.secho(f"interrupted ({signal.Signals(signum).name}): progress saved in {Path(config.out) / 'last.pt'}; "
+                    "continue with --resume", err=True)
+        raise typer.Exit(128 + signum) from None
+    if int(os.environ.get("RANK", "0")) == 0:  # one summary under torchrun
+        typer.echo(json.dumps(summary, indent=1))
+
+
+@app.command("predict")
+def predict_command(
+    ckpt: Annotated[Path, typer.Option(help="checkpoint (last.pt / best.pt)", exists=True, dir_okay=False)],
+    data: DataOpt,
+    out: Annotated[Path, typer.Option(help="folder for <epoch>_<traj>_<frame>_pred.png")],
+    every: Annotated[int, typer.Option(min=1, help=f"predict every n-th frame from frame {DEFAULT_HISTORY}")] = 1,
+    trajs: TrajOpt = None,
+    batch_size: Annotated[int, typer.Option(min=1)] = 8,
+    device: Annotated[str, typer.Option(help="cpu, cuda, auto")] = "auto",
+    overwrite: Annotated[bool, typer.Option(help="replace the folder's predictions: rewrite existing PNGs and "
+                                                 "delete those this run does not write (default: resume a run "
+                                                 "of the same checkpoint, refuse another's)")] = False,
+    raw: Annotated[bool, typer.Option(help="write the raw sigmoid × 255 as the original, ignoring the "
+                                           "probability cut the run chose on its validation trajectories")] = False,
+    fp32: Annotated[bool, typer.Option(help="fp32 throughout (default on CPUs with native bf16: bf16 autocast + "
+                                            "channels_last, ~3x faster, outputs within a few of 255 levels)")]
+    = False,
+) -> None:
+    """Write predictions as PNG in the original naming (sigmoid × 255, 256 × 512), pixels at or
+    below the checkpoint's probability cut (chosen on validation by radarhd train) cleared unless
+    --raw. Takes a checkpoint of radarhd train or the original's <epoch>.pt_gen; OUT/predict.json
+    records which, the cut and the precision."""
+    import torch
+
+    from radarcore.data import RadarHDDataset, prediction_filename, sample_frames
+    from radarhd.evaluate import _progress
+    from radarhd.predict import PredictionSource, predict_dataset, prepare_output, use_fast_inference
+    from radarhd.train import load_checkpoint, model_from_checkpoint
+
+    check_output_dir(out, "--out")
+    checkpoint = load_checkpoint(ckpt)
+    model = model_from_checkpoint(checkpoint)
+    dataset = RadarHDDataset.open(data, trajectories=_parse_list(trajs))
+    if device == "auto":
+        device = "cuda" if torch.cuda.is_available() else "cpu"
+    epoch = int(checkpoint["epoch"])
+    keys = sample_frames(dataset, _parse_list(trajs), model.config.history, every)
+    cut = None if raw else checkpoint.get("probability_cut")
+    fast = use_fast_inference(device, False if fp32 else None)
+    source = PredictionSource.of(ckpt, epoch, data=[str(p) for p in data], every=every, trajectories=trajs,
+                                 probability_cut=cut, precision="bf16 autocast" if fast else "fp32")
+    prepared = prepare_output(out, source, [out / prediction_filename(epoch, t, f) for t, f in keys], overwrite)
+    if prepared.removed:
+        typer.echo(f"--overwrite: removed {len(prepared.removed)} earlier predictions from {out} "
+                   "that this run does not rewrite")
+    if prepared.kept:
+        typer.echo(f"resuming: {prepared.kept} predictions of this checkpoint already in {out} are kept")
+    bar, task = _progress(len(keys), "predicting")
+    with bar:
+        paths = predict_dataset(model, dataset, out, epoch=epoch, frames=keys, batch_size=batch_size,
+                                device=device, overwrite=overwrite, progress=lambda n: bar.update(task, advance=n),
+                                probability_cut=cut, fast=fast)
+    typer.echo(f"{len(paths)} predictions in {out}" + (f" (probability cut {cut:.3g})" if cut else " (raw sigmoid)"))
+
+
+@app.command("odometry")
+def odometry_command(
+    data: Annotated[Path, typer.Argument(help="dataset with meta/<traj>/poses.tum (radarsim generate), or a "
+                                              "real capture with --reference lidar", exists=True)],
+    ckpt: Annotated[Path | None, typer.Option(help="network checkpoint for the 'network' source", exists=True,
+                                              dir_okay=False)] = None,
+    trajs: TrajOpt = None,
+    cfar_threshold: Annotated[float | None, typer.Option(help="CFAR threshold [dB] (default: the best median "
+                                                              "Chamfer on each trajectory)")] = None,
+    cfar_sweep: Annotated[bool, typer.Option(help=f"also run CFAR at every threshold {_DEFAULT_THRESHOLDS} dB")]
+    = False,
+    network_probability: Annotated[float | None, typer.Option(min=0.0, max=0.99, help="network pixels above "
+                                                              "this probability become points (default: the cut "
+                                                              "with the best median Chamfer)")] = None,
+    reference: Annotated[str, typer.Option(help="poses to score against: 'truth' (meta/<traj>/poses.tum), "
+                                                "'lidar' (KISS-ICP on the lidar images: real captures, which have "
+                                                "no ground truth) or 'auto' (truth where the file exists)")]
+    = "auto",
+    out: Annotated[Path, typer.Option(help="TUM trajectories, maps and odometry.json")] = Path("runs/odometry"),
+) -> None:
+    """KISS-ICP odometry and occupancy mapping from lidar, network and CFAR point clouds; absolute
+    trajectory error (SE(3)-aligned) and relative pose error per metre [m] with evo. Without an
+    explicit --network-probability the network's points are the pixels above the checkpoint's
+    validation-chosen cut when it has one, else above the cut with the best median Chamfer on
+    the trajectory (as CFAR's best threshold)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from radarapps.experiments.odometry import lidar_reference_tum, run_odometry
+    from radarcore.cfar import DEFAULT_THRESHOLDS_DB
+    from radarcore.data import RadarHDDataset
+    from radarcore.layout import POSES_FILE, meta_dir
+    from radarcore.poses import read_tum_rows
+    from radarhd.report import write_json
+    from radarhd.train import load_checkpoint, model_from_checkpoint
+
+    if reference not in ("auto", "truth", "lidar"):
+        raise CommandError(f"--reference {reference!r}: choose truth, lidar or auto")
+    check_output_dir(out, "--out")
+    dataset = RadarHDDataset.open(data, trajectories=_parse_list(trajs))
+    checkpoint = load_checkpoint(ckpt) if ckpt else None
+    model = model_from_checkpoint(checkpoint) if checkpoint else None
+    if network_probability is None and checkpoint is not None and checkpoint.get("probability_cut"):
+        network_probability = float(checkpoint["probability_cut"])
+        typer.echo(f"network points: pixels above the checkpoint's validation-chosen cut {network_probability:.3g}")
+    results = []
+    for traj in dataset.trajectories:
+        poses = meta_dir(data, traj) / POSES_FILE
+        use_lidar = reference == "lidar" or (reference == "auto" and not poses.exists())
+        if not use_lidar and not poses.exists():
+            raise CommandError(f"{poses}: no ground-truth poses for trajectory {traj} (generated datasets carry "
+                               "them); --reference lidar scores against the lidar's own odometry")
+        typer.echo(f"trajectory {traj}" + (" (reference: lidar odometry)" if use_lidar else ""))
+        rows = lidar_reference_tum(dataset, traj) if use_lidar else read_tum_rows(poses)
+        results.append(run_odometry(dataset, traj, rows, model=model,
+                                    cfar_threshold_db=cfar_threshold,
+                                    cfar_sweep_db=list(DEFAULT_THRESHOLDS_DB) if cfar_sweep else (),
+                                    network_probability=network_probability, out=out,
+                                    reference_is_lidar=use_lidar))
+    table = Table(title="Odometry (KISS-ICP) and mapping: ATE after SE(3) alignment, RPE per 1 m, map Chamfer [m]")
+    for column in ("trajectory", "path [m]", "source", "ATE rmse", "ATE median", "RPE rmse", "map Chamfer"):
+        table.add_column(column, justify="left" if column in ("source", "trajectory") else "right")
+    for r in results:
+        for name, s in r["sources"].items():
+            table.add_row(r["trajectory"], f"{r['path_length_m']:.1f}", name, f"{s['ate_rmse_m']:.3f}",
+                          f"{s['ate_median_m']:.3f}", f"{s['rpe_rmse_m_per_m']:.3f}", f"{s['map_chamfer_m']:.3f}")
+    Console(width=max(Console().width, 110)).print(table)
+    write_json({"data": str(data), "checkpoint": str(ckpt) if ckpt else None, "trajectories": results},
+               out / "odometry.json")
+    typer.echo(f"wrote {out / 'odometry.json'} and per-trajectory TUM files and *_maps.png in {out}")
+
+
+@app.command("stress-eval")
+def stress_eval_command(
+    sweep: Annotated[Path, typer.Argument(help="folder made by radarsim stress (with sweep.json)", exists=True)],
+    ckpt: Annotated[Path | None, typer.Option(help="checkpoint to evaluate beside CFAR", exists=True,
+                                              dir_okay=False)] = None,
+    cfar_threshold: Annotated[float, typer.Option(help="CFAR threshold [dB]")] = 5.0,
+    every: Annotated[int, typer.Option(min=1, help=f"every n-th frame from frame {DEFAULT_HISTORY}")] = 2,
+    out: Annotated[Path | None, typer.Option(help="JSON and plot (default: inside the sweep folder)")] = None,
+    raw: Annotated[bool, typer.Option(help="score the network's raw sigmoid, ignoring the probability cut its "
+                                           "run chose on validation (what radarhd predict applies)")] = False,
+) -> None:
+    """CFAR (and a checkpoint) across a stress sweep: Chamfer and modified Hausdorff medians [m],
+    ghost rate (predicted points > 0.3 m from lidar), share of ghosts on multipath pixels, recall."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from radarapps.experiments.ghosts import METRICS, evaluate_sweep, plot_sweep
+    from radarhd.report import write_json
+    from radarhd.train import load_checkpoint, model_from_checkpoint
+
+    out = out or sweep
+    check_output_dir(out, "--out")
+    checkpoint = load_checkpoint(ckpt) if ckpt else None
+    model = model_from_checkpoint(checkpoint) if checkpoint else None
+    cut = None if raw or checkpoint is None else checkpoint.get("probability_cut")
+    if cut:
+        typer.echo(f"network: pixels above the checkpoint's validation-chosen cut {cut:.3g} (--raw: all)")
+    report = evaluate_sweep(sweep, cfar_threshold, model, every, cut)
+    write_json(report, out / "stress_eval.json")
+    plot_sweep(report, out / "stress_eval.png")
+    table = Table(title=f"stress sweep over {report['parameter']}")
+    for column in ("value", "method", "frames", *METRICS):
+        table.add_column(column, justify="left" if column == "method" else "right")
+    for r in report["results"]:
+        for method, m in r["methods"].items():
+            table.add_row(f"{r['value']:g}", method, str(m["frames"]), *[f"{m[k]:.3f}" for k in METRICS])
+    Console(width=max(Console().width, 120)).print(table)
+    typer.echo(f"wrote {out / 'stress_eval.json'}, {out / 'stress_eval.png'}")
+
+
+def _sim2real_default(name: str) -> str:
+    """Sim2RealConfig's default of ``name``, for a help text."""
+    from radarapps.experiments.sim2real_config import Sim2RealConfig
+
+    value = Sim2RealConfig.model_fields[name].default
+    return ",".join(f"{v:g}" if isinstance(v, float) else str(v) for v in value) if isinstance(value, list) \
+        else str(value)
+
+
+@app.command("sim2real", interrupted="interrupted: finished arms are kept; rerun the same command to continue")
+def sim2real_command(
+    context: typer.Context,
+    config_file: ConfigOpt = None,
+    synthetic: Annotated[list[str] | None, typer.Option(help="NAME=PATH of a synthetic dataset (repeatable): each "
+                                                             "gives a synthetic-only and a sim2real arm family")]
+    = None,
+    real_train: Annotated[Path | None, typer.Option(help="real training dataset (default: "
+                                                         f"{_sim2real_default('real_train')})", exists=True)] = None,
+    real_test: Annotated[Path | None, typer.Option(help="real test dataset (default: "
+                                                        f"{_sim2real_default('real_test')})", exists=True)] = None,
+    fractions: Annotated[str | None, typer.Option(help="real training fractions, comma-separated (whole "
+                                                       "trajectories, closest share) (default: "
+                                                       f"{_sim2real_default('fractions')})")] = None,
+    val_trajs: Annotated[str | None, typer.Option("--val-trajs", help="held-out real training trajectories "
+                                                  f"(default: {_sim2real_default('val_trajectories')})")] = None,
+    model: Annotated[str | None, typer.Option(help="model preset for every arm (cpu: 2.5 GFLOP/frame) "
+                                                   f"(default: {_sim2real_default('model')})")] = None,
+    budget_samples: Annotated[int | None, typer.Option(min=1, help="training samples per arm, pretraining "
+                                                       f"included (default: {_sim2real_default('budget_samples')})")]
+    = None,
+    pretrain_share: Annotated[float | None, typer.Option(min=0.01, max=0.99, help="share of a sim2real arm's "
+                                                         "budget spent on synthetic pretraining (default: "
+                                                         f"{_sim2real_default('pretrain_share')})")] = None,
+    lr: Annotated[float | None, typer.Option(help=f"Adam learning rate (default: {_sim2real_default('lr')})")]
+    = None,
+    batch_size: Annotated[int | None, typer.Option(min=1, help=f"(default: {_sim2real_default('batch_size')})")]
+    = None,
+    every: Annotated[int | None, typer.Option(min=1, help="evaluate every n-th real test frame from frame "
+                                                          f"{DEFAULT_HISTORY} (default: {_sim2real_default('every')})")]
+    = None,
+    original: Annotated[str | None, typer.Option(help="original model's predictions to list beside ('none' to "
+                                                      f"skip) (default: {_sim2real_default('original')})")] = None,
+    thresholds: Annotated[str | None, typer.Option(help="CFAR thresholds [dB] listed beside: 'LO..HI', list or "
+                                                        f"'none' (default: {_DEFAULT_THRESHOLDS})")] = None,
+    seeds: Annotated[str | None, typer.Option(help="comma-separated seeds: every arm trained once per seed, "
+                                                   "gains with bootstrap intervals over test trajectories "
+                                                   f"(default: {_sim2real_default('seeds')})")] = None,
+    convergence_factor: Annotated[float | None, typer.Option(min=0, help="also train the real-only arm of the "
+                                                             "largest fraction, first seed, at this multiple of the "
+                                                             "budget, to show the budget converges; 0 skips it "
+                                                             f"(default: {_sim2real_default('convergence_factor')})")]
+    = None,
+    session_minutes: Annotated[float | None, typer.Option(min=0.01, help="start no new arm after this many minutes "
+                                                          "[min]; the report then covers the finished arms, and a "
+                                                          "rerun of the same command goes on")] = None,
+    workers: Annotated[int | None, typer.Option(min=1, help="processes "
+                                                f"(default: {_sim2real_default('workers')})")] = None,
+    out: Annotated[Path | None, typer.Option(help="experiment folder (resumable) "
+                                             f"(default: {_sim2real_default('out')})")] = None,
+) -> None:
+    """Sim-to-real experiment: real-only, synthetic-only and synthetic→real arms at several real
+    fractions, one model and one sample budget per arm, scored on the real test trajectories beside
+    the original predictions and CFAR → sim2real.json, sim2real.md, sim2real_cdf.png. Options left
+    out take their value from --config, else Sim2RealConfig's default (radarhd/experiments/sim2real.py)."""
+    from radarapps.experiments.sim2real import Sim2RealConfig, run_sim2real
+
+    named = {}
+    for spec in synthetic or ():
+        name, sep, path = spec.partition("=")
+        if not sep or not Path(path).exists():
+            raise CommandError(f"--synthetic {spec!r}: expected NAME=PATH of an existing dataset")
+        named[name] = path
+    values = dict(synthetic=named, real_train=str(real_train), real_test=str(real_test),
+                  fractions=[float(f) for f in fractions.split(",")] if fractions else None,
+                  val_trajs=_parse_list(val_trajs), model=model, budget_samples=budget_samples,
+                  pretrain_share=pretrain_share, lr=lr, batch_size=batch_size, every=every,
+                  original=None if original == "none" else original,
+                  thresholds=_parse_thresholds(thresholds) if thresholds is not None else None,
+                  seeds=[int(v) for v in seeds.split(",")] if seeds else None,
+                  convergence_factor=convergence_factor or None, session_minutes=session_minutes,
+                  workers=workers, out=str(out))
+    fields = {"val_trajs": "val_trajectories", "thresholds": "cfar_thresholds_db"}
+    options = {fields.get(name, name): values[name] for name in _given(context, *values)}
+    config = _resolve_config(Sim2RealConfig, config_file, options, "options")
+    check_output_dir(Path(config.out), "--out")
+    report = run_sim2real(config)
+    result = Path(config.out)
+    typer.echo((result / "sim2real.md").read_text())
+    typer.echo(f"wrote {result / 'sim2real.json'}, {result / 'sim2real.md'}, {result / 'sim2real_cdf.png'}; "
+               f"{report['frames']} frames")
+
+
+@app.command("demo")
+def demo_command(
+    every: Annotated[int, typer.Option(min=1, help="every n-th frame for the CFAR sweep (10 = the 1,045 "
+                                                   "frames of the conventions doc)")] = 10,
+    out: Annotated[Path, typer.Option(help="output folder")] = Path("runs/demo"),
+    workers: WorkersOpt = 2,
+) -> None:
+    """The main job on the embedded default: the original RadarHD model's shipped predictions and
+    CFAR at 1…8 dB on the 12 real test trajectories, one metric, one table."""
+    from radarcore.cfar import DEFAULT_THRESHOLDS_DB
+    from radarcore.paths import REAL_DATASET, SHARED_DIR, original_predictions, real_split
+    from radarhd.evaluate import run_evaluation
+
+    test, preds = real_split("test"), original_predictions()
+    if test is None or preds is None:
+        raise CommandError(f"the real RadarHD data ({SHARED_DIR}/{REAL_DATASET}) was not found; set RADARHD_SHARED "
+                           "to the folder that holds data/")
+    check_output_dir(out, "--out")
+    all_frames, against_cfar = out / "original_all_frames.json", out / f"original_vs_cfar_every{every}.json"
+    for report in (all_frames, against_cfar):
+        _check_report_paths(report, "--out", examples=True)
+    typer.echo(f"real test set: {test}\noriginal predictions: {preds}")
+    run_evaluation([test], [f"original={preds}"], [], 1, DEFAULT_HISTORY, all_frames, workers,
+                   title=f"Original RadarHD model, all frames >= {DEFAULT_HISTORY}")
+    run_evaluation([test], [f"original={preds}"], list(DEFAULT_THRESHOLDS_DB), every, DEFAULT_HISTORY,
+                   against_cfar, workers, title=f"Original model vs CFAR, every {every}th frame >= {DEFAULT_HISTORY}")
+
+
+def main() -> None:
+    try:
+        app()
+    except BrokenPipeError:
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main()

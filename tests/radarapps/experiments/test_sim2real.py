@@ -1,0 +1,253 @@
+"""Two-stage training and the sim-to-real experiment runner on tiny datasets."""
+
+import json
+
+import numpy as np
+import pytest
+
+from radarapps.experiments.sim2real import Sim2RealConfig, fraction_trajectories, run_sim2real, verdict
+from radarcore.data import Predictions
+from radarhd.train import TrainConfig, load_checkpoint, train
+from tests.conftest import write_tiny_dataset
+
+TINY = dict(model="tiny", history=4, width=4, head_width=4, batch_size=2)
+
+
+def test_fraction_takes_whole_trajectories_closest_to_the_share():
+    frames = {"a": 10, "b": 30, "c": 60}
+    assert fraction_trajectories(frames, 0.05) == ["a"]  # 10 of 100 is the closest prefix to 5
+    assert fraction_trajectories(frames, 0.35) == ["a", "b"]  # 40 beats 10 and 100
+    assert fraction_trajectories(frames, 1.0) == ["a", "b", "c"]
+    assert fraction_trajectories(frames, 0.0) == ["a"]  # never empty
+
+
+def test_one_command_pretrains_then_fine_tunes(tmp_path):
+    real, synthetic = tmp_path / "real", tmp_path / "syn"
+    write_tiny_dataset(real, {"7": 30, "12": 30}, seed=1)
+    write_tiny_dataset(synthetic, {"900": 30}, seed=2)
+    out = tmp_path / "run"
+    config = TrainConfig(data=[str(real)], val_trajectories=["12"], val_every=4, max_samples=6, out=str(out),
+                         pretrain_data=[str(synthetic)], pretrain_samples=4, **TINY)
+    summary = train(config, progress=False)
+    pre = json.loads((out / "pretrain" / "config.json").read_text())
+    assert pre["train_trajectories"] == ["900"] and pre["val_trajectories"] == []
+    assert load_checkpoint(out / "pretrain" / "last.pt")["samples_seen"] == 4
+    saved = json.loads((out / "config.json").read_text())
+    assert saved["train"]["pretrain_data"] == [str(synthetic)]  # the schedule is in the saved config
+    assert saved["init_from"]["checkpoint"] == str(out / "pretrain" / "last.pt")
+    assert saved["init_from"]["samples_seen"] == 4 and saved["stages"]["pretrain"]["samples_seen"] == 4
+    assert saved["train_trajectories"] == ["7"] and summary["samples_seen"] == 6
+    with pytest.raises(ValueError, match="budget"):
+        TrainConfig(data=[str(real)], pretrain_data=[str(synthetic)], out=str(tmp_path / "x")).pretrain_stage()
+
+
+def test_runner_trains_every_arm_on_one_budget_and_reports_gains(tmp_path):
+    real, synthetic = tmp_path / "real", tmp_path / "syn"
+    write_tiny_dataset(real, {"1": 44, "2": 44, "3": 88, "9": 44}, seed=1)  # frames >= 40 are scored
+    write_tiny_dataset(synthetic, {"900": 30, "901": 30}, seed=2)
+    config = Sim2RealConfig(real_train=str(real), real_test=str(real), synthetic={"s": str(synthetic)},
+                            fractions=[0.25, 1.0], val_trajectories=["9"], model="tiny", budget_samples=8,
+                            batch_size=2, val_every=8, every=8, original=None, cfar_thresholds_db=[5.0],
+                            seeds=[0], convergence_factor=None, workers=1, out=str(tmp_path / "exp"))
+    report = run_sim2real(config, progress=False)
+    arms = {a["name"]: a for a in report["arms"]}
+    assert set(arms) == {"real 25%", "real 100%", "synthetic s", "sim2real s 25%", "sim2real s 100%"}
+    # every arm with real validation is also scored with the cut its run chose there; zero-shot is not
+    assert arms["synthetic s"]["probability_cut"] is None and "synthetic s cut" not in report["methods"]
+    for name in ("real 25%", "sim2real s 100%"):
+        cut = arms[name]["probability_cut"]
+        assert cut == load_checkpoint(tmp_path / "exp" / name.replace(" ", "_") / "best.pt")["probability_cut"]
+        assert arms[name]["cut_mhd_median_m"] == report["methods"][f"{name} cut"]["mhd_median_m"]
+    folder = tmp_path / "exp" / "real_25%"
+    raw, cut_image = (Predictions.open(folder / d) for d in ("pred_test", "pred_test_cut"))
+    level = int(arms["real 25%"]["probability_cut"] * 255)
+    for key in raw.keys():
+        a, b = raw.image(*key), cut_image.image(*key)
+        assert np.array_equal(b, np.where(a > level, a, 0))
+    assert {g["output"] for g in report["gains"]} == {"raw", "cut"} and len(report["gains"]) == 4
+    assert all(a["samples"] == 8 for a in arms.values())  # pretraining counts in the budget
+    assert arms["real 25%"]["real_trajectories"] == ["1"] and arms["real 25%"]["real_share"] == pytest.approx(0.25)
+    assert arms["real 100%"]["real_trajectories"] == ["1", "2", "3"]
+    methods = report["methods"]
+    for gain in report["gains"]:
+        base, ours = methods[gain["against"]], methods[gain["arm"]]
+        assert gain["chamfer_gain_m"] == pytest.approx(base["chamfer_median_m"] - ours["chamfer_median_m"])
+        assert gain["mhd_gain_pct"] == pytest.approx(
+            100 * (base["mhd_median_m"] - ours["mhd_median_m"]) / base["mhd_median_m"])
+    zero = report["zero_shot"][0]
+    assert zero["chamfer_best_cfar_over_arm"] == pytest.approx(
+        methods["cfar_5dB"]["chamfer_median_m"] / methods["synthetic s"]["chamfer_median_m"])
+    text = (tmp_path / "exp" / "sim2real.md").read_text()
+    assert "| sim2real s 25% | real 25% |" in text and (tmp_path / "exp" / "sim2real_cdf.png").stat().st_size > 0
+    again = run_sim2real(config, progress=False)  # finished arms are reused, not retrained
+    assert again["methods"] == report["methods"]
+
+
+def _capture_sim2real(monkeypatch, raise_after: BaseException | None = None):
+    seen = {}
+
+    def fake(config, progress=True):
+        seen["config"] = config
+        raise raise_after or ValueError("stopped by the test")
+
+    monkeypatch.setattr("radarapps.experiments.sim2real.run_sim2real", fake)
+    return seen
+
+
+def test_sim2real_reads_a_toml_config_and_the_command_line_overrides_it(tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from radarapps.hd_cli import app
+
+    synthetic = tmp_path / "syn"
+    synthetic.mkdir()
+    config = tmp_path / "s2r.toml"
+    config.write_text(f'budget_samples = 16\nfractions = [0.5, 1.0]\nlr = 0.01\n\n[synthetic]\ns = "{synthetic}"\n')
+    seen = _capture_sim2real(monkeypatch)
+    result = CliRunner().invoke(app, ["sim2real", "--config", str(config), "--budget-samples", "8",
+                                      "--thresholds", "3,5"])
+    assert result.exit_code == 2 and "stopped by the test" in result.output
+    resolved = seen["config"]
+    assert resolved.budget_samples == 8 and resolved.cfar_thresholds_db == [3.0, 5.0]  # the command line wins
+    assert resolved.fractions == [0.5, 1.0] and resolved.lr == 0.01 and resolved.synthetic == {"s": str(synthetic)}
+    assert resolved.every == Sim2RealConfig.model_fields["every"].default  # neither: the model's default
+    # without a file, the defaults are Sim2RealConfig's, thresholds as floats as the command line gives them
+    CliRunner().invoke(app, ["sim2real", "--synthetic", f"s={synthetic}"])
+    assert seen["config"] == Sim2RealConfig(synthetic={"s": str(synthetic)})
+    assert json.loads(seen["config"].model_dump_json())["cfar_thresholds_db"] == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0,
+                                                                                   7.0, 8.0]
+
+
+def test_sim2real_config_errors_and_interrupts(tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from radarapps.hd_cli import app
+
+    config = tmp_path / "s2r.toml"
+    config.write_text('budget = 10\n')
+    result = CliRunner().invoke(app, ["sim2real", "--config", str(config)])
+    assert result.exit_code == 2
+    assert f"radarhd: --config {config}: unknown key 'budget'; Sim2RealConfig has" in result.output
+    _capture_sim2real(monkeypatch, KeyboardInterrupt())
+    (tmp_path / "syn").mkdir()
+    result = CliRunner().invoke(app, ["sim2real", "--synthetic", f"s={tmp_path / 'syn'}"])
+    assert result.exit_code == 130
+    assert "interrupted: finished arms are kept; rerun the same command to continue" in result.output
+
+
+def _rows(shift_by_traj: dict[str, float], frames: int = 30, methods=("real a", "sim a"), seed: int = 0):
+    """Scores of two methods on the same frames: the second better by ``shift`` metres on trajectory t."""
+    import numpy as np
+
+    from radarcore.metrics import FrameScore
+
+    rng = np.random.default_rng(seed)
+    rows = []
+    for traj, shift in shift_by_traj.items():
+        for frame in range(frames):
+            base = rng.uniform(0.3, 0.6)
+            noise = rng.normal(0, 0.02)
+            rows.append(FrameScore(traj, frame, methods[0], base, base, 100, 100))
+            rows.append(FrameScore(traj, frame, methods[1], base - shift + noise, base - shift + noise, 100, 100))
+    return rows
+
+
+def test_paired_gain_interval_resolves_a_real_shift_and_not_noise():
+    from radarapps.experiments.sim2real import paired_gain
+
+    shifted = paired_gain(_rows({"1": 0.1, "2": 0.12, "3": 0.08, "4": 0.1}), ["real a"], ["sim a"], 500)
+    assert shifted["chamfer_paired_gain_m"] == pytest.approx(0.1, abs=0.01)
+    low, high = shifted["chamfer_paired_gain_ci_m"]
+    assert 0 < low < 0.1 < high and shifted["chamfer_resolved"] and shifted["paired_trajectories"] == 4
+    noise = paired_gain(_rows({"1": 0.05, "2": -0.05, "3": 0.04, "4": -0.04}), ["real a"], ["sim a"], 500)
+    low, high = noise["mhd_paired_gain_ci_m"]
+    assert low < 0 < high and not noise["mhd_resolved"]
+
+
+def test_seeds_average_per_frame_before_the_difference():
+    from radarapps.experiments.sim2real import paired_gain
+
+    rows = _rows({"1": 0.2, "2": 0.2}, methods=("real a seed 0", "sim a seed 0"), seed=1)
+    rows += _rows({"1": 0.0, "2": 0.0}, methods=("real a seed 1", "sim a seed 1"), seed=2)
+    both = paired_gain(rows, ["real a seed 0", "real a seed 1"], ["sim a seed 0", "sim a seed 1"], 200)
+    assert both["chamfer_paired_gain_m"] == pytest.approx(0.1, abs=0.01) and both["paired_frames"] == 60
+
+
+def test_several_seeds_train_every_arm_per_seed(tmp_path):
+    real = tmp_path / "real"
+    write_tiny_dataset(real, {"1": 44, "2": 44, "9": 44}, seed=1)
+    config = Sim2RealConfig(real_train=str(real), real_test=str(real), synthetic={}, fractions=[1.0],
+                            val_trajectories=["9"], model="tiny", budget_samples=4, batch_size=2, val_every=8,
+                            every=8, original=None, cfar_thresholds_db=[], seeds=[0, 1], workers=1,
+                            out=str(tmp_path / "exp"))
+    report = run_sim2real(config, progress=False)
+    names = {"real 100% seed 0", "real 100% seed 1", "real 100% x2 budget seed 0"}
+    assert {a["name"] for a in report["arms"]} == names and report["complete"]
+    assert (tmp_path / "exp" / "seed0" / "real_100%" / "last.pt").exists()
+    assert (tmp_path / "exp" / "seed1" / "real_100%" / "last.pt").exists()
+    longer = {a["name"]: a for a in report["arms"]}["real 100% x2 budget seed 0"]
+    assert longer["samples"] == 8 and longer["kind"] == "convergence"
+    methods = report["methods"]
+    for check in report["convergence"]:  # raw and cut: the change against seed 0, the range over both seeds
+        suffix = "" if check["output"] == "raw" else " cut"
+        seeds = [methods[f"real 100%{suffix} seed {s}"]["chamfer_median_m"] for s in (0, 1)]
+        assert check["chamfer_change_m"] == pytest.approx(
+            seeds[0] - methods[f"real 100% x2 budget{suffix} seed 0"]["chamfer_median_m"])
+        assert check["chamfer_seed_range_m"] == pytest.approx(max(seeds) - min(seeds))
+        assert check["converged"] == (abs(check["chamfer_change_m"]) <= check["chamfer_seed_range_m"]
+                                      and abs(check["mhd_change_m"]) <= check["mhd_seed_range_m"])
+    assert {c["output"] for c in report["convergence"]} == {"raw", "cut"}
+
+
+def test_a_session_cap_reports_the_finished_arms_and_a_rerun_goes_on(tmp_path):
+    real = tmp_path / "real"
+    write_tiny_dataset(real, {"1": 44, "2": 44, "9": 44}, seed=1)
+    common = dict(real_train=str(real), real_test=str(real), synthetic={}, fractions=[0.5, 1.0],
+                  val_trajectories=["9"], model="tiny", budget_samples=4, batch_size=2, val_every=8, every=8,
+                  original=None, cfar_thresholds_db=[], seeds=[0], convergence_factor=None, workers=1,
+                  out=str(tmp_path / "exp"))
+    partial = run_sim2real(Sim2RealConfig(**common, session_minutes=1e-6), progress=False)
+    assert not partial["complete"] and partial["pending"] == ["real 100%"]
+    assert [a["name"] for a in partial["arms"]] == ["real 50%"]
+    text = (tmp_path / "exp" / "sim2real.md").read_text()
+    assert "**Partial report**: 1 arms finished, 1 pending (real 100%)" in text
+    first = (tmp_path / "exp" / "real_50%" / "last.pt").stat().st_mtime_ns
+    full = run_sim2real(Sim2RealConfig(**common), progress=False)
+    assert full["complete"] and [a["name"] for a in full["arms"]] == ["real 50%", "real 100%"]
+    assert (tmp_path / "exp" / "real_50%" / "last.pt").stat().st_mtime_ns == first  # reused, not retrained
+    assert full["methods"]["real 50%"] == partial["methods"]["real 50%"]
+
+
+def test_verdict_says_resolved_only_when_the_interval_excludes_zero():
+    gain = {"arm": "sim2real s 5%", "against": "real 5%", "output": "cut", "fraction": 0.05, "seeds": 3,
+            "seeds_against": 3, "chamfer_paired_gain_m": 0.05, "chamfer_paired_gain_ci_m": [0.01, 0.09],
+            "mhd_paired_gain_m": -0.02, "mhd_paired_gain_ci_m": [-0.06, 0.01]}
+    text = verdict(gain)
+    assert "a Chamfer gain of +0.050 m is resolved (+0.010 … +0.090)" in text
+    assert "no MHD gain is resolved (-0.060 … +0.010 m spans 0)" in text and text.startswith("**5 % real, cut")
+    gain["mhd_paired_gain_ci_m"] = [-0.06, -0.01]
+    assert "a MHD loss of -0.020 m is resolved" in verdict(gain)
+
+
+def test_twins_pretrain_only_on_trajectories_outside_the_real_fractions_and_validation(tmp_path):
+    """A synthetic set of twins (trajectories named like real ones) never pretrains on the twin of a
+    trajectory that a real fraction fine-tunes on, that validates or that tests; other synthetic sets
+    train on all."""
+    from radarapps.experiments.sim2real import plan_arms, twins_outside
+
+    real, test, twins, office = tmp_path / "real", tmp_path / "test", tmp_path / "twins", tmp_path / "office"
+    write_tiny_dataset(real, {"1": 44, "2": 44, "3": 88, "9": 44}, seed=1)
+    write_tiny_dataset(test, {"50": 44}, seed=4)
+    write_tiny_dataset(twins, {"1": 44, "2": 44, "3": 44, "9": 44, "50": 44}, seed=2)  # 50: a test trajectory
+    write_tiny_dataset(office, {"900": 30}, seed=3)
+    config = Sim2RealConfig(real_train=str(real), real_test=str(test), synthetic={"twins": str(twins),
+                                                                                  "office": str(office)},
+                            fractions=[0.25], val_trajectories=["9"], model="tiny", budget_samples=8,
+                            out=str(tmp_path / "exp"))
+    arms = {arm.name: arm for arm in plan_arms(config)}
+    assert arms["real 25%"].real_trajectories == ["1"]
+    assert arms["sim2real twins 25%"].runs[0].trajectories == ["2", "3"]
+    assert arms["synthetic twins"].runs[0].trajectories == ["2", "3"]
+    assert arms["sim2real office 25%"].runs[0].trajectories is None
+    with pytest.raises(ValueError, match="every trajectory is a twin"):
+        twins_outside(str(twins), {"1", "2", "3", "9", "50"})
