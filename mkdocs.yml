@@ -95,9 +95,9 @@ nav:
           - radarsim.propagation: reference/api/propagation.md
           - radarsim.radar: reference/api/radar.md
           - radarsim.dataset: reference/api/dataset.md
-          - radarsim.analysis: reference/api/analysis.md
+          - radarapps.analysis: reference/api/analysis.md
           - radarhd: reference/api/radarhd.md
-          - radarhd.experiments: reference/api/experiments.md
+          - radarapps.experiments: reference/api/experiments.md
   - Architecture: architecture.md
   - Design decisions:
       - design/index.md

@@ -30,8 +30,8 @@ def cli_page() -> str:
     import click
     import typer
 
-    from radarhd.cli import app as radarhd_app
-    from radarsim.cli import app as radarsim_app
+    from radarapps.hd_cli import app as radarhd_app
+    from radarapps.sim_cli import app as radarsim_app
 
     lines = ["# Command line", "", GENERATED + " Every command also prints it with `--help`.", ""]
     for program, app in (("radarsim", radarsim_app), ("radarhd", radarhd_app)):

@@ -13,6 +13,12 @@ from dataclasses import dataclass
 from functools import cache
 from typing import NamedTuple
 
+from radarsim.propagation.tracing import TracerSettings
+from radarsim.radar.config import RadarConfig
+from radarsim.radar.synthesis import ReceiverOptions
+from radarsim.scene.materials import MATERIALS, SurfaceScales
+from radarsim.scene.office import OfficeConfig
+
 
 @dataclass(frozen=True)
 class Knob:
@@ -186,11 +192,6 @@ def _registry() -> tuple[tuple[Knob, ...], dict[str, Knob]]:
     import re
     from dataclasses import fields
 
-    from radarsim.propagation.tracing import TracerSettings
-    from radarsim.radar.config import RadarConfig
-    from radarsim.radar.synthesis import ReceiverOptions
-    from radarsim.scene.materials import MATERIALS, SurfaceScales
-    from radarsim.scene.office import OfficeConfig
 
     def made(name: str, owner: type, default, spec: _Spec) -> Knob:
         return Knob(name, owner, default, spec.realism_default, spec.low, spec.high, spec.log, spec.unit, spec.help)

@@ -19,10 +19,16 @@ from pathlib import Path
 
 import numpy as np
 
+from radarsim.backend import mitsuba
 from radarsim.dataset import writer
 from radarsim.dataset.config import GenerateConfig
 from radarsim.dataset.seeds import SeedStage, stage_seed
 from radarsim.dataset.world import TrajectoryKnobs, World, build_world, office_seed, resolve_knobs, trajectory_for
+from radarsim.propagation.lidar import LidarConfig, lidar_image, scan
+from radarsim.propagation.tracing import RadarPose, trace
+from radarsim.radar.dsp import radarhd_radar_image, range_azimuth_heatmap
+from radarsim.radar.labels import multipath_label_image, share_from_signals, split_signals
+from radarsim.radar.synthesis import Synthesizer
 
 #: the per-frame stages whose time is recorded (plus ``setup``, once per trajectory)
 STAGES = ("tracing", "synthesis", "lidar", "dsp", "writing")
@@ -74,7 +80,6 @@ class StageTimer:
 def _front_lidar(seed: int):
     """The generated lidar: RadarHD's lidar image keeps the front half (x > 0), so the scan covers
     it alone, with the default's column spacing."""
-    from radarsim.propagation.lidar import LidarConfig
 
     return LidarConfig(columns=LidarConfig.columns // 2, azimuth_span_deg=180.0, seed=seed)
 
@@ -82,7 +87,6 @@ def _front_lidar(seed: int):
 def set_up(config: GenerateConfig, k: int) -> TrajectorySetup:
     """Trajectory ``k``'s knobs (resolved here, once), profile, world, poses, synthesizer and lidar,
     seeded per stage."""
-    from radarsim.radar.synthesis import Synthesizer
 
     # a worker process of several uses its share of the cores (NumPy / finufft and Dr.Jit's kernels
     # alike), a trajectory generated here all of them, a Ray task its one CPU
@@ -113,7 +117,6 @@ def later_loops_synthesizer(synth, seed: int):
     so it and the images made from it are those of ``write_bin="first"`` (and "off") bit for bit."""
     from dataclasses import replace
 
-    from radarsim.radar.synthesis import Synthesizer
 
     later = Synthesizer(synth.config, array=synth.array, options=replace(synth.options, seed=seed))
     later.channel_error = synth.channel_error
@@ -138,7 +141,6 @@ def share_cores(processes: int) -> None:
 def _drjit_threads(threads: int) -> None:
     """Dr.Jit's CPU kernels on ``threads`` threads in this process (its pool defaults to every core,
     which oversubscribes the machine when several trajectories run side by side)."""
-    from radarsim.backend import mitsuba
 
     mitsuba()
     import drjit as dr
@@ -157,10 +159,6 @@ def tracer_settings(setup: TrajectorySetup, config: GenerateConfig, k: int, i: i
 
 def simulate_frame(setup: TrajectorySetup, config: GenerateConfig, k: int, i: int, timer: StageTimer) -> FrameImages:
     """Frame ``i``: trace the radar's paths, synthesise the ADC codes, scan the lidar, make the images."""
-    from radarsim.propagation.lidar import lidar_image, scan
-    from radarsim.propagation.tracing import RadarPose, trace
-    from radarsim.radar.dsp import radarhd_radar_image, range_azimuth_heatmap
-    from radarsim.radar.labels import multipath_label_image, share_from_signals, split_signals
 
     trajectory, radar, synth, scene = setup.trajectory, setup.radar, setup.synthesizer, setup.world.scene
     pose = RadarPose(trajectory.positions_m[i], trajectory.rotation(i), trajectory.velocity(i))

@@ -12,7 +12,7 @@ from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 
 from radarsim.dataset.config import GenerateConfig
-from radarsim.dataset.pipeline import generate_trajectory
+from radarsim.dataset.pipeline import generate_trajectory, share_cores
 
 Advance = Callable[[int], object]
 PARENT_POLL_S = 0.5  #: how often a worker checks that its parent is alive [s]
@@ -52,7 +52,6 @@ def _worker_init(queue, parent_pid: int, processes: int) -> None:
     as the parent is gone (a killed ``radarsim generate`` must not leave its workers running)."""
     import threading
 
-    from radarsim.dataset.pipeline import share_cores
 
     global _PROGRESS
     _PROGRESS = queue

@@ -11,6 +11,14 @@ import numpy as np
 
 from radarsim.dataset.config import GenerateConfig
 from radarsim.dataset.seeds import SeedStage, stage_seed
+from radarsim.propagation.tracing import TracerSettings
+from radarsim.radar.config import CfgError, RadarConfig
+from radarsim.radar.dsp import check_radarhd_array
+from radarsim.radar.synthesis import ReceiverOptions
+from radarsim.scene.materials import SurfaceScales
+from radarsim.scene.meshes import load_scene
+from radarsim.scene.office import generate_office, load_preset
+from radarsim.scene.trajectory import Trajectory, WalkConfig, blocks_walking, static_trajectory, walk
 
 
 @dataclass
@@ -50,9 +58,6 @@ def resolve_knobs(config: GenerateConfig, k: int, threads: int | None = None) ->
     ``threads``: the receiver's (None: ``ReceiverOptions``' default)."""
     from dataclasses import fields, replace
 
-    from radarsim.propagation.tracing import TracerSettings
-    from radarsim.radar.synthesis import ReceiverOptions
-    from radarsim.scene.materials import SurfaceScales
 
     values = config.knobs(k)
     radar = radar_config(config, k, values)
@@ -74,7 +79,6 @@ def office_seed(config: GenerateConfig, k: int) -> int | None:
     """The seed of trajectory ``k``'s procedural office: preset seed + 1000 · seed + k (None for a mesh)."""
     if config.mesh:
         return None
-    from radarsim.scene.office import load_preset
 
     return load_preset(config.preset).seed + config.seed * 1000 + k
 
@@ -86,7 +90,6 @@ def radar_config(config: GenerateConfig, k: int, values: dict[str, dict[str, flo
     ``--randomise``) and the allowed range."""
     from pydantic import ValidationError
 
-    from radarsim.radar.config import CfgError, RadarConfig
 
     try:
         radar = RadarConfig.from_ti_cfg(config.radar_cfg) if config.radar_cfg else RadarConfig()
@@ -120,7 +123,6 @@ def _profile_problems(exc, source, values: bool = False) -> str:
     """One line for a ``RadarConfig`` validation error: each field's problem after ``source(field)``
     (where its value came from; with ``values`` the value too), and the range a field bounded on
     both sides allows."""
-    from radarsim.radar.config import RadarConfig
 
     problems = []
     for error in exc.errors():
@@ -140,7 +142,6 @@ def _office_config(config: GenerateConfig, k: int, office_knobs: dict[str, float
     """Trajectory ``k``'s office config: the preset, its ``office.*`` knobs, ``office_seed``."""
     from dataclasses import replace
 
-    from radarsim.scene.office import load_preset
 
     return replace(replace(load_preset(config.preset), **office_knobs), seed=office_seed(config, k))
 
@@ -148,7 +149,6 @@ def _office_config(config: GenerateConfig, k: int, office_knobs: dict[str, float
 def procedural_office(config: GenerateConfig, k: int, knobs: TrajectoryKnobs | None = None):
     """Trajectory ``k``'s procedural office (``radarsim.scene.office.Office`` of ``knobs.office``:
     preset, ``office.*`` knobs, ``office_seed``); for a dataset made without ``mesh``."""
-    from radarsim.scene.office import generate_office
 
     return generate_office((knobs or resolve_knobs(config, k)).office)
 
@@ -167,7 +167,6 @@ def build_world(config: GenerateConfig, k: int, knobs: TrajectoryKnobs | None = 
 def _material_knobs(scene, materials: dict):
     """``scene`` with each material's ``material.<name>.*`` knobs (``materials``: name →
     ``SurfaceScales``) applied, when any is set."""
-    from radarsim.scene.materials import SurfaceScales
 
     if materials:
         scene.materials = [materials.get(m.name, SurfaceScales()).apply(m) for m in scene.materials]
@@ -179,8 +178,6 @@ def _mesh_world(config: GenerateConfig, knobs: TrajectoryKnobs) -> World:
     (``knobs.surfaces``; the others shape procedural offices) and then the ``material.*`` ones: the
     floor is its bounding box's bottom; every named mesh whose height span reaches into the walking
     band is an obstacle, except one spanning nearly the whole floor (a floor or ceiling slab, a room shell)."""
-    from radarsim.scene.meshes import load_scene
-    from radarsim.scene.trajectory import blocks_walking
 
     scene = load_scene(config.mesh, config.materials)
     if knobs.surfaces is not None:
@@ -199,7 +196,6 @@ def _mesh_world(config: GenerateConfig, knobs: TrajectoryKnobs) -> World:
 def read_poses(config: GenerateConfig, k: int):
     """Trajectory ``k``'s TUM pose file, checked (finite, increasing times, unit quaternions) and
     cut to ``frames``; a shorter file is an error, not a shorter trajectory."""
-    from radarsim.scene.trajectory import Trajectory
 
     if len(config.poses) != config.trajectories:
         raise ValueError(f"--poses gives {len(config.poses)} files for {config.trajectories} trajectories; give one "
@@ -215,7 +211,6 @@ def read_poses(config: GenerateConfig, k: int):
 def trajectory_for(config: GenerateConfig, k: int, world: World, frame_period_s: float = 0.05):
     """Trajectory ``k``: its pose file, or a seeded walk (or static viewpoint) through ``world``
     with one pose per radar frame (``frame_period_s``, the profile's frame period)."""
-    from radarsim.scene.trajectory import WalkConfig, static_trajectory, walk
 
     if config.poses:
         return read_poses(config, k)
@@ -238,14 +233,11 @@ def check_inputs(config: GenerateConfig) -> None:
     (readable, every mesh mapped, every map entry used, finite vertices) or the office preset,
     the radar profile of every trajectory, its array, and every pose file (an error names the
     file; no worker is started)."""
-    from radarsim.radar.dsp import check_radarhd_array
 
     if config.mesh:
-        from radarsim.scene.meshes import load_scene
 
         load_scene(config.mesh, config.materials)
     else:
-        from radarsim.scene.office import load_preset
 
         load_preset(config.preset)
     for k in range(config.trajectories):

@@ -1,4 +1,4 @@
-"""Writing a generated dataset (layout in ``radarhd.layout``): each trajectory is written to
+"""Writing a generated dataset (layout in ``radarcore.layout``): each trajectory is written to
 ``OUT/.staging/<traj>`` and moved into place only when complete, then marked ``done.json``, so an
 interrupted run never leaves a trajectory that looks finished and a rerun skips finished ones.
 Also the dataset's records: ``generate.json`` (the command's resolved config), ``throughput.json``
@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from radarhd.layout import (
+from radarcore.data import write_png
+from radarcore.layout import (
     CONFIG_FILE,
     DONE_FILE,
     GENERATE_FILE,
@@ -34,6 +35,8 @@ from radarhd.layout import (
     radar_name,
 )
 from radarsim.dataset.config import INPUT_HASHES_KEY, RUN_SETTINGS, GenerateConfig
+from radarsim.radar.dca1000 import write_bin
+from radarsim.scene.meshes import scene_files
 
 _STAGED_BIN, _STAGED_CFG = "raw.bin", "raw.cfg"  #: a staged trajectory's capture, before it is named
 
@@ -52,8 +55,6 @@ def write_frame(stage: Path, name: str, i: int, radar_image: np.ndarray, lidar_i
     """Frame ``i``'s images (uint8: radar ``[256, 64]``, lidar and multipath ``[256, 512]``) and,
     with ``adc_codes`` ``[chirp, rx, sample]`` (the first TDM loop's chirps or every loop's, in
     transmission order), its DCA1000 frame appended to the staged capture."""
-    from radarhd.data import write_png
-    from radarsim.radar.dca1000 import write_bin
 
     write_png(stage / RADAR_DIR / radar_name(name, i), radar_image)
     write_png(stage / LIDAR_DIR / lidar_name(name, i), lidar_image)
@@ -125,7 +126,6 @@ def pending_trajectories(config: GenerateConfig) -> list[int]:
 def data_inputs(config: GenerateConfig) -> list[str]:
     """The files the data is made from, as paths: the mesh (and the files it refers to), the
     material map, the pose files, the radar ``.cfg`` and an office preset given as a file."""
-    from radarsim.scene.meshes import scene_files
 
     files = [str(p) for p in scene_files(config.mesh)] if config.mesh else []
     if not config.mesh and Path(config.preset).suffix:

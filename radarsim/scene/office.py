@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from radarsim.scene.materials import SurfaceScales, default_library
+from radarsim.scene.materials import SurfaceScales, default_library, itu_row
 from radarsim.scene.meshes import OWN_RADIO_MATERIAL_PREFIX, Scene, box_mesh, build_scene, write_meshes
 from radarsim.scene.trajectory import blocks_walking
 
@@ -175,7 +175,6 @@ def write_sionna_xml(path: str | Path, by_material: dict[str, list]) -> Path:
     specular only. The header comment says so, with each material's source."""
     import trimesh
 
-    from radarsim.scene.materials import itu_row
 
     path = Path(path)
     folder = path.parent / f"{path.stem}_meshes"

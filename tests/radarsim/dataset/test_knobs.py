@@ -76,7 +76,7 @@ def test_ranges_hold_the_tuned_values_and_log_knobs_are_positive():
 
 
 def test_randomise_outside_a_knobs_range_is_refused_naming_the_range(tmp_path):
-    from radarsim.cli import app
+    from radarapps.sim_cli import app
 
     rough = knob("office.roughness_scale")
     GenerateConfig(out="unused", randomise={rough.name: (rough.low, rough.high)})  # the whole range is fine
@@ -100,7 +100,7 @@ def _realism_sweep():
 
 
 def test_the_search_spaces_are_the_registrys_ranges():
-    from radarhd.experiments.twin import CALIBRATION_KNOBS, CALIBRATION_SPACE
+    from radarapps.experiments.twin import CALIBRATION_KNOBS, CALIBRATION_SPACE
 
     sweep = _realism_sweep()
     for names, space in ((sweep.SEARCH_KNOBS, sweep.SEARCH_SPACE), (CALIBRATION_KNOBS, CALIBRATION_SPACE)):
