@@ -47,7 +47,7 @@ stamp="$VENV/.radar-installed"
 if [ "$LATEST" != "0" ]; then
   echo "setup: RADAR_LATEST=$LATEST: the newest releases within pyproject.toml's ranges, not $LOCK"
   keep_torch="$(mktemp)"
-  "$VENV/bin/python" -c "import torch; print('torch==' + torch.__version__)" > "$keep_torch"
+  "$VENV/bin/python" -c "from importlib.metadata import version; print('torch==' + version('torch'))" > "$keep_torch"
   "${PIP[@]}" --upgrade --upgrade-strategy eager -c "$keep_torch" -e ".[test]"
   rm -f "$keep_torch" "$stamp"  # a later plain set-up reinstalls the lock
   "$VENV/bin/python" scripts/check_lock.py "$LOCK" || true
