@@ -18,6 +18,7 @@ from radarapps.cli_support import CommandApp
 from radarcore.cfar import DEFAULT_THRESHOLDS_DB
 from radarcore.data import DEFAULT_HISTORY
 from radarcore.errors import CommandError, check_output_dir, check_output_file
+from radarcore.paths import DEFAULT_REAL_TEST, DEFAULT_REAL_TRAIN
 
 PROGRAM = "radarhd"
 app = CommandApp(program=PROGRAM, add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
@@ -592,6 +593,43 @@ def sim2real_command(
     typer.echo((result / "sim2real.md").read_text())
     typer.echo(f"wrote {result / 'sim2real.json'}, {result / 'sim2real.md'}, {result / 'sim2real_cdf.png'}; "
                f"{report['frames']} frames")
+
+
+@app.command("model-family", interrupted="interrupted: finished runs and predictions are kept; rerun the same "
+                                         "command to continue")
+def model_family_command(
+    candidates: Annotated[str, typer.Option(help="comma-separated model presets, each optionally with overrides, "
+                                                 "preset[:field=value+...] (fields: width, head_width, head_convs, "
+                                                 "history), e.g. cpu,cpu:head_width=8; the first is the reference")]
+    = "cpu,cpu_shuffle,cpu_lite",
+    samples: Annotated[int, typer.Option(min=1, help="training budget of the reference candidate (the first) "
+                                                     "[samples]; the others get the same wall time")] = 3600,
+    lr: Annotated[float, typer.Option(help="one-cycle peak learning rate")] = 2e-3,
+    every: Annotated[int, typer.Option(min=1, help="score every n-th real test frame")] = 10,
+    real_train: Annotated[Path, typer.Option(help="real training dataset (validation on trajectory 119)",
+                                             exists=True)] = Path(DEFAULT_REAL_TRAIN),
+    real_test: Annotated[Path, typer.Option(help="real test dataset", exists=True)] = Path(DEFAULT_REAL_TEST),
+    out: Annotated[Path, typer.Option(help="experiment folder: throughput.json, one run folder per candidate "
+                                           "(resumable)")] = Path("runs/model_family"),
+    out_json: Annotated[Path, typer.Option("--json", help="result JSON (rates, runs, Chamfer / MHD, the table)")
+                        ] = Path("runs/bench/model_family.json"),
+    workers: WorkersOpt = 2,
+) -> None:
+    """CPU network candidates at equal wall time: training throughput [samples/s] of each (batch 6, the
+    fast path of radarhd train) measured side by side in alternating rounds, then each trained in its
+    own process on the samples it runs in the reference's wall time [min], and scored on the real test
+    frames raw and with its probability cut (median Chamfer / MHD [m]), beside its cost [GFLOP/frame]."""
+    from radarapps.analysis.run_record import write_result
+    from radarapps.experiments.model_family import model_family
+
+    specs = _parse_list(candidates) or []
+    check_output_dir(out, "--out")
+    check_output_file(out_json, "--json")
+    result = model_family(specs, out, samples=samples, lr=lr, every=every, real_train=str(real_train),
+                          real_test=str(real_test), workers=workers, progress=typer.echo)
+    typer.echo("\n".join(result["markdown"]))
+    write_result(result, out_json)
+    typer.echo(f"wrote {out_json}")
 
 
 @app.command("demo")

@@ -10,8 +10,9 @@ import typer
 from typer.core import TyperCommand
 
 from radarapps.cli_support import CommandApp, warn
-from radarcore.errors import CommandError
+from radarcore.errors import CommandError, check_output_dir, check_output_file
 from radarcore.layout import RADAR_DIR, frame_path, radar_name
+from radarcore.paths import DEFAULT_REAL_TEST, DEFAULT_REAL_TRAIN, REAL_DATASET, SHARED_DIR
 
 PROGRAM = "radarsim"
 app = CommandApp(program=PROGRAM, add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
@@ -432,6 +433,203 @@ def inspect_command(
     typer.echo(f"wrote {out / 'inspect.json'}, {out / 'frames.png'}")
 
 
+DatasetsArg = Annotated[list[Path], typer.Argument(help="RadarHD datasets (folders or tars): real splits, generated "
+                                                        "datasets, twins", exists=True)]
+
+
+def _check_json_and_markdown(out: Path, option: str = "--out") -> tuple[Path, Path]:
+    """``OUT.json`` and ``OUT.md`` of an ``--out OUT`` can be written: checked before any work."""
+    json_path, md_path = out.with_suffix(".json"), out.with_suffix(".md")
+    check_output_file(json_path, option, beside=out if json_path != out else None)
+    check_output_file(md_path, option, beside=out)
+    return json_path, md_path
+
+
+def _command_line() -> str:
+    """How this run was called, for the record a report keeps of it."""
+    import sys
+
+    return " ".join([PROGRAM, *sys.argv[1:]])
+
+
+@app.command("realism-table")
+def realism_table_command(
+    dataset: Annotated[list[str], typer.Option(
+        help="NAME=PATH of a dataset to score (repeatable): one row each, e.g. \"defaults=data/sim\"")],
+    real: Annotated[Path, typer.Option(help="real training dataset every row is compared with", exists=True)
+                    ] = Path(DEFAULT_REAL_TRAIN),
+    reference: Annotated[Path, typer.Option(help="real test dataset, the last row: the real-vs-real floor",
+                                            exists=True)] = Path(DEFAULT_REAL_TEST),
+    real_every: Annotated[int, typer.Option(min=1, help="every n-th real frame for the statistics (the reference's "
+                                                        "too; synthetic datasets: every frame)")] = 2,
+    classifier: Annotated[list[str] | None, typer.Option(
+        help="two-sample classifier, features or cnn (repeatable; default features)")] = None,
+    two_sample: Annotated[bool, typer.Option(
+        help="train classifiers to tell each dataset's radar frames from the real ones (trajectory folds, 95 % "
+             "bootstrap interval; 50 % = indistinguishable); --no-two-sample: statistics and distances only, "
+             "fast")] = True,
+    out: Annotated[Path, typer.Option(help="report path without suffix: writes OUT.json and OUT.md")
+                   ] = Path("runs/realism_table"),
+) -> None:
+    """The realism table: named synthetic datasets against the real training set, beside the real test
+    set against it (the real-vs-real floor), with inspect's statistics, the realism distance (0 =
+    identical) and the two-sample tests computed the same way for all. Per dataset the medians per
+    frame: lit pixels, blobs, blob area [px] and width [columns], range bands (each as × the real
+    median; targets 0.8–1.25× for pixels, ±20 % for blobs and bands), the range-occupancy EMD [m], the
+    shares in front of / behind the lidar's first wall, the brightest pixel per range band below the
+    peak [dB], the nearest lidar return [m], and the brightest pixel's |azimuth| [deg], depth beyond the
+    lidar's wall [m] and lobe [columns]."""
+    from radarapps.analysis.realism_table import parse_named, realism_table, write_realism_table
+
+    classifiers = [] if not two_sample else list(dict.fromkeys(classifier or ["features"]))
+    named = parse_named(dataset)
+    _check_json_and_markdown(out)
+    report = realism_table(named, str(real), str(reference), real_every=real_every, classifiers=classifiers,
+                           command=_command_line(), progress=typer.echo)
+    json_path, md_path = write_realism_table(report, out)
+    typer.echo(f"wrote {json_path}, {md_path}")
+
+
+@app.command("realism-sweep", interrupted="interrupted: finished datasets and trials are kept; rerun the same "
+                                          "command to continue")
+def realism_sweep_command(
+    real: Annotated[Path, typer.Option(help="real RadarHD training dataset the candidates are scored against "
+                                            "(--optuna: its trajectory tars, split into halves)", exists=True)
+                    ] = Path(DEFAULT_REAL_TRAIN),
+    out: Annotated[Path, typer.Option(help="sweep folder: a dataset per candidate (c<k>/) and sweep.json; "
+                                           "--optuna: trial<n>/, study.journal, calibration.json")
+                   ] = Path("runs/realism_sweep"),
+    candidates: Annotated[Path | None, typer.Option(
+        help="JSON file {\"name\": {\"knob\": value, …}, …} of candidates (default: the built-in list, "
+             "radarapps.experiments.realism_sweep.CANDIDATES); the shipped defaults are always one more",
+        exists=True, dir_okay=False)] = None,
+    trajectories: Annotated[int, typer.Option(min=1, help="trajectories per candidate (one office and walk each)")
+                            ] = 6,
+    frames: Annotated[int, typer.Option(min=1, help=FRAMES_HELP)] = 6,
+    rays: Annotated[int, typer.Option(min=1000, help="radar rays per frame")] = 100_000,
+    seed: int = 0,
+    real_every: Annotated[int, typer.Option(min=1, help="every n-th real frame for the statistics")] = 10,
+    optuna: Annotated[int, typer.Option(
+        min=0, metavar="N", help="calibrate instead: N Optuna (TPE) trials over the search space of the knob "
+                                 "registry's ranges, on the datasheet physics (a rerun adds the missing ones); "
+                                 "0 = the candidate list")] = 0,
+    real_half: Annotated[Literal["even", "odd"], typer.Option(
+        help="--optuna: which half of the sorted real training trajectories steers the search (the other is "
+             "held out)")] = "even",
+    real_test: Annotated[Path, typer.Option(help="--optuna: real test set, scored for the final report only",
+                                            exists=True)] = Path(DEFAULT_REAL_TEST),
+) -> None:
+    """Realism sweep: small matched synthetic datasets (same offices, walks and seeds) for candidate
+    settings, relative to the datasheet physics, each scored against real radar images with
+    inspect's statistics: the realism distance (0 = identical), lit pixels per frame, range EMD [m],
+    intensity-histogram total variation, azimuth EMD [deg]. Or, with --optuna, a calibration: the
+    best trial on one half of the real training walks, scored on the other half and the test set.
+    Resumable: finished datasets and trials are reused."""
+    from radarapps.experiments.realism_sweep import calibrate, load_candidates, run_sweep
+
+    check_output_dir(out, "--out")
+    sizes = dict(trajectories=trajectories, frames=frames, rays=rays, seed=seed, real_every=real_every)
+    if optuna:
+        report = calibrate(real, real_test, out, optuna, real_half=real_half, progress=typer.echo, **sizes)
+        typer.echo(f"best trial {report['best_trial']}: fit {report['fit_distance']:.3f}, held-out half "
+                   f"{report['held_out']['distance']:.3f}, test {report['test']['distance']:.3f}; "
+                   f"{report['best_overrides']}; wrote {out / 'calibration.json'}")
+        return
+    report = run_sweep(real, out, load_candidates(candidates), progress=typer.echo, **sizes)
+    best = next(r for r in report["candidates"] if r["name"] == report["best"])
+    typer.echo(f"best: {best['name']} (distance {best['distance']:.3f}); wrote {out / 'sweep.json'}")
+
+
+@app.command("strong-returns")
+def strong_returns_command(
+    datasets: DatasetsArg,
+    out: Annotated[Path, typer.Option(help="JSON report")],
+    every: Annotated[int, typer.Option(min=1, help="every n-th frame of each trajectory")] = 10,
+    figure: Annotated[Path | None, typer.Option(
+        help="also draw the --picks frames (radar, first lidar returns over it; range [m] against azimuth "
+             "column) from the splits beside the first dataset, as a PNG")] = None,
+    picks: Annotated[str, typer.Option(help="--figure: comma-separated split/traj/frame, e.g. "
+                                            "test/247/50,train/130/600")] = "",
+) -> None:
+    """Where each radar column's strongest return lies against the frame's own lidar: in every column
+    whose brightest pixel is within 10 % of the frame's peak, how far [m] that pixel lies beyond the
+    column's first lidar return (median, share within ±0.3 m, histogram in 0.25 m bins); per frame
+    the median first-wall and lit-pixel ranges [m] and the shares of lit pixels in front of and
+    behind the first wall."""
+    from radarapps.analysis.strong_returns import figure as draw_figure
+    from radarapps.analysis.strong_returns import parse_picks, strong_returns, write_report
+
+    check_output_file(out, "--out")
+    chosen = parse_picks(picks)
+    if figure is not None:
+        if not chosen:
+            raise CommandError("--figure needs --picks (split/traj/frame, comma-separated)")
+        check_output_file(figure, "--figure")
+    report = strong_returns(datasets, every, progress=typer.echo)
+    write_report(report, out)
+    if figure is not None:
+        draw_figure(datasets[0].parent, chosen, figure)
+    typer.echo(f"wrote {out}" + (f", {figure}" if figure is not None else ""))
+
+
+@app.command("peak-sources")
+def peak_sources_command(
+    dataset: Annotated[Path, typer.Argument(help="a folder written by radarsim generate (procedural offices, not "
+                                                 "--mesh or --poses)", exists=True, file_okay=False)],
+    every: Annotated[int, typer.Option(min=1, help="every n-th frame of each walk")] = 6,
+    window: Annotated[float, typer.Option(min=0.0, help="paths within this of the peak's range [m]")] = 0.06,
+    top: Annotated[int, typer.Option(min=1, help="sources listed per group")] = 8,
+) -> None:
+    """Which office objects make each frame's strongest return: the frames are traced again exactly as
+    generate traced them, and the received power (both element gains) of the paths within --window
+    [m] of the brightest pixel's range is shared out over the object of each path's last interaction,
+    direct (one bounce) or multipath; peaks within 1.5 m and beyond are summed apart. Prints each
+    source's mean share of the peak power per frame (0–1)."""
+    from radarapps.analysis.peak_sources import peak_sources, peak_sources_lines
+
+    for line in peak_sources_lines(peak_sources(dataset, every, window), top):
+        typer.echo(line)
+
+
+@app.command("azimuth-beam")
+def azimuth_beam_command(
+    datasets: DatasetsArg,
+    frames: Annotated[int, typer.Option(min=1, help="frames per trajectory")] = 60,
+    model_frames: Annotated[int, typer.Option(min=1, help="model frames per grid point")] = 200,
+    out: Annotated[Path, typer.Option(help="JSON report")] = Path("runs/azimuth_beam.json"),
+) -> None:
+    """Which virtual array a capture's radar images behave as: the mean azimuth profile of each frame's
+    brightest row (relative to the brightest pixel, ±12 columns) per trajectory, its lobe width
+    [columns], and the nearest of model profiles over TX2's gain [dB] (0 … −40) and a per-channel
+    mismatch, phase [deg] (0 … 47) and gain [dB] (0 … 2) rms, made by the RadarHD image chain on
+    random point targets (root-mean-square profile difference, profiles relative to the peak). Set
+    receiver.tx2_gain_db to match."""
+    from radarapps.analysis.azimuth_beam import azimuth_beam
+    from radarapps.analysis.run_record import write_result
+
+    check_output_file(out, "--out")
+    write_result(azimuth_beam(datasets, frames, model_frames, progress=typer.echo), out)
+    typer.echo(f"wrote {out}")
+
+
+@app.command("radar-beyond-lidar")
+def radar_beyond_lidar_command(
+    datasets: DatasetsArg,
+    every: Annotated[int, typer.Option(min=1, help="every n-th frame of each trajectory")] = 10,
+    out: Annotated[Path, typer.Option(help="JSON report")] = Path("runs/radar_beyond_lidar.json"),
+) -> None:
+    """How far beyond the lidar's geometry a dataset's radar energy lies: quantiles (10 … 90 %) of the
+    first lidar wall per radar column within ±70° [m], of the lidar's and the radar's range occupancy
+    [m], and the mean per-frame correlation of the radar's range profile with the lidar's stretched by
+    0.8 … 2× (a lidar feature at r moved to s·r), with the best stretch."""
+    from radarapps.analysis.radar_beyond_lidar import radar_beyond_lidar
+    from radarapps.analysis.run_record import write_result
+
+    check_output_file(out, "--out")
+    write_result(radar_beyond_lidar(datasets, every, progress=typer.echo), out)
+    typer.echo(f"wrote {out}")
+
+
 @app.command("office")
 def office_command(
     export: Annotated[Path, typer.Option(help="output: .glb / .gltf / .obj, or .xml (Mitsuba / Sionna RT + PLYs)")],
@@ -565,6 +763,118 @@ def twin_calibrate_command(
             else f"{value} (within 2 SE: {', '.join(spread)})"
         typer.echo(f"  {name} = {shown}")
     typer.echo(f"→ {out}/calibration.json")
+
+
+@app.command("loop-drift")
+def loop_drift_command(
+    real: Annotated[Path, typer.Option(help="real RadarHD dataset_5 folder holding the --splits", exists=True,
+                                       file_okay=False)] = Path(f"../{SHARED_DIR}/{REAL_DATASET}"),
+    splits: Annotated[str, typer.Option(help="comma-separated split folders under --real")] = "train,test",
+    trajs: Annotated[str | None, typer.Option(help="comma-separated trajectories (default: all of each split)")
+                     ] = None,
+    out: Annotated[Path, typer.Option(help="report path without suffix: writes OUT.json and OUT.md")
+                   ] = Path("runs/loop_drift"),
+) -> None:
+    """Odometry drift of real walks where they revisit a place facing the same way (the check radarsim
+    twin records): KISS-ICP poses from each trajectory's lidar images, then the scans around the later
+    visit registered on those around the earlier one; the correction is the drift (translation [m],
+    yaw [deg]) over the distance walked between [m]. Reads the lidar only (a test split's geometry as
+    the twins use it, no score of it). Needs kiss-icp: pip install 'radarsim-radarhd[twin]'."""
+    from radarapps.experiments.twin import loop_drift_survey, write_loop_drift
+
+    names = _trajectory_list(splits)
+    if not names:
+        raise CommandError("--splits: give at least one split folder, e.g. train,test")
+    _check_json_and_markdown(out)
+    rows = loop_drift_survey(real, names, _trajectory_list(trajs) or None, progress=typer.echo)
+    _, md_path = write_loop_drift(rows, out)
+    measured = sum(r["drift_m"] is not None for r in rows)
+    typer.echo(f"drift measured on {measured} of {len(rows)} walks → {md_path}")
+
+
+@app.command("twin-knob-scan", interrupted="interrupted: finished twins are kept; rerun the same command to "
+                                           "continue")
+def twin_knob_scan_command(
+    real: Annotated[Path, typer.Argument(help="real RadarHD dataset (folder or .tar.gz): training trajectories "
+                                              "only, a scan selects", exists=True)],
+    trajs: Annotated[str, typer.Option(help="comma-separated real trajectories")],
+    knob: Annotated[str, typer.Option(help="knob name as in radarsim generate --set, e.g. radar.range_bias_m")],
+    values: Annotated[str, typer.Option(help="comma-separated values of the knob, in its unit (the knob "
+                                             "reference lists them), e.g. 0,0.1,0.2")],
+    out: Annotated[Path, typer.Option(help="scan folder: OUT/<knob>=<value>/ twins and scan.json")
+                   ] = Path("runs/twin_knob_scan"),
+    frames: Annotated[int, typer.Option(min=1, help="frames re-simulated per trajectory")] = 24,
+    stride: Annotated[int, typer.Option(min=1, help="every n-th real frame")] = 25,
+    floor_material: Annotated[str | None, typer.Option(help="radar material of the twins' floor (default: the "
+                                                            "floor plan's, carpet)")] = None,
+    ceiling_material: Annotated[str | None, typer.Option(help="radar material of the twins' ceiling (default: "
+                                                              "ceiling_board)")] = None,
+    max_depth: Annotated[int, typer.Option(min=1, max=6, help="interactions per path of the twins' tracer")] = 3,
+    floorplan: Annotated[list[str] | None, typer.Option(
+        metavar="KEY=VALUE", help="a FloorplanSettings field for the twins' meshes, lengths in metres, e.g. "
+                                  "frame_post_m=0.06 (repeatable)")] = None,
+    base: Annotated[list[str] | None, typer.Option(
+        "--set", metavar="KNOB=VALUE", help="another knob held at this value for every scanned value, on top of "
+                                            "the realism defaults (repeatable), e.g. office.diffuse_scale=0.25")
+                    ] = None,
+) -> None:
+    """One realism knob scanned on real-to-sim twins: for each value the chosen frames are re-simulated
+    at their poses and each real radar frame compared with its twin (median CFAR Chamfer / MHD [m],
+    image and range-profile correlation), with the range shift [m] that best aligns the twins with
+    the real frames, where the lit pixels lie against the real lidar's first wall, the lit share and
+    level by range band [m], the level below the peak per band [dB] and the brightest pixel (range
+    [m], |azimuth| [deg], beyond the wall [m], lobe [columns]). Needs kiss-icp and scikit-image."""
+    from radarapps.experiments.twin_knob_scan import scan_knob, scan_settings
+
+    try:
+        scanned = [float(v) for v in values.split(",")]
+    except ValueError:
+        raise CommandError(f"--values {values!r}: expected comma-separated numbers, e.g. 0,0.1,0.2") from None
+    names = _trajectory_list(trajs)
+    if not names:
+        raise CommandError("--trajs: give at least one trajectory")
+    fields = {}
+    for item in floorplan or []:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise CommandError(f"--floorplan {item!r}: expected KEY=VALUE, e.g. frame_post_m=0.06")
+        fields[key.strip()] = value.strip()
+    settings = scan_settings(floor_material, ceiling_material, fields)
+    check_output_dir(out, "--out")
+    scan_knob(real, names, knob, scanned, out, base=parse_knobs(base or []), frames=frames, stride=stride,
+              settings=settings, max_depth=max_depth, progress=typer.echo)
+    typer.echo(f"wrote {out / 'scan.json'}")
+
+
+@app.command("twin-report")
+def twin_report_command(
+    train_before: Annotated[Path, typer.Option(help="radarsim twin folder of training trajectories with the "
+                                                    "defaults (fit and held-out ones)", exists=True,
+                                               file_okay=False)],
+    test_before: Annotated[Path, typer.Option(help="radarsim twin folder of test trajectories with the defaults",
+                                              exists=True, file_okay=False)],
+    calibration: Annotated[Path, typer.Option(help="radarsim twin-calibrate folder (calibration.json)",
+                                              exists=True, file_okay=False)],
+    train_after: Annotated[Path | None, typer.Option(
+        help="twins of the same training trajectories made with --calibration (not needed when the calibration "
+             "kept the shipped defaults)", exists=True, file_okay=False)] = None,
+    test_after: Annotated[Path | None, typer.Option(help="twins of the same test trajectories with --calibration",
+                                                    exists=True, file_okay=False)] = None,
+    out: Annotated[Path, typer.Option(help="report path without suffix: writes OUT.json and OUT.md")
+                   ] = Path("runs/twin_report"),
+) -> None:
+    """The twin report: paired agreement of real frames with their twins (median and IQR of CFAR
+    Chamfer and MHD [m], image and range-profile correlation) before and after a twin calibration, on
+    the fit trajectories, the held-out training trajectories and the test set's, beside both
+    baselines; paired per-frame differences [m] with 95 % bootstrap intervals; the twins' lidar
+    against the real lidar [m]; the calibrated values with their ranges over trials within 2 SE; each
+    walk's loop and drift."""
+    from radarapps.experiments.twin_report import twin_report, write_twin_report
+
+    _check_json_and_markdown(out)
+    report, lines = twin_report(train_before, test_before, calibration, train_after, test_after)
+    write_twin_report(report, lines, out)
+    typer.echo("\n".join(lines))
 
 
 @app.command("demo")

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from radarapps.analysis.agreement import AGREEMENT_CFAR_DB, AGREEMENT_KEYS, AgreementSummary, frame_agreement
+from radarapps.analysis.run_record import environment
 from radarapps.experiments.odometry import REAL_FRAME_PERIOD_S, KissSettings, kiss_icp_poses, lidar_clouds
 from radarcore.data import RadarHDDataset
 from radarcore.metrics import frame_distances, label_image
@@ -584,3 +585,46 @@ def _write_rows(path: Path, rows: list[dict]) -> None:
         writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
+
+
+def loop_drift_survey(real_root: Path | str, splits: Sequence[str], trajectories: Sequence[str] | None = None,
+                      settings: TwinSettings = TwinSettings(),
+                      progress: Callable[[str], None] | None = None) -> list[dict]:
+    """``loop_drift`` (the check ``radarsim twin`` records) of every trajectory of the ``splits``
+    (folders under ``real_root``), or of those in ``trajectories``: KISS-ICP poses from each
+    trajectory's lidar images, then the drift where the walk revisits a place facing the same
+    way. One row per trajectory: ``split``, ``trajectory``, ``frames`` and the loop record. Reads
+    only the lidar, so a test split's geometry is used as the twins' is, and no score of it."""
+    rows = []
+    wanted = set(trajectories) if trajectories else None
+    for split in splits:
+        dataset = RadarHDDataset.open(Path(real_root) / split)
+        for traj in dataset.trajectories:
+            if wanted is not None and traj not in wanted:
+                continue
+            clouds = lidar_clouds(dataset, traj)
+            poses = kiss_icp_poses(clouds, settings.kiss)
+            loop = loop_drift(clouds, poses, settings.loop_radius_m, settings.kiss)
+            rows.append({"split": split, "trajectory": traj, "frames": len(clouds), **loop})
+            if progress:
+                progress(f"{split} {traj}: {loop_text(loop)}")
+    return rows
+
+
+def loop_drift_markdown(rows: list[dict]) -> str:
+    """A table of ``loop_drift_survey`` rows and how many walks had their drift measured."""
+    measured = [r for r in rows if r["drift_m"] is not None]
+    lines = ["| split | trajectory | frames | loop and drift |", "| --- | --- | --- | --- |"]
+    lines += [f"| {r['split']} | {r['trajectory']} | {r['frames']} | {loop_text(r)} |" for r in rows]
+    lines += ["", f"Drift measured on {len(measured)} of {len(rows)} walks."]
+    return "\n".join(lines) + "\n"
+
+
+def write_loop_drift(rows: list[dict], out: Path) -> tuple[Path, Path]:
+    """``OUT.json`` (the rows, with the environment) and ``OUT.md`` (``loop_drift_markdown``)."""
+    out = Path(out)
+    json_path, md_path = out.with_suffix(".json"), out.with_suffix(".md")
+    json_path.parent.mkdir(parents=True, exist_ok=True)
+    json_path.write_text(json.dumps({"benchmark": "loop_drift", "environment": environment(), "rows": rows}, indent=1))
+    md_path.write_text(loop_drift_markdown(rows))
+    return json_path, md_path

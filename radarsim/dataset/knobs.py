@@ -105,7 +105,7 @@ class _Spec(NamedTuple):
 #: energy, 2026-12-15). The shipped training captures (and test walks 117–139) behave as if TX2 were
 #: off: the brightest return's azimuth lobe is 13–15 columns wide, a four-element row's, and their
 #: peak-row profile matches TX2 ≥ 20 dB down with 10° / 0–1 dB of channel mismatch
-#: (``benchmarks/azimuth_beam.py``), not the 47° / 1.9 dB the fit had used to widen an eight-element
+#: (``radarsim azimuth-beam``), not the 47° / 1.9 dB the fit had used to widen an eight-element
 #: row's beam. So TX2 −40 dB, 10°, 1 dB: two-sample 87.5 → 80.6 % on seed 77 (real vs real 79.0 %),
 #: pretraining then fine-tuning on two real walks level on the other twelve, synthetic-only networks
 #: 0.07 m worse there (docs: realism results, which array the real captures behave as, 2026-12-16).

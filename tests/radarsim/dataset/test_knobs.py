@@ -3,10 +3,8 @@ that field's default, one range per knob that ``--randomise``, the Optuna search
 calibration and the stress sweeps all take from it, and knobs read once per trajectory as typed
 configs."""
 
-import importlib.util
 import math
 from dataclasses import fields
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,8 +12,6 @@ from typer.testing import CliRunner
 
 from radarsim.dataset.config import GenerateConfig
 from radarsim.dataset.knobs import KNOBS, REALISM_DEFAULTS, Knob, check_knobs, knob, knob_default, search_space
-
-ROOT = Path(__file__).resolve().parents[3]
 
 
 def _owner_defaults() -> dict[type, object]:
@@ -92,18 +88,11 @@ def test_randomise_outside_a_knobs_range_is_refused_naming_the_range(tmp_path):
                                      "(share); draw within it (--set takes any value the model accepts)")
 
 
-def _realism_sweep():
-    spec = importlib.util.spec_from_file_location("realism_sweep", ROOT / "benchmarks" / "realism_sweep.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_the_search_spaces_are_the_registrys_ranges():
+    from radarapps.experiments.realism_sweep import SEARCH_KNOBS, SEARCH_SPACE
     from radarapps.experiments.twin import CALIBRATION_KNOBS, CALIBRATION_SPACE
 
-    sweep = _realism_sweep()
-    for names, space in ((sweep.SEARCH_KNOBS, sweep.SEARCH_SPACE), (CALIBRATION_KNOBS, CALIBRATION_SPACE)):
+    for names, space in ((SEARCH_KNOBS, SEARCH_SPACE), (CALIBRATION_KNOBS, CALIBRATION_SPACE)):
         assert list(space) == list(names)
         assert space == {n: (knob(n).low, knob(n).high, knob(n).log) for n in names} == search_space(names)
     with pytest.raises(ValueError, match="no range to search"):

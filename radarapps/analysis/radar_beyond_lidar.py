@@ -1,11 +1,9 @@
-"""How far beyond the lidar's geometry a dataset's radar energy lies: per dataset, the quantiles of
-the first lidar wall per radar column (|azimuth| < 70°), of the lidar's and the radar's range
-occupancy (share of lit pixels per row, all frames), and the mean per-frame Pearson correlation
-between the radar's range profile and the lidar's stretched by a factor s (a lidar feature at
-range r moved to s·r; both profiles smoothed by 3 rows).
-
-    .venv/bin/python benchmarks/radar_beyond_lidar.py ../shared/data/radarhd_dataset5/train data/x \\
-        --out runs/radar_beyond_lidar.json
+"""How far beyond the lidar's geometry a dataset's radar energy lies (``radarsim
+radar-beyond-lidar``): per dataset, the quantiles of the first lidar wall per radar column
+(|azimuth| < 70°), of the lidar's and the radar's range occupancy (share of lit pixels per row, all
+frames), and the mean per-frame Pearson correlation between the radar's range profile and the
+lidar's stretched by a factor s (a lidar feature at range r moved to s·r; both profiles smoothed
+by 3 rows).
 
 On the shipped data (measured 2026-12-16): real walks' radar profiles match the lidar's best
 stretched by ~1.2 (their radar occupancy median 4.4 m against the lidar's 2.75 m), twins of
@@ -14,16 +12,13 @@ training walks by ~1.1, procedural offices by 1.0.
 
 from __future__ import annotations
 
-import argparse
-import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import environment, write_result  # noqa: E402
-
+from radarapps.analysis.run_record import environment
 from radarapps.analysis.statistics import KEPT_AZIMUTH_DEG, lidar_to_radar_columns
 from radarcore.data import RadarHDDataset
 from radarcore.geometry import RADAR_AZIMUTH_GRID_DEG, RANGE_GRID_M
@@ -34,11 +29,14 @@ KEPT_COLUMNS = np.abs(RADAR_AZIMUTH_GRID_DEG) <= KEPT_AZIMUTH_DEG  #: radar colu
 
 
 def occupancy_quantiles(occupancy: np.ndarray) -> list[float]:
+    """The ranges [m] below which ``QUANTILES`` of a range occupancy profile lie."""
     cumulative = np.cumsum(occupancy) / occupancy.sum()
     return [round(float(RANGE_GRID_M[np.searchsorted(cumulative, q)]), 2) for q in QUANTILES]
 
 
-def measure(path: str, every: int) -> dict:
+def measure(path: Path | str, every: int) -> dict:
+    """One dataset, every ``every``-th frame of each trajectory (module doc): quantiles [m] and the
+    correlation of the range profiles per stretch, with the best stretch."""
     ds = RadarHDDataset.open(path)
     rows = np.arange(256.0)
     first_walls, correlation, n = [], np.zeros(len(STRETCHES)), 0
@@ -65,21 +63,15 @@ def measure(path: str, every: int) -> dict:
             "correlation_by_stretch": by_stretch, "best_stretch": float(max(by_stretch, key=by_stretch.get))}
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("datasets", nargs="+", help="RadarHD datasets (folders or tars)")
-    parser.add_argument("--every", type=int, default=10, help="every n-th frame of each trajectory")
-    parser.add_argument("--out", type=Path, default=Path("runs/radar_beyond_lidar.json"))
-    args = parser.parse_args()
+def radar_beyond_lidar(datasets: Sequence[Path | str], every: int = 10,
+                       progress: Callable[[str], None] | None = None) -> dict:
+    """The report: ``measure`` of each dataset, keyed by its path."""
     report = {}
-    for path in args.datasets:
-        report[path] = r = measure(path, args.every)
-        print(f"{path}: first lidar wall p10/25/50/75/90 {r['first_wall_m_quantiles']} m; lidar occupancy "
-              f"{r['lidar_occupancy_m_quantiles']} m; radar occupancy {r['radar_occupancy_m_quantiles']} m; radar "
-              f"range profile best matches the lidar's stretched by {r['best_stretch']:g} "
-              f"({r['correlation_by_stretch']})", flush=True)
-    write_result({"benchmark": Path(__file__).stem, "environment": environment(), **report}, args.out)
-
-
-if __name__ == "__main__":
-    main()
+    for path in datasets:
+        report[str(path)] = r = measure(path, every)
+        if progress:
+            progress(f"{path}: first lidar wall p10/25/50/75/90 {r['first_wall_m_quantiles']} m; lidar occupancy "
+                     f"{r['lidar_occupancy_m_quantiles']} m; radar occupancy {r['radar_occupancy_m_quantiles']} m; "
+                     f"radar range profile best matches the lidar's stretched by {r['best_stretch']:g} "
+                     f"({r['correlation_by_stretch']})")
+    return {"benchmark": "radar_beyond_lidar", "environment": environment(), **report}

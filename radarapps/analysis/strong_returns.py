@@ -1,22 +1,19 @@
-"""Where each radar column's strongest return lies against the frame's own lidar (realism study,
-2026-12-16).
+"""Where each radar column's strongest return lies against the frame's own lidar
+(``radarsim strong-returns``; realism study, 2026-12-16).
 
-For every frame (every ``--every``-th of each trajectory) and every radar column whose brightest
+For every frame (every ``every``-th of each trajectory) and every radar column whose brightest
 pixel is within 10 % of the frame's peak (the "strong" columns, which set what the 5 % cut keeps):
 how far that pixel lies beyond the column's first lidar return (lidar max-pooled to the radar's
 columns, as in ``lidar_relative_placement``). Beside it, per frame, the median range of the first
 lidar return over the lit columns and the median range of the lit radar pixels. On the real
 training walks the strong returns lie a broad 0-2 m beyond the lidar's first return (a quarter
 within ±0.3 m): the radar's brightest surfaces are not what the lidar's ±0.3 m slice meets first.
-
-    .venv/bin/python benchmarks/strong_returns.py ../shared/data/radarhd_dataset5/train data/sim \\
-        --out runs/strong_returns.json [--figure runs/strong_returns.png --picks test/247/50,...]
 """
 
 from __future__ import annotations
 
-import argparse
 import json
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +43,11 @@ def frame_rows(radar: np.ndarray, lidar: np.ndarray) -> tuple[list[float], float
     return depth, wall, float(np.median(RANGE_GRID_M[np.nonzero(lit)[0]]))
 
 
-def summarise(path: Path, every: int) -> dict:
+def summarise(path: Path | str, every: int) -> dict:
+    """One dataset's strong returns against its lidar, every ``every``-th frame of each trajectory:
+    their median depth beyond the first lidar return [m] and its histogram (0.25 m bins), the share
+    within ``AT_WALL_M`` of it, the median first wall and lit-pixel ranges [m], and the median
+    shares of lit pixels in front of and behind the first wall."""
     dataset = RadarHDDataset.open(path)
     depth, wall, lit, front, behind = [], [], [], [], []
     for traj in dataset.trajectories:
@@ -69,18 +70,36 @@ def summarise(path: Path, every: int) -> dict:
             "front_of_lidar_share": float(np.median(front)), "behind_lidar_share": float(np.median(behind))}
 
 
-def figure(root: Path, picks: list[str], out: Path) -> None:
-    """Radar frames with their first lidar returns (cyan) over them, ``split/traj/frame`` each."""
+def summary_line(path: Path | str, row: dict) -> str:
+    return (f"{path}: strong columns {row['strong_at_lidar_share']:.2f} within ±{AT_WALL_M} m of the lidar's "
+            f"first return, median {row['strong_beyond_lidar_median_m']:+.2f} m beyond it; first wall "
+            f"{row['first_wall_median_m']:.2f} m, lit radar {row['radar_lit_median_m']:.2f} m; in front / behind "
+            f"{row['front_of_lidar_share']:.2f} / {row['behind_lidar_share']:.2f}")
+
+
+def parse_picks(text: str) -> list[tuple[str, str, int]]:
+    """``"test/247/50,train/130/600"`` → ``[("test", "247", 50), ("train", "130", 600)]``."""
+    picks = []
+    for pick in filter(None, (p.strip() for p in text.split(","))):
+        split, traj, frame = (pick.split("/") + ["", "", ""])[:3]
+        if not split or not traj or not frame.isdigit() or pick.count("/") != 2:
+            raise ValueError(f"--picks {pick!r}: expected split/traj/frame, e.g. test/247/50")
+        picks.append((split, traj, int(frame)))
+    return picks
+
+
+def figure(root: Path, picks: Sequence[tuple[str, str, int]], out: Path) -> None:
+    """Radar frames with their first lidar returns (cyan) over them, ``(split, traj, frame)`` each,
+    the splits under ``root``."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(picks), figsize=(3.2 * len(picks), 4.2))
-    for ax, pick in zip(np.atleast_1d(axes), picks, strict=True):
-        split, traj, frame = pick.split("/")
-        dataset = RadarHDDataset.open(root / split, trajectories=[traj])
-        radar, lidar = dataset.radar(traj, int(frame)), dataset.lidar(traj, int(frame))
+    for ax, (split, traj, frame) in zip(np.atleast_1d(axes), picks, strict=True):
+        dataset = RadarHDDataset.open(Path(root) / split, trajectories=[traj])
+        radar, lidar = dataset.radar(traj, frame), dataset.lidar(traj, frame)
         ax.imshow(radar, origin="lower", aspect="auto", cmap="magma", extent=[0, 64, 0, RANGE_GRID_M[-1]])
         rows, columns = np.nonzero(lidar_to_radar_columns(lidar) > 0)
         ax.scatter(columns + 0.5, RANGE_GRID_M[rows], s=2, c="cyan")
@@ -93,27 +112,20 @@ def figure(root: Path, picks: list[str], out: Path) -> None:
     plt.close(fig)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("datasets", nargs="+", type=Path, help="RadarHD datasets (real split folders or generated)")
-    parser.add_argument("--every", type=int, default=10, help="every n-th frame of each trajectory")
-    parser.add_argument("--out", type=Path, required=True, help="JSON report")
-    parser.add_argument("--figure", type=Path, help="also draw --picks of the first dataset's parent folder")
-    parser.add_argument("--picks", default="", help="comma-separated split/traj/frame, e.g. test/247/50,train/130/600")
-    args = parser.parse_args()
+def strong_returns(datasets: Sequence[Path | str], every: int = 10,
+                   progress: Callable[[str], None] | None = None) -> dict:
+    """The report: ``every``, ``strong_share`` and ``summarise`` of each dataset (keyed by its path;
+    ``progress`` gets each dataset's ``summary_line``)."""
     report = {}
-    for path in args.datasets:
-        report[str(path)] = row = summarise(path, args.every)
-        print(f"{path}: strong columns {row['strong_at_lidar_share']:.2f} within ±{AT_WALL_M} m of the lidar's "
-              f"first return, median {row['strong_beyond_lidar_median_m']:+.2f} m beyond it; first wall "
-              f"{row['first_wall_median_m']:.2f} m, lit radar {row['radar_lit_median_m']:.2f} m; in front / behind "
-              f"{row['front_of_lidar_share']:.2f} / {row['behind_lidar_share']:.2f}", flush=True)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"every": args.every, "strong_share": STRONG_SHARE, "datasets": report}, indent=1))
-    if args.figure:
-        figure(args.datasets[0].parent, args.picks.split(","), args.figure)
-    print(f"wrote {args.out}")
+    for path in datasets:
+        report[str(path)] = row = summarise(path, every)
+        if progress:
+            progress(summary_line(path, row))
+    return {"every": every, "strong_share": STRONG_SHARE, "datasets": report}
 
 
-if __name__ == "__main__":
-    main()
+def write_report(report: dict, out: Path) -> Path:
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(report, indent=1))
+    return out

@@ -1,6 +1,6 @@
-"""Which virtual array a capture's radar images behave as: the mean azimuth profile of each frame's
-brightest row (values relative to the brightest pixel, ±12 columns around it) per trajectory, and
-the receiver settings whose images give the nearest profile.
+"""Which virtual array a capture's radar images behave as (``radarsim azimuth-beam``): the mean
+azimuth profile of each frame's brightest row (values relative to the brightest pixel, ±12 columns
+around it) per trajectory, and the receiver settings whose images give the nearest profile.
 
 The reference profiles come from the RadarHD image chain itself (``azimuth_fft`` →
 ``radarhd_radar_image``) on frames of random point targets (one at the frame's peak, 15 weaker ones
@@ -8,25 +8,19 @@ The reference profiles come from the RadarHD image chain itself (``azimuth_fft``
 virtual channels with TX2's gain ``g`` [dB] and a per-channel mismatch of ``p``° / ``a`` dB rms drawn
 per frame. The fit is a grid search (root-mean-square difference of the profiles).
 
-    .venv/bin/python benchmarks/azimuth_beam.py ../shared/data/radarhd_dataset5/train \\
-        ../shared/data/radarhd_dataset5/test --out runs/azimuth_beam.json
-
 On the shipped data (measured 2026-12-16): every training walk and test walks 117–139 match TX2
 ≥ 20 dB down (a four-element row); test walks 227–250 an eight-element row.
 """
 
 from __future__ import annotations
 
-import argparse
 import itertools
-import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import environment, write_result  # noqa: E402
-
+from radarapps.analysis.run_record import environment
 from radarapps.analysis.statistics import strongest_return
 from radarcore.data import RadarHDDataset
 from radarsim.radar.dsp import azimuth_fft, radarhd_radar_image, range_fft
@@ -45,7 +39,9 @@ def peak_row_profile(radar: np.ndarray) -> np.ndarray | None:
     return radar[row, column - HALF: column + HALF + 1].astype(float) / float(radar[row, column])
 
 
-def dataset_profiles(path: str, frames_per_trajectory: int) -> dict[str, dict]:
+def dataset_profiles(path: Path | str, frames_per_trajectory: int) -> dict[str, dict]:
+    """Per trajectory: the mean ``peak_row_profile`` of about ``frames_per_trajectory`` evenly
+    spaced frames, the median lobe width of their brightest pixel [columns] and the frames used."""
     ds = RadarHDDataset.open(path)
     out, no_lidar = {}, np.zeros((256, 512), np.uint8)  # the lobe needs no lidar
     for traj, frames in ds.frames.items():
@@ -59,6 +55,8 @@ def dataset_profiles(path: str, frames_per_trajectory: int) -> dict[str, dict]:
 
 
 def model_profile(tx2_gain_db: float, phase_deg: float, gain_db: float, frames: int, seed: int) -> np.ndarray:
+    """The mean ``peak_row_profile`` of ``frames`` random point-target frames (module doc) with
+    TX2's gain [dB] and the channels' phase [deg] and gain [dB] mismatch rms."""
     rng = np.random.default_rng(seed)
     samples, element = np.arange(512), np.arange(8)
     profiles = []
@@ -77,33 +75,28 @@ def model_profile(tx2_gain_db: float, phase_deg: float, gain_db: float, frames: 
     return np.mean(profiles, axis=0)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("datasets", nargs="+", help="RadarHD datasets (folders or tars)")
-    parser.add_argument("--frames", type=int, default=60, help="frames per trajectory")
-    parser.add_argument("--model-frames", type=int, default=200, help="model frames per grid point")
-    parser.add_argument("--out", type=Path, default=Path("runs/azimuth_beam.json"))
-    args = parser.parse_args()
-    grid = {key: model_profile(*key, args.model_frames, seed=1)
+def azimuth_beam(datasets: Sequence[Path | str], frames: int = 60, model_frames: int = 200,
+                 progress: Callable[[str], None] | None = None) -> dict:
+    """The report: the model grid (``TX2_GAINS_DB`` × ``PHASES_DEG`` × ``GAINS_DB``, each profile
+    from ``model_frames`` frames) and per trajectory of ``datasets`` (``frames`` frames each) its
+    profile, lobe width, nearest grid point and nearest with TX2 on (0 dB)."""
+    grid = {key: model_profile(*key, model_frames, seed=1)
             for key in itertools.product(TX2_GAINS_DB, PHASES_DEG, GAINS_DB)}
     report = {"grid": {"tx2_gain_db": TX2_GAINS_DB, "phase_rms_deg": PHASES_DEG, "gain_rms_db": GAINS_DB},
               "trajectories": {}}
-    for path in args.datasets:
-        for traj, entry in dataset_profiles(path, args.frames).items():
+    for path in datasets:
+        for traj, entry in dataset_profiles(path, frames).items():
             errors = {key: float(np.sqrt(np.mean((entry["profile"] - p) ** 2))) for key, p in grid.items()}
             best = min(errors, key=errors.get)
             eight = min((k for k in errors if k[0] == 0.0), key=errors.get)
             report["trajectories"][traj] = {
-                "dataset": path, "frames": entry["frames"], "lobe_columns_median": entry["lobe_columns_median"],
+                "dataset": str(path), "frames": entry["frames"], "lobe_columns_median": entry["lobe_columns_median"],
                 "profile": entry["profile"].round(3).tolist(),
                 "best": {"tx2_gain_db": best[0], "phase_rms_deg": best[1], "gain_rms_db": best[2],
                          "rms": errors[best]},
                 "best_with_tx2_on": {"phase_rms_deg": eight[1], "gain_rms_db": eight[2], "rms": errors[eight]}}
-            print(f"{traj}: lobe {entry['lobe_columns_median']:.0f} columns; nearest TX2 {best[0]:g} dB, "
-                  f"{best[1]:g}° / {best[2]:g} dB rms (profile rms {errors[best]:.3f}); with TX2 on at best "
-                  f"{eight[1]:g}° / {eight[2]:g} dB (rms {errors[eight]:.3f})", flush=True)
-    write_result({"benchmark": Path(__file__).stem, "environment": environment(), **report}, args.out)
-
-
-if __name__ == "__main__":
-    main()
+            if progress:
+                progress(f"{traj}: lobe {entry['lobe_columns_median']:.0f} columns; nearest TX2 {best[0]:g} dB, "
+                         f"{best[1]:g}° / {best[2]:g} dB rms (profile rms {errors[best]:.3f}); with TX2 on at best "
+                         f"{eight[1]:g}° / {eight[2]:g} dB (rms {errors[eight]:.3f})")
+    return {"benchmark": "azimuth_beam", "environment": environment(), **report}

@@ -1,19 +1,17 @@
-"""The twin report: paired agreement of real frames with their twins, before and after the
-twin calibration, on the fit trajectories, the held-out training trajectories and the test set's,
-beside both baselines; the calibrated values with their uncertainty; the loop drift. Reads the
-folders ``radarsim twin`` and ``radarsim twin-calibrate`` wrote, writes Markdown and JSON.
-
-    .venv/bin/python benchmarks/twin_report.py --train-before runs/twins_before --train-after runs/twins_after \\
-        --test-before runs/twins_test_before --test-after runs/twins_test_after --calibration runs/twin_cal \\
-        --out runs/twin_report
+"""The twin report (``radarsim twin-report``): paired agreement of real frames with their twins,
+before and after the twin calibration, on the fit trajectories, the held-out training trajectories
+and the test set's, beside both baselines; the calibrated values with their uncertainty; the loop
+drift. Reads the folders ``radarsim twin`` and ``radarsim twin-calibrate`` wrote, writes Markdown
+and JSON.
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 from pathlib import Path
+
+import numpy as np
 
 from radarapps.analysis.agreement import AGREEMENT_KEYS
 from radarapps.experiments.twin import (
@@ -24,9 +22,16 @@ from radarapps.experiments.twin import (
     summarise_agreement,
 )
 
+#: bootstrap draws of the paired differences (frames resampled)
+BOOTSTRAP = 2000
+#: what ``radarsim twin`` writes that the report reads
+FRAMES_FILE = "agreement_frames.csv"
+CALIBRATION_FILE = "calibration.json"
+
 
 def read_rows(folder: Path) -> list[dict]:
-    with (folder / "agreement_frames.csv").open() as handle:
+    """The per-frame agreement rows of a ``radarsim twin`` folder (``agreement_frames.csv``)."""
+    with (Path(folder) / FRAMES_FILE).open() as handle:
         return [{k: (v if k == "trajectory" else float(v)) for k, v in row.items()} for row in csv.DictReader(handle)]
 
 
@@ -35,20 +40,16 @@ def cell(summary: dict, key: str) -> str:
     return f"{summary['median'][key]:.3f} ({lo:.3f}–{hi:.3f})"
 
 
-#: bootstrap draws of the paired differences (frames resampled)
-BOOTSTRAP = 2000
-
-
 def paired_difference(rows_a: list[dict], key_a: str, rows_b: list[dict], key_b: str, seed: int = 0) -> dict:
     """Median over frames of ``a − b`` for the frames both have (matched by trajectory and real
     frame), with a 95 % bootstrap interval over frames; positive: ``b`` agrees better (smaller
     distance)."""
-    import numpy as np
-
     b_by_frame = {(r["trajectory"], r["real_frame"]): r[key_b] for r in rows_b}
     d = np.array([r[key_a] - b_by_frame[(r["trajectory"], r["real_frame"])] for r in rows_a
                   if (r["trajectory"], r["real_frame"]) in b_by_frame])
     d = d[np.isfinite(d)]
+    if len(d) == 0:
+        raise ValueError(f"no frame has both {key_a} and {key_b}: the folders hold different trajectories or frames")
     draws = np.random.default_rng(seed).integers(0, len(d), (BOOTSTRAP, len(d)))
     lo, hi = np.percentile(np.median(d[draws], axis=1), [2.5, 97.5])
     return {"median": float(np.median(d)), "ci95": [float(lo), float(hi)], "frames": int(len(d)),
@@ -60,30 +61,29 @@ def difference_text(d: dict) -> str:
             f"{', resolved' if d['resolved'] else ', not resolved'})")
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    for name in ("train-before", "test-before", "calibration"):
-        parser.add_argument(f"--{name}", type=Path, required=True)
-    for name in ("train-after", "test-after"):  # not needed when the calibration kept the shipped defaults
-        parser.add_argument(f"--{name}", type=Path)
-    parser.add_argument("--out", type=Path, default=Path("runs/twin_report"))
-    args = parser.parse_args()
-
-    calibration = json.loads((args.calibration / "calibration.json").read_text())
+def twin_report(train_before: Path, test_before: Path, calibration_dir: Path, train_after: Path | None = None,
+                test_after: Path | None = None) -> tuple[dict, list[str]]:
+    """The report (JSON-ready) and its Markdown lines. ``train_after`` / ``test_after`` (the twins
+    made with the calibration) are needed unless the calibration kept the shipped defaults."""
+    calibration = json.loads((Path(calibration_dir) / CALIBRATION_FILE).read_text())
     fit = set(calibration["fit_trajectories"])
     kept_defaults = calibration["best"] == default_calibration_point()
-    runs = [("before", args.train_before, args.test_before)]
+    runs = [("before", Path(train_before), Path(test_before))]
     if not kept_defaults:
-        if args.train_after is None or args.test_after is None:
-            raise SystemExit("the calibration moved away from the shipped defaults: give --train-after and "
+        if train_after is None or test_after is None:
+            raise ValueError("the calibration moved away from the shipped defaults: give --train-after and "
                              "--test-after")
-        runs.append(("after", args.train_after, args.test_after))
+        runs.append(("after", Path(train_after), Path(test_after)))
     groups: dict[str, dict[str, list[dict]]] = {}
     for when, train_dir, test_dir in runs:
         train_rows, test_rows = read_rows(train_dir), read_rows(test_dir)
         groups.setdefault("fit (training)", {})[when] = [r for r in train_rows if r["trajectory"] in fit]
         groups.setdefault("held-out training", {})[when] = [r for r in train_rows if r["trajectory"] not in fit]
         groups.setdefault("test", {})[when] = test_rows
+    empty = [f"{group} ({when})" for group, by_when in groups.items() for when, rows in by_when.items() if not rows]
+    if empty:
+        raise ValueError(f"no frames for {', '.join(empty)}: the training twins need trajectories both inside and "
+                         f"outside the calibration's fit ({', '.join(sorted(fit))}), and the test twins some frames")
     report = {"calibration": calibration, "kept_defaults": kept_defaults, "groups": {}}
     lines = ["| trajectories (frames) | simulator | comparison | CFAR Chamfer [m] | CFAR MHD [m] | image corr. | "
              "range-profile corr. |", "| --- | --- | --- | --- | --- | --- | --- |"]
@@ -131,7 +131,7 @@ def main() -> None:
         lines.append(f"| {name} | {value:.3g} |  {shown} |" if isinstance(value, float) else
                      f"| {name} | {value} | {shown} |")
     loops = []
-    for folder in (args.train_before, args.test_before):
+    for folder in (Path(train_before), Path(test_before)):
         for path in sorted((folder / "twin").glob("*.json")):
             record = json.loads(path.read_text())
             loop = record["loop"]
@@ -144,11 +144,18 @@ def main() -> None:
     for r in loops:
         lines.append(f"| {r['trajectory']} | {r['path_length_m']:.1f} | {r['gap_m']:.2f} | {loop_text(r)} | "
                      f"{r['walls']} | {r['furniture']} | {r['obstacles']} | {r['explained_share'] * 100:.1f} % |")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.with_suffix(".json").write_text(json.dumps(report, indent=1))
-    args.out.with_suffix(".md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
+    return report, lines
 
 
-if __name__ == "__main__":
-    main()
+def report_paths(out: Path) -> tuple[Path, Path]:
+    """``OUT.json`` and ``OUT.md``."""
+    out = Path(out)
+    return out.with_suffix(".json"), out.with_suffix(".md")
+
+
+def write_twin_report(report: dict, lines: list[str], out: Path) -> tuple[Path, Path]:
+    json_path, md_path = report_paths(out)
+    json_path.parent.mkdir(parents=True, exist_ok=True)
+    json_path.write_text(json.dumps(report, indent=1))
+    md_path.write_text("\n".join(lines) + "\n")
+    return json_path, md_path
