@@ -445,15 +445,30 @@ def _check_json_and_markdown(out: Path, option: str = "--out") -> tuple[Path, Pa
     return json_path, md_path
 
 
-def _command_line() -> str:
-    """How this run was called, for the record a report keeps of it."""
+def _command_line(context: typer.Context) -> str:
+    """How this run was called, for the record a report keeps of it: the program and command, then
+    the options as given (from the process's arguments when it is this program, else as parsed)."""
+    import shlex
     import sys
 
-    return " ".join([PROGRAM, *sys.argv[1:]])
+    if Path(sys.argv[0]).name == PROGRAM:
+        return shlex.join([PROGRAM, *sys.argv[1:]])
+    options = []
+    for name, value in context.params.items():
+        if value is None or context.get_parameter_source(name).name == "DEFAULT":
+            continue
+        flag = name.replace("_", "-")
+        if isinstance(value, bool):
+            options.append(f"--{flag}" if value else f"--no-{flag}")
+        else:
+            for item in value if isinstance(value, list | tuple) else [value]:
+                options += [f"--{flag}", str(item)]
+    return shlex.join([PROGRAM, context.info_name, *options])
 
 
 @app.command("realism-table")
 def realism_table_command(
+    context: typer.Context,
     dataset: Annotated[list[str], typer.Option(
         help="NAME=PATH of a dataset to score (repeatable): one row each, e.g. \"defaults=data/sim\"")],
     real: Annotated[Path, typer.Option(help="real training dataset every row is compared with", exists=True)
@@ -485,7 +500,7 @@ def realism_table_command(
     named = parse_named(dataset)
     _check_json_and_markdown(out)
     report = realism_table(named, str(real), str(reference), real_every=real_every, classifiers=classifiers,
-                           command=_command_line(), progress=typer.echo)
+                           command=_command_line(context), progress=typer.echo)
     json_path, md_path = write_realism_table(report, out)
     typer.echo(f"wrote {json_path}, {md_path}")
 

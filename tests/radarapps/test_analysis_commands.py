@@ -101,7 +101,11 @@ def test_realism_table_of_the_real_set_itself_is_at_distance_zero(tmp_path):
     assert all(v == pytest.approx(1.0) for v in itself["ratios"].values())
     assert report["rows"][1]["realism_distance"] > 0 and itself["two_sample"] == {}
     table = out.with_suffix(".md").read_text()
-    assert table.count("\n| ") == 5 and "\nCommand: `radarsim " in table  # header, rule, 3 rows
+    assert table.count("\n| ") == 5  # header, rule, 3 rows
+    # the command as given, whatever process ran it (here pytest's)
+    command = table.split("\nCommand: `")[1]
+    assert command.startswith(f"radarsim realism-table --dataset itself={tmp_path / 'real'} --dataset sim=")
+    assert "--no-two-sample" in command and "--classifier" not in command  # given options only
     # the dataset option's form is checked before any work
     result = runner.invoke(radarsim_app, ["realism-table", "--dataset", "no-equals-sign", "--real",
                                           str(tmp_path / "real"), "--reference", str(tmp_path / "test")])
