@@ -240,7 +240,7 @@ def cpu_supports_bf16() -> bool:
 @functools.cache
 def note_fp32_fallback() -> None:
     """One line on stderr, once per process, when a bf16 fast path was asked for and this CPU runs
-    bf16 only by emulation (5–6× slower than fp32 on AVX2-only CPUs): fp32 is used instead."""
+    bf16 only by emulation (6–8× slower than fp32 on AVX2-only CPUs): fp32 is used instead."""
     print("note: this CPU has no native bf16 (AVX-512-BF16 or AMX-BF16); running fp32 (bf16 would be emulated, "
           "several times slower)", file=sys.stderr, flush=True)
 
