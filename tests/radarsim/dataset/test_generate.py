@@ -22,6 +22,22 @@ def _images(root: Path) -> dict[str, bytes]:
     return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*.png"))}
 
 
+def reflector_scene(folder: Path, apex_m, opening) -> tuple[Path, Path]:
+    """A metal trihedral (apex ``apex_m``, opening along ``opening``, 0.25 m edges, faces both ways
+    round) as ``folder/reflector.glb`` and its material map: (mesh, map)."""
+    import trimesh
+
+    from radarsim.scene.meshes import trihedral_mesh
+
+    vertices, faces = trihedral_mesh(np.asarray(apex_m, dtype=float), opening, 0.25)
+    scene = trimesh.Scene()
+    scene.add_geometry(trimesh.Trimesh(vertices, np.concatenate([faces, faces[:, ::-1]]), process=False),
+                       node_name="trihedral", geom_name="trihedral")
+    scene.export(folder / "reflector.glb")
+    (folder / "materials.toml").write_text('[materials]\n"trihedral*" = "metal"\n')
+    return folder / "reflector.glb", folder / "materials.toml"
+
+
 def test_generation_is_deterministic_and_readable(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     generate(GenerateConfig(out=str(a), trajectories=1, seed=3, **SMALL), progress=False)
@@ -76,18 +92,9 @@ def test_ray_local_cluster(tmp_path):
 def test_corner_reflector_scene(tmp_path):
     """One metal trihedral, apex 4 m away at +20°, static radar: the brightest radar pixel sits at
     that range row and azimuth column, and the lidar sees it at the same azimuth."""
-    import trimesh
-
-    from radarsim.scene.meshes import trihedral_mesh
-
     azimuth = np.radians(20.0)
     apex = np.array([4.0 * np.cos(azimuth), 4.0 * np.sin(azimuth), 1.0])
-    vertices, faces = trihedral_mesh(apex, -(apex - [0, 0, 1.0]), 0.25)
-    mesh = trimesh.Trimesh(vertices, np.concatenate([faces, faces[:, ::-1]]), process=False)
-    scene = trimesh.Scene()
-    scene.add_geometry(mesh, node_name="trihedral", geom_name="trihedral")
-    scene.export(tmp_path / "reflector.glb")
-    (tmp_path / "materials.toml").write_text('[materials]\n"trihedral*" = "metal"\n')
+    reflector_scene(tmp_path, apex, -(apex - [0, 0, 1.0]))
     poses = tmp_path / "static.tum"
     poses.write_text("0.0 0 0 1.0 0 0 0 1\n0.05 0 0 1.0 0 0 0 1\n")
     out = tmp_path / "cr"
@@ -109,17 +116,7 @@ def test_a_moving_radar_sees_the_reflector_where_each_frame_stands(tmp_path):
     """The radar walks at 1 m/s towards a trihedral 4 m ahead, its poses stamped 100 s into a
     capture: every frame's brightest pixel sits at that frame's distance, since each frame's paths
     describe its own pose (the time since the capture began must not move them)."""
-    import trimesh
-
-    from radarsim.scene.meshes import trihedral_mesh
-
-    apex = np.array([4.0, 0.0, 1.0])
-    vertices, faces = trihedral_mesh(apex, [-1.0, 0.0, 0.0], 0.25)
-    scene = trimesh.Scene()
-    scene.add_geometry(trimesh.Trimesh(vertices, np.concatenate([faces, faces[:, ::-1]]), process=False),
-                       node_name="trihedral", geom_name="trihedral")
-    scene.export(tmp_path / "reflector.glb")
-    (tmp_path / "materials.toml").write_text('[materials]\n"trihedral*" = "metal"\n')
+    reflector_scene(tmp_path, [4.0, 0.0, 1.0], [-1.0, 0.0, 0.0])
     stamps_s, x_m = [100.0, 100.05, 101.0, 101.05], [0.0, 0.05, 1.0, 1.05]
     (tmp_path / "walk.tum").write_text("".join(f"{t} {x} 0 1.0 0 0 0 1\n" for t, x in zip(stamps_s, x_m, strict=True)))
     out = tmp_path / "walk"
@@ -217,20 +214,11 @@ def test_full_raw_capture_measures_the_walking_speed(tmp_path):
     """The radar walks at 1 m/s towards a trihedral 4 m ahead: the full capture's range-Doppler
     peak in the reflector's range bins sits at −1 m/s (approaching) within one Doppler bin
     (λ / (2 · 64 · T_loop) = 0.14 m/s), as the 64 loops' phase progression says."""
-    import trimesh
-
     from radarsim.radar.config import RadarConfig
     from radarsim.radar.dca1000 import read_capture
     from radarsim.radar.dsp import doppler_velocities_m_per_s, range_axis_m, range_doppler_heatmap
-    from radarsim.scene.meshes import trihedral_mesh
 
-    apex = np.array([4.0, 0.0, 1.0])
-    vertices, faces = trihedral_mesh(apex, [-1.0, 0.0, 0.0], 0.25)
-    scene = trimesh.Scene()
-    scene.add_geometry(trimesh.Trimesh(vertices, np.concatenate([faces, faces[:, ::-1]]), process=False),
-                       node_name="trihedral", geom_name="trihedral")
-    scene.export(tmp_path / "reflector.glb")
-    (tmp_path / "materials.toml").write_text('[materials]\n"trihedral*" = "metal"\n')
+    reflector_scene(tmp_path, [4.0, 0.0, 1.0], [-1.0, 0.0, 0.0])
     (tmp_path / "walk.tum").write_text("0.0 0 0 1.0 0 0 0 1\n0.05 0.05 0 1.0 0 0 0 1\n")
     out = tmp_path / "walk"
     generate(GenerateConfig(out=str(out), mesh=str(tmp_path / "reflector.glb"),
