@@ -18,6 +18,7 @@ is unset and Debian's ``libllvm19`` is installed, it is used.
 from __future__ import annotations
 
 import ctypes
+import functools
 import os
 from pathlib import Path
 
@@ -55,9 +56,10 @@ JIT_DEBUG_ENV = "RADARSIM_JIT_DEBUG"
 LLVM_TARGET_ENV = "RADARSIM_LLVM_TARGET"
 
 
+@functools.cache
 def _apply_jit_debug() -> None:
     """Dr.Jit's debug mode and CPU target when ``$RADARSIM_JIT_DEBUG`` / ``$RADARSIM_LLVM_TARGET``
-    ask for them (Dr.Jit must be importable)."""
+    ask for them (Dr.Jit must be importable); once per process (``mitsuba()`` runs every frame)."""
     if os.environ.get(JIT_DEBUG_ENV, "") not in ("", "0"):
         import drjit as dr
 

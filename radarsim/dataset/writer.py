@@ -55,7 +55,6 @@ def write_frame(stage: Path, name: str, i: int, radar_image: np.ndarray, lidar_i
     """Frame ``i``'s images (uint8: radar ``[256, 64]``, lidar and multipath ``[256, 512]``) and,
     with ``adc_codes`` ``[chirp, rx, sample]`` (the first TDM loop's chirps or every loop's, in
     transmission order), its DCA1000 frame appended to the staged capture."""
-
     write_png(stage / RADAR_DIR / radar_name(name, i), radar_image)
     write_png(stage / LIDAR_DIR / lidar_name(name, i), lidar_image)
     write_png(stage / MULTIPATH_DIR / multipath_name(name, i), multipath_image)
@@ -126,7 +125,6 @@ def pending_trajectories(config: GenerateConfig) -> list[int]:
 def data_inputs(config: GenerateConfig) -> list[str]:
     """The files the data is made from, as paths: the mesh (and the files it refers to), the
     material map, the pose files, the radar ``.cfg`` and an office preset given as a file."""
-
     files = [str(p) for p in scene_files(config.mesh)] if config.mesh else []
     if not config.mesh and Path(config.preset).suffix:
         files.append(config.preset)
@@ -141,14 +139,11 @@ def input_hashes(config: GenerateConfig, config_file: Path | str | None = None) 
 
     hashes = {}
     for name in [*data_inputs(config), *([str(config_file)] if config_file else [])]:
-        digest = hashlib.sha256()
         try:
             with open(name, "rb") as f:
-                for block in iter(lambda f=f: f.read(1 << 20), b""):
-                    digest.update(block)
+                hashes[name] = hashlib.file_digest(f, "sha256").hexdigest()
         except OSError as exc:
             raise ValueError(f"{name}: cannot read ({exc.strerror or exc})") from None
-        hashes[name] = digest.hexdigest()
     return hashes
 
 
