@@ -56,11 +56,6 @@ def check_output_dir(path: Path, option: str = "--out") -> None:
     _check_can_create(path, path, option)
 
 
-def check_writable(path: Path, option: str, folder: bool = False) -> None:
-    """``check_output_dir`` with ``folder``, else ``check_output_file``."""
-    (check_output_dir if folder else check_output_file)(path, option)
-
-
 def _kind(path: Path) -> str:
     """What an existing ``path`` is, for a message (``"a file"``, ``"a character device"``, …)."""
     import stat

@@ -198,7 +198,6 @@ def run_evaluation(data: list[Path], preds: list[str], thresholds: Sequence[floa
 
     Raises ``DatasetError`` for unreadable data and ``ValueError`` when nothing can be scored;
     frames a prediction set lacks are passed to ``warn`` and left out of every method's score."""
-
     dataset = RadarHDDataset.open(data, trajectories=trajs)
     predictions = open_predictions(preds, epoch)
     selected = select_frames(dataset, start=start, every=every)

@@ -210,7 +210,6 @@ def choose_probability_cut(model: RadarHDUNet, dataset: RadarHDDataset, keys: Se
     """The probability cut with the lowest sum of Chamfer and modified-Hausdorff medians (the
     published metric's two numbers, equal weight) on validation frames ``keys``. Returns
     ``{"probability_cut", "frames", "table": [{cut, chamfer_median_m, mhd_median_m}]}``."""
-
     model = prepare_model(model, device, fast)
     scores = {cut: ([], []) for cut in cuts}
     for start in range(0, len(keys), batch_size):
@@ -232,7 +231,6 @@ def trajectory_images(model: RadarHDUNet, dataset: RadarHDDataset, traj: str, fr
                       batch_size: int = 8, device: torch.device | str = "cpu",
                       fast: bool | None = None) -> dict[int, np.ndarray]:
     """Prediction images of ``frames`` of one trajectory, in memory: frame → ``[256, 512]`` uint8."""
-
     model = prepare_model(model, device, fast)
     stack = dataset.radar_stack(traj)
     out: dict[int, np.ndarray] = {}
@@ -252,7 +250,6 @@ def predict_dataset(model: RadarHDUNet, dataset: RadarHDDataset, out: Path, epoc
     """Write one prediction PNG per sample (frames ≥ history, every ``every``-th; or exactly
     ``frames``, ``(traj, frame)`` pairs); existing files are kept unless ``overwrite`` (so an
     interrupted run resumes). Returns the paths written or found."""
-
     device = torch.device(device)
     model = prepare_model(model, device, fast)
     keys = list(frames) if frames is not None else HistorySamples(dataset, trajectories, model.config.history,
@@ -279,7 +276,6 @@ def write_cut_predictions(raw_dir: Path, out: Path, keys: Sequence[tuple[str, in
     into ``out`` (no second pass of the network). ``out/cut.json`` records the cut and ``source``;
     a folder made from another cut or source is emptied first, existing files are kept otherwise."""
     import shutil
-
 
     record = {"probability_cut": probability_cut, "raw": str(raw_dir), **source}
     manifest = out / "cut.json"

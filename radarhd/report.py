@@ -161,7 +161,6 @@ def scored_cells(points: np.ndarray) -> np.ndarray:
     """The Cartesian cells ``[256 x, 512 y]`` (bool) of a point cloud of the published metric
     (``geometry.polar_image_to_points``): each point lies on a cell centre. The single point
     (0, 0) an empty image is scored as is no cell centre and marks nothing."""
-
     cells = np.zeros((len(CART_X_GRID_M), len(CART_Y_GRID_M)), dtype=bool)
     rows = np.searchsorted(CART_X_GRID_M, points[:, 0]).clip(0, len(CART_X_GRID_M) - 1)
     cols = np.searchsorted(CART_Y_GRID_M, points[:, 1]).clip(0, len(CART_Y_GRID_M) - 1)
@@ -173,7 +172,6 @@ def scored_cells(points: np.ndarray) -> np.ndarray:
 def _cell_edges() -> tuple[float, float, float, float]:
     """``(y min, y max, x min, x max)`` [m]: the outer edges of the Cartesian cells, whose centres
     are ``CART_Y_GRID_M`` / ``CART_X_GRID_M`` (the ``extent`` of an ``[x, y]`` image)."""
-
     half_x = (CART_X_GRID_M[1] - CART_X_GRID_M[0]) / 2
     half_y = (CART_Y_GRID_M[1] - CART_Y_GRID_M[0]) / 2
     return (CART_Y_GRID_M[0] - half_y, CART_Y_GRID_M[-1] + half_y, CART_X_GRID_M[0] - half_x,
@@ -211,7 +209,6 @@ def examples_figure(dataset, frames: Sequence[tuple[str, int]], predictions: dic
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch
-
 
     picked = [frames[int(k)] for k in np.linspace(0, len(frames) - 1, min(count, len(frames)))]
     methods = list(predictions) + ([f"CFAR {cfar_threshold_db:g} dB"] if cfar_threshold_db else [])

@@ -343,7 +343,6 @@ def choose_cuts(run: TrainingRun) -> dict:
     """The probability cut of ``last.pt`` and ``best.pt``, chosen on the validation trajectories
     (``predict.choose_probability_cut``) and stored in the checkpoint, which ``predict`` then applies.
     Without validation trajectories no cut is chosen (predictions stay the raw sigmoid)."""
-
     if not run.val_samples:
         return {}
     chosen, by_step = {}, {}

@@ -110,7 +110,6 @@ def band_levels_db(radar: np.ndarray, edges_m: tuple[float, ...] = LEVEL_BAND_ED
     20·log10(0.05)·(1 − p/255) dB (0 at the peak, −26 at the cut); ``UNLIT_LEVEL_DB`` where
     nothing in the band is lit. How fast returns fall with range relative to the strongest one:
     what decides whether far returns clear the cut."""
-
     span_db = 20 * np.log10(RADARHD_MAGNITUDE_FRACTION)
     band = np.digitize(RANGE_GRID_M, edges_m) - 1
     out = np.full(len(edges_m) - 1, UNLIT_LEVEL_DB)

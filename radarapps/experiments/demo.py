@@ -39,7 +39,6 @@ def run_demo(out: Path, frames: int = 120, pretrain_samples: int = PRETRAIN_SAMP
              workers: int = 2, real_root: Path | None = None, every: int = 10) -> dict:
     """``max_minutes`` caps each training stage; the budgets are in samples so that the result does
     not depend on the machine's load."""
-
     console = Console()
     out.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}

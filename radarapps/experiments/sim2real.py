@@ -116,7 +116,6 @@ class ArmResult:
 
 def plan_arms(config: Sim2RealConfig, seed: int | None = None) -> list[Arm]:
     """The arms of one seed (default: the first of ``config.seeds``) in run order."""
-
     real = RadarHDDataset.open(config.real_train)
     pool = {t: len(real.frames[t]) for t in real.trajectories if t not in config.val_trajectories}
     missing = sorted(set(config.val_trajectories) - set(real.trajectories))
@@ -256,7 +255,6 @@ def paired_gain(rows: list, base: list[str], arm: list[str], resamples: int, see
 
 def arm_finished(arm: Arm) -> bool:
     """Every training run of ``arm`` has finished (its predictions may still be missing)."""
-
     return all(finished_summary(run.out) is not None for run in arm.runs)
 
 
@@ -265,7 +263,6 @@ def train_arm(arm: Arm, test: RadarHDDataset, test_frames: list[tuple[str, int]]
     sigmoids into ``pred_test``, and with the run's validation-chosen probability cut (when it has
     one) into ``pred_test_cut``."""
     import torch
-
 
     started = time.perf_counter()
     summaries = [run_or_resume(run, progress) for run in arm.runs]
@@ -292,7 +289,6 @@ def train_arm(arm: Arm, test: RadarHDDataset, test_frames: list[tuple[str, int]]
 def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
     """Train every arm (or, with ``session_minutes``, as many as fit), predict the real test frames,
     evaluate all finished methods together and write the report."""
-
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(config.model_dump_json(indent=1) + "\n")

@@ -60,7 +60,6 @@ class TwinSettings:
            ) -> TwinSettings:
         """The settings for a capture site: furniture is as tall as the lidar slice proves (the
         sensor height plus the slice's half height)."""
-
         return cls(sensor_height_m=sensor_height_m, floorplan=FloorplanSettings(
             height_m=ceiling_m, wall_material=wall_material,
             furniture_height_m=sensor_height_m + LIDAR_SLICE_HALF_HEIGHT_M))
@@ -242,7 +241,6 @@ def write_twin_files(geometry: TwinGeometry, out: Path, frames: Sequence[int],
     picture of map and path, and ``twin/<traj>.json`` (with the ``run`` settings that made it);
     returns their paths. With ``stride`` > 1 the poses file holds only the chosen frames, so the
     sensor velocity (Doppler) is a difference over ``stride`` frames (exact only at stride 1)."""
-
     traj = geometry.traj
     paths = {"mesh": out / "meshes" / f"{traj}.glb", "poses": out / "poses" / f"{traj}.tum",
              "map": out / "maps" / f"{traj}.png", "record": out / "twin" / f"{traj}.json"}
@@ -304,7 +302,6 @@ def simulate_twin(paths: dict[str, Path], traj: str, frames: int, out: Path, *, 
                   progress: bool = True, max_depth: int = 3) -> Path:
     """Re-simulate a twin through ``radarsim generate`` (its mesh, its poses, one trajectory named
     like the real one) into ``out``; resumable like any generated dataset."""
-
     check_twin_names([traj])
     config = GenerateConfig(out=str(out), mesh=str(paths["mesh"]), poses=[str(paths["poses"])], trajectories=1,
                             frames=frames, first_name=int(traj), seed=seed, rays=rays, workers=1, max_depth=max_depth,
@@ -491,7 +488,6 @@ def default_calibration_point() -> dict:
     them is a ``CALIBRATION_SPACE`` knob), the other knobs at their datasheet values
     (``knob_default``), transmission on, plasterboard walls; a calibration starts from it, so its
     best is never worse on the fit frames than what ships."""
-
     point = {k: float(REALISM_DEFAULTS[k]) if k in REALISM_DEFAULTS else knob_default(k) for k in CALIBRATION_SPACE}
     return {**point, "office.transmission": 1.0, "wall_material": FloorplanSettings().wall_material}
 

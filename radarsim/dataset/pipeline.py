@@ -80,14 +80,12 @@ class StageTimer:
 def _front_lidar(seed: int):
     """The generated lidar: RadarHD's lidar image keeps the front half (x > 0), so the scan covers
     it alone, with the default's column spacing."""
-
     return LidarConfig(columns=LidarConfig.columns // 2, azimuth_span_deg=180.0, seed=seed)
 
 
 def set_up(config: GenerateConfig, k: int) -> TrajectorySetup:
     """Trajectory ``k``'s knobs (resolved here, once), profile, world, poses, synthesizer and lidar,
     seeded per stage."""
-
     # a worker process of several uses its share of the cores (NumPy / finufft and Dr.Jit's kernels
     # alike), a trajectory generated here all of them, a Ray task its one CPU
     threads = _CORES_PER_PROCESS or (1 if config.ray_address else (os.cpu_count() or 1))
@@ -117,7 +115,6 @@ def later_loops_synthesizer(synth, seed: int):
     so it and the images made from it are those of ``write_bin="first"`` (and "off") bit for bit."""
     from dataclasses import replace
 
-
     later = Synthesizer(synth.config, array=synth.array, options=replace(synth.options, seed=seed))
     later.channel_error = synth.channel_error
     return later
@@ -141,7 +138,6 @@ def share_cores(processes: int) -> None:
 def _drjit_threads(threads: int) -> None:
     """Dr.Jit's CPU kernels on ``threads`` threads in this process (its pool defaults to every core,
     which oversubscribes the machine when several trajectories run side by side)."""
-
     mitsuba()
     import drjit as dr
 
@@ -159,7 +155,6 @@ def tracer_settings(setup: TrajectorySetup, config: GenerateConfig, k: int, i: i
 
 def simulate_frame(setup: TrajectorySetup, config: GenerateConfig, k: int, i: int, timer: StageTimer) -> FrameImages:
     """Frame ``i``: trace the radar's paths, synthesise the ADC codes, scan the lidar, make the images."""
-
     trajectory, radar, synth, scene = setup.trajectory, setup.radar, setup.synthesizer, setup.world.scene
     pose = RadarPose(trajectory.positions_m[i], trajectory.rotation(i), trajectory.velocity(i))
     with timer.stage("tracing"):

@@ -52,7 +52,6 @@ def _worker_init(queue, parent_pid: int, processes: int) -> None:
     as the parent is gone (a killed ``radarsim generate`` must not leave its workers running)."""
     import threading
 
-
     global _PROGRESS
     _PROGRESS = queue
     share_cores(processes)

@@ -58,7 +58,6 @@ def resolve_knobs(config: GenerateConfig, k: int, threads: int | None = None) ->
     ``threads``: the receiver's (None: ``ReceiverOptions``' default)."""
     from dataclasses import fields, replace
 
-
     values = config.knobs(k)
     radar = radar_config(config, k, values)
     office = None if config.mesh else _office_config(config, k, values["office"])
@@ -89,7 +88,6 @@ def radar_config(config: GenerateConfig, k: int, values: dict[str, dict[str, flo
     not allow is a one-line ``ValueError`` naming where it came from (the ``.cfg``, ``--set`` or
     ``--randomise``) and the allowed range."""
     from pydantic import ValidationError
-
 
     try:
         radar = RadarConfig.from_ti_cfg(config.radar_cfg) if config.radar_cfg else RadarConfig()
@@ -123,7 +121,6 @@ def _profile_problems(exc, source, values: bool = False) -> str:
     """One line for a ``RadarConfig`` validation error: each field's problem after ``source(field)``
     (where its value came from; with ``values`` the value too), and the range a field bounded on
     both sides allows."""
-
     problems = []
     for error in exc.errors():
         field = str(error["loc"][0]) if error["loc"] else ""
@@ -142,14 +139,12 @@ def _office_config(config: GenerateConfig, k: int, office_knobs: dict[str, float
     """Trajectory ``k``'s office config: the preset, its ``office.*`` knobs, ``office_seed``."""
     from dataclasses import replace
 
-
     return replace(replace(load_preset(config.preset), **office_knobs), seed=office_seed(config, k))
 
 
 def procedural_office(config: GenerateConfig, k: int, knobs: TrajectoryKnobs | None = None):
     """Trajectory ``k``'s procedural office (``radarsim.scene.office.Office`` of ``knobs.office``:
     preset, ``office.*`` knobs, ``office_seed``); for a dataset made without ``mesh``."""
-
     return generate_office((knobs or resolve_knobs(config, k)).office)
 
 
@@ -167,7 +162,6 @@ def build_world(config: GenerateConfig, k: int, knobs: TrajectoryKnobs | None = 
 def _material_knobs(scene, materials: dict):
     """``scene`` with each material's ``material.<name>.*`` knobs (``materials``: name →
     ``SurfaceScales``) applied, when any is set."""
-
     if materials:
         scene.materials = [materials.get(m.name, SurfaceScales()).apply(m) for m in scene.materials]
     return scene
@@ -178,7 +172,6 @@ def _mesh_world(config: GenerateConfig, knobs: TrajectoryKnobs) -> World:
     (``knobs.surfaces``; the others shape procedural offices) and then the ``material.*`` ones: the
     floor is its bounding box's bottom; every named mesh whose height span reaches into the walking
     band is an obstacle, except one spanning nearly the whole floor (a floor or ceiling slab, a room shell)."""
-
     scene = load_scene(config.mesh, config.materials)
     if knobs.surfaces is not None:
         scene.materials = [knobs.surfaces.apply(m) for m in scene.materials]
@@ -196,7 +189,6 @@ def _mesh_world(config: GenerateConfig, knobs: TrajectoryKnobs) -> World:
 def read_poses(config: GenerateConfig, k: int):
     """Trajectory ``k``'s TUM pose file, checked (finite, increasing times, unit quaternions) and
     cut to ``frames``; a shorter file is an error, not a shorter trajectory."""
-
     if len(config.poses) != config.trajectories:
         raise ValueError(f"--poses gives {len(config.poses)} files for {config.trajectories} trajectories; give one "
                          f"pose file per trajectory (or --trajectories {len(config.poses)})")
@@ -211,7 +203,6 @@ def read_poses(config: GenerateConfig, k: int):
 def trajectory_for(config: GenerateConfig, k: int, world: World, frame_period_s: float = 0.05):
     """Trajectory ``k``: its pose file, or a seeded walk (or static viewpoint) through ``world``
     with one pose per radar frame (``frame_period_s``, the profile's frame period)."""
-
     if config.poses:
         return read_poses(config, k)
     walk_config = WalkConfig(duration_s=config.frames * frame_period_s, rate_hz=1.0 / frame_period_s,
@@ -233,7 +224,6 @@ def check_inputs(config: GenerateConfig) -> None:
     (readable, every mesh mapped, every map entry used, finite vertices) or the office preset,
     the radar profile of every trajectory, its array, and every pose file (an error names the
     file; no worker is started)."""
-
     if config.mesh:
 
         load_scene(config.mesh, config.materials)

@@ -160,7 +160,6 @@ def trace(scene: Scene, pose: RadarPose, wavelength_m: float, settings: TracerSe
     Stages: ``_launch`` the wavefront over the field of view; per bounce ``_intersect``, ``_shade``
     (a shadow ray towards the radar) and ``_continue`` (BRDF sampling); ``_collect`` the returns.
     """
-
     mi = mitsuba()
     frequency_hz = frequency_hz or SPEED_OF_LIGHT_M_PER_S / wavelength_m
     world_polarisation = None
@@ -799,7 +798,6 @@ def first_hits(scene: Scene, origins_m: np.ndarray, directions: np.ndarray,
 
     The same Mitsuba scene and ``ray_intersect`` as the radar tracer; the lidar uses it too.
     """
-
     mi = mitsuba()
     origins = np.ascontiguousarray(np.broadcast_to(origins_m, np.shape(directions)), dtype=np.float32)
     dirs = np.asarray(directions, dtype=np.float64)

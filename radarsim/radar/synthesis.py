@@ -251,7 +251,6 @@ class Synthesizer:
         φ(τ₀ + δτ) = φ(τ₀) + f0·δτ − S·(τ₀·δτ + δτ²/2) + S·δτ·t_adc."""
         import drjit as dr
 
-
         llvm = drjit_llvm()
         f64 = llvm.Float64
         single = self.options.nufft_precision == "single"
@@ -428,10 +427,10 @@ def single_nufft_eps(modes: int) -> float | None:
 
 def single_error_per_path(modes: int) -> float:
     """The bound of a "single" synthesis's error per sample, per unit of Σ|a| (``ReceiverOptions``):
-    N·π·2⁻²⁴ + 2ε + 2e-5 + 1e-5, ε the tolerance finufft runs at (``single_nufft_eps``; 1e-9 in
-    double precision)."""
+    N·π·2⁻²⁴ + 2ε + 2e-5 + 1e-5, ε the tolerance finufft runs at (``single_nufft_eps``; in double
+    precision ``ReceiverOptions.nufft_eps``'s default)."""
     eps = single_nufft_eps(modes)
-    return modes * np.pi * 2.0**-24 + 2 * (1e-9 if eps is None else eps) + 2e-5 + 1e-5
+    return modes * np.pi * 2.0**-24 + 2 * (ReceiverOptions.nufft_eps if eps is None else eps) + 2e-5 + 1e-5
 
 
 @contextlib.contextmanager

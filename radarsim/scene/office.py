@@ -175,7 +175,6 @@ def write_sionna_xml(path: str | Path, by_material: dict[str, list]) -> Path:
     specular only. The header comment says so, with each material's source."""
     import trimesh
 
-
     path = Path(path)
     folder = path.parent / f"{path.stem}_meshes"
     folder.mkdir(parents=True, exist_ok=True)
