@@ -29,7 +29,9 @@ whose medians should move less than the seed-to-seed spread.
 In pieces: rerunning skips finished arms and predictions and resumes an interrupted run from its
 ``last.pt`` (a finished run of other settings is refused, not reused); ``session_minutes`` starts
 no new arm after that long, and the report then covers the finished arms and lists the pending ones
-(``complete: false``).
+(``complete: false``). With a ``ledger`` folder (commit it) every finished arm is recorded there
+(``radarapps.experiments.ledger``): a rerun in a fresh checkout, or on another machine, reports the
+recorded arms without retraining them, and fine-tunes new arms from the recorded pretraining.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Literal
 
 from radarapps.experiments.data_efficiency import describe, plot_curve, saving_factor
+from radarapps.experiments.ledger import Ledger
 from radarapps.experiments.per_frame import frame_table, walk_resamples
 from radarapps.experiments.sim2real_config import Sim2RealConfig
 from radarcore.data import Predictions, RadarHDDataset, frames_in_stretch, parse_stretch
@@ -128,6 +131,13 @@ class ArmResult:
     wall_s: float
     probability_cut: float | None = None  #: chosen on validation by its run (None: no real validation)
     predictions_cut: str | None = None  #: the predictions with that cut applied
+    rows: list | None = None  #: its per-frame scores on the test frames, raw and cut (from the ledger)
+
+    def ledger_entry(self) -> dict:
+        """What the ledger keeps of it besides its rows."""
+        return {"checkpoint": self.checkpoint, "samples": self.samples, "train_minutes": self.train_minutes,
+                "samples_per_s": self.samples_per_s, "predictions": self.predictions, "wall_s": self.wall_s,
+                "probability_cut": self.probability_cut, "predictions_cut": self.predictions_cut}
 
     def record(self, summary: dict[str, MethodSummary]) -> dict:
         """Its entry in ``sim2real.json``'s ``arms``."""
@@ -177,12 +187,16 @@ def plan_arms(config: Sim2RealConfig, seed: int | None = None) -> list[Arm]:
                "val_trajectories": config.val_trajectories,
                "max_samples": budget(fraction) - spent,
                "out": str(out / folder)}
-        if runs_before:
-            run["init"] = str(Path(runs_before[-1].out) / "last.pt")
+        if runs_before:  # the ledger's published pretraining when there is a ledger, else its last.pt
+            pretrained = Path(runs_before[-1].out)
+            run["init"] = (str(Path(config.ledger) / pretrained.name) if config.ledger and shared_pretraining
+                           else str(pretrained / "last.pt"))
         return Arm(name, "sim2real" if runs_before else "real", fraction, stretch_share(pool, trajs, history), trajs,
                    "best.pt", [*runs_before, TrainConfig(**run)], synthetic)
 
-    arms = [real_arm(f, f"real {_pct(f)}", f"real_{_pct(f)}", []) for f in config.fractions]
+    real_arms = {f: real_arm(f, f"real {_pct(f)}", f"real_{_pct(f)}", []) for f in config.fractions}
+    pretrained_arms: dict[float, list[Arm]] = {f: [] for f in config.fractions}
+    arms = []
     # twins of these never pretrain: what fine-tuning, validation or the test set use
     held = set(config.val_trajectories).union(*({parse_stretch(s)[0] for s in v} for v in subsets.values()),
                                               trajectory_names(config.real_test))
@@ -195,8 +209,11 @@ def plan_arms(config: Sim2RealConfig, seed: int | None = None) -> list[Arm]:
             **common, data=[path], **only, max_samples=config.budget_samples, out=str(out / f"synthetic_{name}"))
         arms.append(Arm(f"synthetic {name}", "synthetic", 0.0, 0.0, [], "last.pt", [alone]))
         for f in config.fractions:
-            arms.append(real_arm(f, f"sim2real {name} {_pct(f)}", f"sim2real_{name}_{_pct(f)}", [pretrain], name))
-    return arms
+            pretrained_arms[f].append(real_arm(f, f"sim2real {name} {_pct(f)}", f"sim2real_{name}_{_pct(f)}",
+                                               [pretrain], name))
+    # pretraining first, then fraction by fraction each real-only arm beside its sim2real arms, so that
+    # a curve stopped part-way has paired arms
+    return arms + [arm for f in config.fractions for arm in (real_arms[f], *pretrained_arms[f])]
 
 
 @functools.lru_cache(maxsize=8)
@@ -247,7 +264,8 @@ def plan_seeded_arms(config: Sim2RealConfig) -> list[Arm]:
     else:
         arms = []
         for seed in seeds:
-            seeded = config.model_copy(update={"out": str(Path(config.out) / f"seed{seed}")})
+            seeded = config.model_copy(update={"out": str(Path(config.out) / f"seed{seed}"),
+                                               "ledger": config.ledger and str(Path(config.ledger) / f"seed{seed}")})
             arms += [replace(arm, name=f"{arm.name}{SEED_SUFFIX}{seed}") for arm in plan_arms(seeded, seed)]
     if config.convergence_factor:
         factor = config.convergence_factor
@@ -330,15 +348,29 @@ def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
     arms = plan_seeded_arms(config)
     test = RadarHDDataset.open(config.real_test)
     test_frames = select_frames(test, every=config.every)  # frames >= 40, as the published evaluation
-    print(f"{len(arms)} arms, {remaining_samples(arms)} training samples to run", flush=True)
+    ledger = Ledger(config.ledger, out) if config.ledger else None
+    recorded = {}
+    for arm in arms if ledger else []:
+        record = ledger.find(arm)
+        if record is not None:
+            ledger.restore(arm, record)
+            recorded[arm.name] = ArmResult(arm, **record["result"], rows=ledger.rows(arm))
+    print(f"{len(arms)} arms ({len(recorded)} in the ledger {config.ledger}), "
+          f"{remaining_words(arms, list(recorded.values()))} to run" if ledger else
+          f"{len(arms)} arms, {remaining_samples(arms)} training samples to run", flush=True)
     session_start = time.monotonic()
     results, pending = [], []
     for arm in arms:
+        if arm.name in recorded:
+            results.append(recorded[arm.name])
+            continue
         over = config.session_minutes and (time.monotonic() - session_start) / 60 >= config.session_minutes
         if over and not arm_finished(arm):
             pending.append(arm.name)
             continue
         result = train_arm(arm, test, test_frames, progress)
+        if ledger:
+            result = record_arm(ledger, result, test, config)
         results.append(result)
         print(f"{arm.name}: {result.samples} samples, {result.train_minutes:.1f} min; "
               f"{remaining_words(arms, results)}", flush=True)
@@ -346,8 +378,11 @@ def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
         print(f"session cap of {config.session_minutes:g} min reached: {len(pending)} arm(s) pending "
               f"({', '.join(pending)}); rerun the same command to go on", flush=True)
 
-    predictions = {}
+    predictions, recorded_rows = {}, []
     for r in results:
+        if r.rows is not None:
+            recorded_rows += r.rows
+            continue
         predictions[r.arm.name] = Predictions.open(r.predictions)
         if r.predictions_cut:
             predictions[variant(r.arm.name, CUT)] = Predictions.open(r.predictions_cut)
@@ -355,6 +390,7 @@ def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
         predictions = {"original (paper)": Predictions.open(config.original), **predictions}
     frames = select_frames(test, list(predictions.values()), every=config.every)
     rows = evaluate(EvalPlan(test, frames, predictions, config.cfar_thresholds_db), workers=config.workers)
+    rows += frames_of(recorded_rows, frames, config.ledger)
     summary = summarise_rows(rows)
     comparison = cfar_comparison(summary)
     done = [r.arm for r in results]
@@ -375,6 +411,38 @@ def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
     plot_curve(report["arms"], lines, out / "sim2real_curve.png")
     (out / "sim2real.md").write_text(markdown_table(report))
     return report
+
+
+def record_arm(ledger: Ledger, result: ArmResult, test: RadarHDDataset, config: Sim2RealConfig) -> ArmResult:
+    """Score a trained arm's test predictions (raw, and cut when it has a cut) and write it to the
+    ledger, with the published weights of a shared pretraining; the result then carries its rows."""
+    from dataclasses import replace
+
+    arm = result.arm
+    predictions = {arm.name: Predictions.open(result.predictions)}
+    if result.predictions_cut:
+        predictions[variant(arm.name, CUT)] = Predictions.open(result.predictions_cut)
+    frames = select_frames(test, list(predictions.values()), every=config.every)
+    rows = evaluate(EvalPlan(test, frames, predictions, []), workers=config.workers)
+    pretraining = arm.kind == "synthetic" and config.pretrain_samples is not None
+    path = ledger.write(arm, result.ledger_entry(), rows, weights=Path(result.checkpoint) if pretraining else None)
+    print(f"{arm.name}: recorded in {path}", flush=True)
+    return replace(result, rows=ledger.rows(arm))  # as a rerun reads them (µm, the CSV's precision)
+
+
+def frames_of(rows: list, frames: list[tuple[str, int]], ledger: str | None) -> list:
+    """``rows`` (of the ledger) on ``frames``; raises when a method lacks one of them."""
+    wanted = set(frames)
+    kept = [r for r in rows if (r.traj, r.frame) in wanted]
+    by_method: dict[str, int] = {}
+    for r in kept:
+        by_method[r.method] = by_method.get(r.method, 0) + 1
+    short = {m: n for m, n in by_method.items() if n != len(wanted)}
+    if short:
+        raise ValueError(f"the ledger {ledger} scores {', '.join(f'{m} on {n}' for m, n in short.items())} of the "
+                         f"{len(wanted)} test frames this report evaluates; were they scored on other test data or "
+                         "with another `every`?")
+    return kept
 
 
 def remaining_samples(arms: list[Arm]) -> int:

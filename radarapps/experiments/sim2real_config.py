@@ -54,6 +54,9 @@ class Sim2RealConfig(BaseModel):
     bootstrap: int = Field(2000, ge=100, description="bootstrap resamples of the test trajectories")
     workers: int = 2
     out: str = "runs/sim2real"
+    ledger: str | None = Field(None, description="folder to commit: each finished arm's per-frame test scores, "
+                               "runs' summaries and a shared pretraining's published weights, so that a rerun on "
+                               "another machine or a fresh checkout skips it (radarapps.experiments.ledger)")
 
     def seed_list(self) -> list[int]:
         return list(self.seeds)

@@ -350,3 +350,38 @@ def test_a_finished_run_of_other_settings_is_refused_not_reused(tmp_path):
     with pytest.raises(DatasetError, match="whole walks"):
         train(config.model_copy(update={"val_trajectories": ["12:0-10"], "out": str(tmp_path / "b")}),
               progress=False)
+
+
+def test_the_ledger_keeps_finished_arms_across_a_fresh_checkout(tmp_path):
+    """Arms recorded in the ledger are not retrained when their run folders are gone, report the same
+    figures, and a new arm fine-tunes from the ledger's published pretraining."""
+    import shutil
+
+    real, synthetic = tmp_path / "real", tmp_path / "syn"
+    write_tiny_dataset(real, {"1": 44, "2": 44, "3": 88, "9": 44}, seed=1)
+    write_tiny_dataset(synthetic, {"900": 30, "901": 30}, seed=2)
+    exp, ledger = tmp_path / "exp", tmp_path / "ledger"
+    common = dict(real_train=str(real), real_test=str(real), synthetic={"s": str(synthetic)}, val_trajectories=["9"],
+                  model="tiny", budget_samples=4, pretrain_samples=4, batch_size=2, val_every=8, every=8,
+                  original=None, cfar_thresholds_db=[5.0], seeds=[0], convergence_factor=None, bootstrap=100,
+                  workers=1, out=str(exp), ledger=str(ledger))
+    first = run_sim2real(Sim2RealConfig(**common, fractions=[0.25]), progress=False)
+    # pretraining first, then each fraction's real-only arm beside its sim2real arm
+    assert [a["name"] for a in first["arms"]] == ["synthetic s", "real 25%", "sim2real s 25%"]
+    assert {p.name for p in ledger.iterdir()} == {
+        "pretrain_s.json", "pretrain_s_frames.csv", "pretrain_s", "real_25%.json", "real_25%_frames.csv",
+        "sim2real_s_25%.json", "sim2real_s_25%_frames.csv"}
+    fine_tuning = json.loads((exp / "sim2real_s_25%" / "config.json").read_text())
+    assert fine_tuning["init_from"]["checkpoint"] == str(ledger / "pretrain_s")
+    shutil.rmtree(exp)  # a fresh checkout: the ledger is all that is left
+    again = run_sim2real(Sim2RealConfig(**common, fractions=[0.25]), progress=False)
+    assert again["methods"] == first["methods"] and again["gains"] == first["gains"]
+    assert not list(exp.rglob("*.pt")) and not list(exp.rglob("pred_test"))  # nothing was trained or predicted
+    more = run_sim2real(Sim2RealConfig(**common, fractions=[0.25, 1.0]), progress=False)
+    assert not (exp / "pretrain_s" / "last.pt").exists()  # the pretraining came from the ledger
+    assert (exp / "sim2real_s_100%" / "best.pt").exists()
+    assert json.loads((exp / "sim2real_s_100%" / "config.json").read_text())["init_from"]["checkpoint"] == \
+        str(ledger / "pretrain_s")
+    assert more["methods"]["real 25%"] == first["methods"]["real 25%"]
+    with pytest.raises(ValueError, match=r"records arm 'real 25%' trained with other settings \(max_samples: 4 there"):
+        run_sim2real(Sim2RealConfig(**common | {"budget_samples": 6}, fractions=[0.25]), progress=False)

@@ -1,0 +1,131 @@
+"""The ledger of a multi-session experiment: what ``radarhd sim2real`` keeps of each finished arm
+so that the curve survives the machine that trained it.
+
+A run folder (``runs/…``) holds checkpoints and test predictions, tens of MB per arm, and is lost
+with a fresh checkout. The ledger is a small folder meant to be committed: per finished arm,
+``<arm folder>.json`` (the identity of its training runs, their ``config.json`` and
+``summary.json``, its cost, the CPU it ran on) and ``<arm folder>_frames.csv`` (its per-frame
+Chamfer and MHD on the real test frames, raw and with its probability cut). A shared pretraining
+also keeps its weights, published as in the model zoo (``<arm folder>/model.pt``, fp16,
+``radarhd.zoo.export_weights``), and its fine-tuning arms start from those (``init``), whether the
+pretraining ran in this checkout or came from the ledger, so both paths train the same network.
+
+On a rerun an arm found in the ledger is not trained again: its run folders get their
+``config.json`` and ``summary.json`` back, and the report takes its rows from the CSV. A record
+whose runs were trained with other settings is refused, as ``run_or_resume`` refuses such a run
+folder.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+from datetime import date
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from radarhd.report import write_json, write_rows_csv
+from radarhd.train import RUN_IDENTITY, finished_summary
+
+if TYPE_CHECKING:
+    from radarapps.experiments.sim2real import Arm
+    from radarcore.metrics import FrameScore
+    from radarhd.train import TrainConfig
+
+LEDGER_VERSION = 1
+
+
+def cpu_name() -> str:
+    """The CPU's model name (``/proc/cpuinfo``), else the platform's processor string."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def run_identity(run: TrainConfig) -> dict:
+    """The settings that make a training run what it is (``train.RUN_IDENTITY``) and its folder."""
+    dumped = run.model_dump()
+    return {"out": run.out, **{k: dumped[k] for k in RUN_IDENTITY}}
+
+
+class Ledger:
+    """Finished arms of one experiment, under ``root``, keyed by their folder below ``runs_root``."""
+
+    def __init__(self, root: str | Path, runs_root: str | Path):
+        self.root = Path(root)
+        self.runs_root = Path(runs_root)
+
+    def key(self, arm: Arm) -> str:
+        """``seed0/real_1%`` for ``runs_root/seed0/real_1%``."""
+        return arm.out.relative_to(self.runs_root).as_posix()
+
+    def _paths(self, arm: Arm) -> tuple[Path, Path, Path]:
+        base = self.root / self.key(arm)
+        return base.with_name(base.name + ".json"), base.with_name(base.name + "_frames.csv"), base
+
+    def find(self, arm: Arm) -> dict | None:
+        """The record of ``arm`` (None when it is not in the ledger); raises when the record's runs
+        were trained with other settings than ``arm`` asks for."""
+        record_path, rows_path, _ = self._paths(arm)
+        if not record_path.exists():
+            return None
+        record = json.loads(record_path.read_text())
+        want = [run_identity(run) for run in arm.runs]
+        have = [r["identity"] for r in record["runs"]]
+        if have != want:
+            differ = [f"{k}: {h.get(k)!r} there, {w.get(k)!r} now" for h, w in zip(have, want, strict=False)
+                      for k in w if h.get(k) != w[k]] or [f"{len(have)} runs there, {len(want)} now"]
+            raise ValueError(f"{record_path} records arm {arm.name!r} trained with other settings "
+                             f"({'; '.join(differ)}); remove it (and {rows_path.name}) to retrain the arm")
+        if not rows_path.exists():
+            raise FileNotFoundError(f"{rows_path}: the per-frame rows of {record_path} are missing; restore "
+                                    f"it from version control or remove {record_path.name} to retrain the arm")
+        return record
+
+    def rows(self, arm: Arm) -> list[FrameScore]:
+        from radarapps.experiments.transfer import read_rows
+
+        return read_rows(self._paths(arm)[1])
+
+    def weights(self, arm: Arm) -> Path:
+        """The folder of ``arm``'s published weights (a pretraining's), for ``init``."""
+        return self._paths(arm)[2]
+
+    def write(self, arm: Arm, result: dict, rows: list[FrameScore], weights: Path | None = None) -> Path:
+        """Record a finished arm: ``result`` (cost and checkpoint), its per-frame ``rows`` and, for a
+        pretraining that other arms start from, the network of checkpoint ``weights``."""
+        import torch
+
+        from radarhd.train import load_checkpoint
+        from radarhd.zoo import export_weights
+
+        record_path, rows_path, weights_path = self._paths(arm)
+        runs = []
+        for run in arm.runs:
+            folder = Path(run.out)
+            runs.append({"identity": run_identity(run),
+                         "config": json.loads((folder / "config.json").read_text()),
+                         "summary": finished_summary(folder)})
+        record = {"ledger_version": LEDGER_VERSION, "arm": arm.name, "kind": arm.kind, "result": result,
+                  "runs": runs, "cpu": cpu_name(), "torch": torch.__version__, "date": date.today().isoformat()}
+        write_rows_csv(rows, rows_path)
+        if weights is not None:
+            export_weights(load_checkpoint(weights), weights_path)
+            record["weights"] = weights_path.name
+        write_json(record, record_path)  # last: a record exists only with its rows (and weights)
+        return record_path
+
+    def restore(self, arm: Arm, record: dict) -> None:
+        """Give the run folders of ``arm`` their ``config.json`` and ``summary.json`` back, where they
+        are missing, so that ``run_or_resume`` reads them as finished runs."""
+        for run in record["runs"]:
+            folder = Path(run["identity"]["out"])
+            if finished_summary(folder) is not None:
+                continue
+            folder.mkdir(parents=True, exist_ok=True)
+            (folder / "config.json").write_text(json.dumps(run["config"], indent=1) + "\n")
+            (folder / "summary.json").write_text(json.dumps(run["summary"], indent=1) + "\n")
