@@ -871,6 +871,10 @@ def sim2real_command(
                                                 f"(default: {_sim2real_default('workers')})")] = None,
     out: Annotated[Path | None, typer.Option(help="experiment folder (resumable) "
                                              f"(default: {_sim2real_default('out')})")] = None,
+    ledger: Annotated[str | None, typer.Option(help="folder to commit: each finished arm's per-frame test scores "
+                                               "and run summaries, a shared pretraining's fp16 weights; a rerun "
+                                               "in a fresh checkout skips the arms it holds; none: no ledger "
+                                               f"(default: {_sim2real_default('ledger')})")] = None,
 ) -> None:
     """Sim-to-real experiment: real-only, synthetic-only and synthetic→real arms at several real
     fractions, one model and a budget in samples per arm, scored on the real test trajectories beside
@@ -894,7 +898,7 @@ def sim2real_command(
                   seeds=[int(v) for v in seeds.split(",")] if seeds else None,
                   convergence_factor=convergence_factor or None, convergence_arms=convergence_arms,
                   session_minutes=session_minutes,
-                  workers=workers, out=str(out))
+                  workers=workers, out=str(out), ledger=None if ledger == "none" else ledger)
     fields = {"val_trajs": "val_trajectories", "thresholds": "cfar_thresholds_db"}
     options = {fields.get(name, name): values[name] for name in _given(context, *values)}
     config = _resolve_config(Sim2RealConfig, config_file, options, "options")

@@ -404,7 +404,8 @@ def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
     write_rows_csv(rows, out / "sim2real_frames.csv")
     best = [m for m in (comparison.get("best_cfar_chamfer"), comparison.get("best_cfar_mhd")) if m]
     first = str(config.seeds[0])
-    shown = [m for m in predictions if SEED_SUFFIX not in m or m.endswith(SEED_SUFFIX + first)]
+    methods = [*predictions, *dict.fromkeys(r.method for r in recorded_rows)]
+    shown = [m for m in methods if SEED_SUFFIX not in m or m.endswith(SEED_SUFFIX + first)]
     plot_cdfs(rows, out / "sim2real_cdf.png", methods=shown + sorted(set(best)))
     lines = {"original (paper)": config.original and "original (paper)", "best CFAR": best[0] if best else None}
     lines = {k: (summary[m].chamfer_median_m, summary[m].mhd_median_m) for k, m in lines.items() if m in summary}

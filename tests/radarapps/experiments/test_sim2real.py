@@ -138,13 +138,15 @@ def test_sim2real_reads_a_toml_config_and_the_command_line_overrides_it(tmp_path
     synthetic = tmp_path / "syn"
     synthetic.mkdir()
     config = tmp_path / "s2r.toml"
-    config.write_text(f'budget_samples = 16\nfractions = [0.5, 1.0]\nlr = 0.01\n\n[synthetic]\ns = "{synthetic}"\n')
+    config.write_text(f'budget_samples = 16\nfractions = [0.5, 1.0]\nlr = 0.01\nledger = "keep"\n\n'
+                      f'[synthetic]\ns = "{synthetic}"\n')
     seen = _capture_sim2real(monkeypatch)
     result = CliRunner().invoke(app, ["sim2real", "--config", str(config), "--budget-samples", "8",
-                                      "--thresholds", "3,5"])
+                                      "--thresholds", "3,5", "--ledger", "none"])
     assert result.exit_code == 2 and "stopped by the test" in result.output
     resolved = seen["config"]
     assert resolved.budget_samples == 8 and resolved.cfar_thresholds_db == [3.0, 5.0]  # the command line wins
+    assert resolved.ledger is None
     assert resolved.fractions == [0.5, 1.0] and resolved.lr == 0.01 and resolved.synthetic == {"s": str(synthetic)}
     assert resolved.every == Sim2RealConfig.model_fields["every"].default  # neither: the model's default
     # without a file, the defaults are Sim2RealConfig's, thresholds as floats as the command line gives them
