@@ -483,8 +483,10 @@ def setup(config: TrainConfig, resume: bool) -> TrainingRun:
     init_from = json.loads(saved.read_text()).get("init_from") if resume and saved.exists() else None
     if config.init and not resume:
         checkpoint = load_checkpoint(config.init)
-        init_from = {"checkpoint": config.init, "samples_seen": checkpoint.get("samples_seen"),
-                     "train": checkpoint.get("train_config")}
+        source = checkpoint.get("source") or {}  # published weights keep their provenance there
+        init_from = {"checkpoint": config.init,
+                     "samples_seen": checkpoint.get("samples_seen", source.get("samples_seen")),
+                     "train": checkpoint.get("train_config", source.get("train_config"))}
         if UNetConfig(**checkpoint["model_config"]) != unet_config:
             raise ValueError(f"--init {config.init}: its model {checkpoint['model_config']} differs "
                              f"from this run's {unet_config.to_dict()}")

@@ -33,6 +33,8 @@ if TYPE_CHECKING:
     from radarhd.train import TrainConfig
 
 LEDGER_VERSION = 1
+#: the published metric as ``radarcore.metrics`` computes it; raise it when a change there moves scores
+METRIC_VERSION = 1
 
 
 def cpu_name() -> str:
@@ -44,6 +46,32 @@ def cpu_name() -> str:
     except OSError:
         pass
     return platform.processor() or platform.machine()
+
+
+def file_sha256(path: Path) -> str:
+    import hashlib
+
+    with path.open("rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()
+
+
+def init_digest(run: TrainConfig) -> str | None:
+    """The sha256 of the weights a fine-tuning run starts from (None: from scratch)."""
+    if not run.init:
+        return None
+    from radarhd.zoo import weights_file
+
+    path = weights_file(run.init)
+    return file_sha256(path) if path.is_file() else None
+
+
+def test_identity(real_test: str, frames: list[tuple[str, int]]) -> dict:
+    """What the recorded rows were scored on: the test data, its frames and the metric stack's version."""
+    import hashlib
+
+    keys = hashlib.sha256(";".join(f"{t}:{f}" for t, f in frames).encode()).hexdigest()
+    return {"data": Path(real_test).name, "frames": len(frames), "frames_sha256": keys,
+            "metric_version": METRIC_VERSION}
 
 
 def run_identity(run: TrainConfig) -> dict:
@@ -67,10 +95,11 @@ class Ledger:
         base = self.root / self.key(arm)
         return base.with_name(base.name + ".json"), base.with_name(base.name + "_frames.csv"), base
 
-    def find(self, arm: Arm) -> dict | None:
+    def find(self, arm: Arm, test: dict) -> dict | None:
         """The record of ``arm`` (None when it is not in the ledger); raises when the record's runs
-        were trained with other settings than ``arm`` asks for."""
-        record_path, rows_path, _ = self._paths(arm)
+        were trained with other settings than ``arm`` asks for, from other weights than the ledger now
+        holds, or scored on other test frames (``test``: ``test_identity``) or by another metric."""
+        record_path, rows_path, weights_path = self._paths(arm)
         if not record_path.exists():
             return None
         record = json.loads(record_path.read_text())
@@ -84,6 +113,19 @@ class Ledger:
         if not rows_path.exists():
             raise FileNotFoundError(f"{rows_path}: the per-frame rows of {record_path} are missing; restore "
                                     f"it from version control or remove {record_path.name} to retrain the arm")
+        if record.get("weights") and not (weights_path / "model.pt").is_file():
+            raise FileNotFoundError(f"{weights_path / 'model.pt'}: the pretraining weights of {record_path} are "
+                                    "missing (every fine-tuning starts from them); restore them from version "
+                                    f"control or remove {record_path.name} to retrain the pretraining")
+        for run, planned in zip(record["runs"], arm.runs, strict=True):
+            recorded, now = run.get("init_sha256"), init_digest(planned)
+            if recorded is not None and recorded != now:
+                raise ValueError(f"{record_path}: arm {arm.name!r} fine-tuned from {planned.init} with sha256 "
+                                 f"{recorded[:12]}…, which now {'is ' + now[:12] + '…' if now else 'is missing'}; "
+                                 f"remove {record_path.name} (and {rows_path.name}) to retrain the arm")
+        if record.get("test") != test:
+            raise ValueError(f"{record_path}: arm {arm.name!r} was scored on {record.get('test')}, this report "
+                             f"scores {test}; remove {record_path.name} (and {rows_path.name}) to rescore the arm")
         return record
 
     def rows(self, arm: Arm) -> list[FrameScore]:
@@ -95,9 +137,10 @@ class Ledger:
         """The folder of ``arm``'s published weights (a pretraining's), for ``init``."""
         return self._paths(arm)[2]
 
-    def write(self, arm: Arm, result: dict, rows: list[FrameScore], weights: Path | None = None) -> Path:
-        """Record a finished arm: ``result`` (cost and checkpoint), its per-frame ``rows`` and, for a
-        pretraining that other arms start from, the network of checkpoint ``weights``."""
+    def write(self, arm: Arm, result: dict, rows: list[FrameScore], test: dict, weights: Path | None = None) -> Path:
+        """Record a finished arm: ``result`` (cost and checkpoint), its per-frame ``rows`` scored on
+        ``test`` (``test_identity``) and, for a pretraining that other arms start from, the network of
+        checkpoint ``weights``."""
         import torch
 
         from radarhd.train import load_checkpoint
@@ -107,15 +150,16 @@ class Ledger:
         runs = []
         for run in arm.runs:
             folder = Path(run.out)
-            runs.append({"identity": run_identity(run),
+            runs.append({"identity": run_identity(run), "init_sha256": init_digest(run),
                          "config": json.loads((folder / "config.json").read_text()),
                          "summary": finished_summary(folder)})
         record = {"ledger_version": LEDGER_VERSION, "arm": arm.name, "kind": arm.kind, "result": result,
-                  "runs": runs, "cpu": cpu_name(), "torch": torch.__version__, "date": date.today().isoformat()}
+                  "test": test, "runs": runs, "cpu": cpu_name(), "torch": torch.__version__,
+                  "date": date.today().isoformat()}
         write_rows_csv(rows, rows_path)
         if weights is not None:
-            export_weights(load_checkpoint(weights), weights_path)
             record["weights"] = weights_path.name
+            record["weights_sha256"] = file_sha256(export_weights(load_checkpoint(weights), weights_path))
         write_json(record, record_path)  # last: a record exists only with its rows (and weights)
         return record_path
 

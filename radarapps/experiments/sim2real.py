@@ -44,7 +44,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Literal
 
 from radarapps.experiments.data_efficiency import describe, plot_curve, saving_factor
-from radarapps.experiments.ledger import Ledger
+from radarapps.experiments.ledger import Ledger, test_identity
 from radarapps.experiments.per_frame import frame_table, walk_resamples
 from radarapps.experiments.sim2real_config import Sim2RealConfig
 from radarcore.data import Predictions, RadarHDDataset, frames_in_stretch, parse_stretch
@@ -349,9 +349,10 @@ def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
     test = RadarHDDataset.open(config.real_test)
     test_frames = select_frames(test, every=config.every)  # frames >= 40, as the published evaluation
     ledger = Ledger(config.ledger, out) if config.ledger else None
+    scored_on = test_identity(config.real_test, test_frames)
     recorded = {}
     for arm in arms if ledger else []:
-        record = ledger.find(arm)
+        record = ledger.find(arm, scored_on)
         if record is not None:
             ledger.restore(arm, record)
             recorded[arm.name] = ArmResult(arm, **record["result"], rows=ledger.rows(arm))
@@ -370,7 +371,7 @@ def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
             continue
         result = train_arm(arm, test, test_frames, progress)
         if ledger:
-            result = record_arm(ledger, result, test, config)
+            result = record_arm(ledger, result, test, config, scored_on)
         results.append(result)
         print(f"{arm.name}: {result.samples} samples, {result.train_minutes:.1f} min; "
               f"{remaining_words(arms, results)}", flush=True)
@@ -414,7 +415,8 @@ def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
     return report
 
 
-def record_arm(ledger: Ledger, result: ArmResult, test: RadarHDDataset, config: Sim2RealConfig) -> ArmResult:
+def record_arm(ledger: Ledger, result: ArmResult, test: RadarHDDataset, config: Sim2RealConfig,
+               scored_on: dict) -> ArmResult:
     """Score a trained arm's test predictions (raw, and cut when it has a cut) and write it to the
     ledger, with the published weights of a shared pretraining; the result then carries its rows."""
     from dataclasses import replace
@@ -426,7 +428,8 @@ def record_arm(ledger: Ledger, result: ArmResult, test: RadarHDDataset, config: 
     frames = select_frames(test, list(predictions.values()), every=config.every)
     rows = evaluate(EvalPlan(test, frames, predictions, []), workers=config.workers)
     pretraining = arm.kind == "synthetic" and config.pretrain_samples is not None
-    path = ledger.write(arm, result.ledger_entry(), rows, weights=Path(result.checkpoint) if pretraining else None)
+    path = ledger.write(arm, result.ledger_entry(), rows, scored_on,
+                        weights=Path(result.checkpoint) if pretraining else None)
     print(f"{arm.name}: recorded in {path}", flush=True)
     return replace(result, rows=ledger.rows(arm))  # as a rerun reads them (µm, the CSV's precision)
 
@@ -435,7 +438,7 @@ def frames_of(rows: list, frames: list[tuple[str, int]], ledger: str | None) -> 
     """``rows`` (of the ledger) on ``frames``; raises when a method lacks one of them."""
     wanted = set(frames)
     kept = [r for r in rows if (r.traj, r.frame) in wanted]
-    by_method: dict[str, int] = {}
+    by_method = {r.method: 0 for r in rows}
     for r in kept:
         by_method[r.method] = by_method.get(r.method, 0) + 1
     short = {m: n for m, n in by_method.items() if n != len(wanted)}

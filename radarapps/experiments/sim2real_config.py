@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from radarcore.cfar import DEFAULT_THRESHOLDS_DB
 from radarcore.paths import DEFAULT_ORIGINAL_PREDICTIONS, DEFAULT_REAL_TEST, DEFAULT_REAL_TRAIN
@@ -57,6 +57,13 @@ class Sim2RealConfig(BaseModel):
     ledger: str | None = Field(None, description="folder to commit: each finished arm's per-frame test scores, "
                                "runs' summaries and a shared pretraining's published weights, so that a rerun on "
                                "another machine or a fresh checkout skips it (radarapps.experiments.ledger)")
+
+    @model_validator(mode="after")
+    def _ledger_needs_a_shared_pretraining(self) -> Sim2RealConfig:
+        if self.ledger and self.synthetic and self.pretrain_samples is None:
+            raise ValueError("ledger needs pretrain_samples: the ledger keeps one shared pretraining per seed "
+                             "and synthetic set, which its sim2real arms fine-tune from")
+        return self
 
     def seed_list(self) -> list[int]:
         return list(self.seeds)

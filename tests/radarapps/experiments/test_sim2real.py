@@ -387,3 +387,17 @@ def test_the_ledger_keeps_finished_arms_across_a_fresh_checkout(tmp_path):
     assert more["methods"]["real 25%"] == first["methods"]["real 25%"]
     with pytest.raises(ValueError, match=r"records arm 'real 25%' trained with other settings \(max_samples: 4 there"):
         run_sim2real(Sim2RealConfig(**common | {"budget_samples": 6}, fractions=[0.25]), progress=False)
+    with pytest.raises(ValueError, match=r"'synthetic s' was scored on .*'frames': 9,.* this report scores "
+                                         r".*'frames': 6,"):
+        run_sim2real(Sim2RealConfig(**common | {"every": 16}, fractions=[0.25]), progress=False)
+    # fine-tunings are tied to the weights they started from, and those weights must be there
+    weights = ledger / "pretrain_s" / "model.pt"
+    original = weights.read_bytes()
+    weights.write_bytes(original + b"\0")
+    with pytest.raises(ValueError, match=r"'sim2real s 25%' fine-tuned from .*pretrain_s with sha256"):
+        run_sim2real(Sim2RealConfig(**common, fractions=[0.25]), progress=False)
+    weights.unlink()
+    with pytest.raises(FileNotFoundError, match="the pretraining weights of .*pretrain_s.json are missing"):
+        run_sim2real(Sim2RealConfig(**common, fractions=[0.25]), progress=False)
+    with pytest.raises(ValueError, match="ledger needs pretrain_samples"):
+        Sim2RealConfig(**common | {"pretrain_samples": None}, fractions=[0.25])
