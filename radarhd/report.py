@@ -100,6 +100,13 @@ def write_rows_csv(rows: Sequence[FrameScore], path: Path) -> None:
                              row.label_points, row.pred_points])
 
 
+def read_rows_csv(path: Path) -> list[FrameScore]:
+    """The rows ``write_rows_csv`` wrote."""
+    with Path(path).open(newline="") as f:
+        return [FrameScore(r["traj"], int(r["frame"]), r["method"], float(r["chamfer_m"]), float(r["mhd_m"]),
+                           int(r["label_points"]), int(r["pred_points"])) for r in csv.DictReader(f)]
+
+
 def write_json(report: dict, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".part")

@@ -22,15 +22,26 @@ import json
 import platform
 from datetime import date
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
-from radarhd.report import write_json, write_rows_csv
-from radarhd.train import RUN_IDENTITY, finished_summary
+from radarhd.report import read_rows_csv, write_json, write_rows_csv
+from radarhd.train import RUN_IDENTITY, finished_summary, load_checkpoint
+from radarhd.zoo import export_weights, weights_file
 
 if TYPE_CHECKING:
-    from radarapps.experiments.sim2real import Arm
     from radarcore.metrics import FrameScore
     from radarhd.train import TrainConfig
+
+
+class Arm(Protocol):
+    """What the ledger reads of an arm (``sim2real.Arm``, which imports this module)."""
+
+    name: str
+    kind: str
+    runs: list[TrainConfig]
+
+    @property
+    def out(self) -> Path: ...
 
 LEDGER_VERSION = 1
 #: the published metric as ``radarcore.metrics`` computes it; raise it when a change there moves scores
@@ -59,8 +70,6 @@ def init_digest(run: TrainConfig) -> str | None:
     """The sha256 of the weights a fine-tuning run starts from (None: from scratch)."""
     if not run.init:
         return None
-    from radarhd.zoo import weights_file
-
     path = weights_file(run.init)
     return file_sha256(path) if path.is_file() else None
 
@@ -129,9 +138,7 @@ class Ledger:
         return record
 
     def rows(self, arm: Arm) -> list[FrameScore]:
-        from radarapps.experiments.transfer import read_rows
-
-        return read_rows(self._paths(arm)[1])
+        return read_rows_csv(self._paths(arm)[1])
 
     def weights(self, arm: Arm) -> Path:
         """The folder of ``arm``'s published weights (a pretraining's), for ``init``."""
@@ -142,9 +149,6 @@ class Ledger:
         ``test`` (``test_identity``) and, for a pretraining that other arms start from, the network of
         checkpoint ``weights``."""
         import torch
-
-        from radarhd.train import load_checkpoint
-        from radarhd.zoo import export_weights
 
         record_path, rows_path, weights_path = self._paths(arm)
         runs = []

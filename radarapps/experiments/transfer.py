@@ -13,13 +13,13 @@ name is ``<arm>@<seed>``: one evaluation scores every arm on the same frames.
 
 from __future__ import annotations
 
-import csv
 import statistics
 from pathlib import Path
 
 from radarapps.experiments.per_frame import frame_table
 from radarapps.experiments.sim2real import paired_gain
 from radarcore.metrics import FrameScore
+from radarhd.report import read_rows_csv
 
 #: separates an arm's name from its training seed in a method name (``base@1``)
 SEED_SEPARATOR = "@"
@@ -31,9 +31,7 @@ def read_rows(path: str | Path) -> list[FrameScore]:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no per-frame CSV; run `radarhd eval ... --json X.json` (it writes "
                                 "X_frames.csv beside it)")
-    with path.open() as f:
-        return [FrameScore(r["traj"], int(r["frame"]), r["method"], float(r["chamfer_m"]), float(r["mhd_m"]),
-                           int(r["label_points"]), int(r["pred_points"])) for r in csv.DictReader(f)]
+    return read_rows_csv(path)
 
 
 def arms_of(rows: list[FrameScore]) -> dict[str, list[str]]:
