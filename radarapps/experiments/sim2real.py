@@ -226,7 +226,11 @@ def twins_outside(path: str, held: set[str]) -> list[str] | None:
     """The trajectories of synthetic dataset ``path`` to train on: all (None), or, for a set of real-
     to-sim twins (``radarsim twin``: trajectories named after real ones), those that are not twins
     of a trajectory in a real fraction, the validation set or the test set, so pretraining never
-    sees the geometry of the frames fine-tuning, validation or the final figure use."""
+    sees the geometry of the frames fine-tuning, validation or the final figure use. A dataset that
+    is not there (a fresh checkout whose pretraining is in the ledger) counts as all (None): only a
+    run that trains on it needs it, and that run names the missing folder."""
+    if not Path(path).exists():
+        return None
     names = sorted(trajectory_names(path), key=lambda t: (len(t), t))
     if not held & set(names):
         return None
@@ -342,6 +346,7 @@ def train_arm(arm: Arm, test: RadarHDDataset, test_frames: list[tuple[str, int]]
 def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
     """Train every arm (or, with ``session_minutes``, as many as fit), predict the real test frames,
     evaluate all finished methods together and write the report."""
+    session_start = time.monotonic()  # the cap counts from the command's start, planning and ledger included
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(config.model_dump_json(indent=1) + "\n")
@@ -359,7 +364,6 @@ def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
     print(f"{len(arms)} arms ({len(recorded)} in the ledger {config.ledger}), "
           f"{remaining_words(arms, list(recorded.values()))} to run" if ledger else
           f"{len(arms)} arms, {remaining_samples(arms)} training samples to run", flush=True)
-    session_start = time.monotonic()
     results, pending = [], []
     for arm in arms:
         if arm.name in recorded:

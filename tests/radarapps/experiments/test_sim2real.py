@@ -237,14 +237,30 @@ def test_several_seeds_train_every_arm_per_seed(tmp_path):
     assert {c["output"] for c in report["convergence"]} == {"raw", "cut"}
 
 
-def test_a_session_cap_reports_the_finished_arms_and_a_rerun_goes_on(tmp_path):
+class _MinuteClock:
+    """``time`` for the runner: each ``monotonic()`` reading is a minute after the one before."""
+
+    def __init__(self):
+        import time
+
+        self.now, self.perf_counter = 0.0, time.perf_counter
+
+    def monotonic(self) -> float:
+        self.now += 60.0
+        return self.now
+
+
+def test_a_session_cap_reports_the_finished_arms_and_a_rerun_goes_on(tmp_path, monkeypatch):
     real = tmp_path / "real"
     write_tiny_dataset(real, {"1": 44, "2": 44, "9": 44}, seed=1)
     common = dict(real_train=str(real), real_test=str(real), synthetic={}, fractions=[0.5, 1.0],
                   val_trajectories=["9"], model="tiny", budget_samples=4, batch_size=2, val_every=8, every=8,
                   original=None, cfar_thresholds_db=[], seeds=[0], convergence_factor=None, workers=1,
                   out=str(tmp_path / "exp"))
-    partial = run_sim2real(Sim2RealConfig(**common, session_minutes=1e-6), progress=False)
+    # the cap counts from the command's start: read at the start, 1 min before the first arm, 2 before the second
+    monkeypatch.setattr("radarapps.experiments.sim2real.time", _MinuteClock())
+    partial = run_sim2real(Sim2RealConfig(**common, session_minutes=1.5), progress=False)
+    monkeypatch.undo()
     assert not partial["complete"] and partial["pending"] == ["real 100%"]
     assert [a["name"] for a in partial["arms"]] == ["real 50%"]
     text = (tmp_path / "exp" / "sim2real.md").read_text()
@@ -375,7 +391,8 @@ def test_the_ledger_keeps_finished_arms_across_a_fresh_checkout(tmp_path):
         "sim2real_s_25%.json", "sim2real_s_25%_frames.csv"}
     fine_tuning = json.loads((exp / "sim2real_s_25%" / "config.json").read_text())
     assert fine_tuning["init_from"]["checkpoint"] == str(ledger / "pretrain_s")
-    shutil.rmtree(exp)  # a fresh checkout: the ledger is all that is left
+    shutil.rmtree(exp)  # a fresh checkout: the ledger is all that is left, not even the synthetic data
+    shutil.rmtree(synthetic)
     again = run_sim2real(Sim2RealConfig(**common, fractions=[0.25]), progress=False)
     assert again["methods"] == first["methods"] and again["gains"] == first["gains"]
     assert not list(exp.rglob("*.pt")) and not list(exp.rglob("pred_test"))  # nothing was trained or predicted
