@@ -18,6 +18,7 @@ folder.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import platform
 from datetime import date
@@ -43,6 +44,7 @@ class Arm(Protocol):
     @property
     def out(self) -> Path: ...
 
+
 LEDGER_VERSION = 1
 #: the published metric as ``radarcore.metrics`` computes it; raise it when a change there moves scores
 METRIC_VERSION = 1
@@ -60,8 +62,6 @@ def cpu_name() -> str:
 
 
 def file_sha256(path: Path) -> str:
-    import hashlib
-
     with path.open("rb") as f:
         return hashlib.file_digest(f, "sha256").hexdigest()
 
@@ -76,8 +76,6 @@ def init_digest(run: TrainConfig) -> str | None:
 
 def test_identity(real_test: str, frames: list[tuple[str, int]]) -> dict:
     """What the recorded rows were scored on: the test data, its frames and the metric stack's version."""
-    import hashlib
-
     keys = hashlib.sha256(";".join(f"{t}:{f}" for t, f in frames).encode()).hexdigest()
     return {"data": Path(real_test).name, "frames": len(frames), "frames_sha256": keys,
             "metric_version": METRIC_VERSION}
@@ -139,10 +137,6 @@ class Ledger:
 
     def rows(self, arm: Arm) -> list[FrameScore]:
         return read_rows_csv(self._paths(arm)[1])
-
-    def weights(self, arm: Arm) -> Path:
-        """The folder of ``arm``'s published weights (a pretraining's), for ``init``."""
-        return self._paths(arm)[2]
 
     def write(self, arm: Arm, result: dict, rows: list[FrameScore], test: dict, weights: Path | None = None) -> Path:
         """Record a finished arm: ``result`` (cost and checkpoint), its per-frame ``rows`` scored on

@@ -39,7 +39,7 @@ from __future__ import annotations
 import functools
 import json
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Literal
 
@@ -134,10 +134,8 @@ class ArmResult:
     rows: list | None = None  #: its per-frame scores on the test frames, raw and cut (from the ledger)
 
     def ledger_entry(self) -> dict:
-        """What the ledger keeps of it besides its rows."""
-        return {"checkpoint": self.checkpoint, "samples": self.samples, "train_minutes": self.train_minutes,
-                "samples_per_s": self.samples_per_s, "predictions": self.predictions, "wall_s": self.wall_s,
-                "probability_cut": self.probability_cut, "predictions_cut": self.predictions_cut}
+        """What the ledger keeps of it besides its arm and rows (``ArmResult(arm, **entry, rows=…)`` reads it back)."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("arm", "rows")}
 
     def record(self, summary: dict[str, MethodSummary]) -> dict:
         """Its entry in ``sim2real.json``'s ``arms``."""
@@ -375,7 +373,7 @@ def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
             continue
         result = train_arm(arm, test, test_frames, progress)
         if ledger:
-            result = record_arm(ledger, result, test, config, scored_on)
+            result = record_arm(ledger, result, test, test_frames, config, scored_on)
         results.append(result)
         print(f"{arm.name}: {result.samples} samples, {result.train_minutes:.1f} min; "
               f"{remaining_words(arms, results)}", flush=True)
@@ -419,18 +417,18 @@ def run_sim2real(config: Sim2RealConfig, progress: bool = True) -> dict:
     return report
 
 
-def record_arm(ledger: Ledger, result: ArmResult, test: RadarHDDataset, config: Sim2RealConfig,
-               scored_on: dict) -> ArmResult:
-    """Score a trained arm's test predictions (raw, and cut when it has a cut) and write it to the
-    ledger, with the published weights of a shared pretraining; the result then carries its rows."""
+def record_arm(ledger: Ledger, result: ArmResult, test: RadarHDDataset, test_frames: list[tuple[str, int]],
+               config: Sim2RealConfig, scored_on: dict) -> ArmResult:
+    """Score a trained arm's test predictions (raw, and cut when it has a cut) on ``test_frames``, the
+    frames it predicted and ``scored_on`` names, and write it to the ledger, with the published weights
+    of a shared pretraining; the result then carries its rows."""
     from dataclasses import replace
 
     arm = result.arm
     predictions = {arm.name: Predictions.open(result.predictions)}
     if result.predictions_cut:
         predictions[variant(arm.name, CUT)] = Predictions.open(result.predictions_cut)
-    frames = select_frames(test, list(predictions.values()), every=config.every)
-    rows = evaluate(EvalPlan(test, frames, predictions, []), workers=config.workers)
+    rows = evaluate(EvalPlan(test, test_frames, predictions, []), workers=config.workers)
     pretraining = arm.kind == "synthetic" and config.pretrain_samples is not None
     path = ledger.write(arm, result.ledger_entry(), rows, scored_on,
                         weights=Path(result.checkpoint) if pretraining else None)
@@ -444,7 +442,7 @@ def frames_of(rows: list, frames: list[tuple[str, int]], ledger: str | None) -> 
     kept = [r for r in rows if (r.traj, r.frame) in wanted]
     by_method = {r.method: 0 for r in rows}
     for r in kept:
-        by_method[r.method] = by_method.get(r.method, 0) + 1
+        by_method[r.method] += 1
     short = {m: n for m, n in by_method.items() if n != len(wanted)}
     if short:
         raise ValueError(f"the ledger {ledger} scores {', '.join(f'{m} on {n}' for m, n in short.items())} of the "
